@@ -1,0 +1,69 @@
+# ptos_servo — set-up, demo and tests.  `make demo` and `make test` are the README's contract.
+#
+# Without a ROS install, `make setup` builds .venv on CPython 3.11 from pinned PyPI wheels
+# (requirements-ros.txt + requirements.txt), points the wheels' CMake exports at this
+# interpreter, and builds the workspace (ptos_msgs from msg_defs/, and ptos_servo) with
+# colcon into install/.  With ROS 2 Jazzy sourced (ROS_DISTRO=jazzy) the venv sees the
+# system packages and only the Python libraries are installed.  Every step is stamped:
+# a second `make setup` with nothing changed does nothing.
+
+SHELL := /bin/bash
+PYTHON ?= python3.11
+VENV := .venv
+VPY := $(VENV)/bin/python
+STAMP_DEPS := $(VENV)/.stamp-deps
+STAMP_BUILD := install/.stamp-build
+PIP_QUIET := --quiet --disable-pip-version-check
+# pip warns about absent local mirror folders on these machines; the filter keeps the log readable
+PIP_FILTER := 2>&1 | grep -v "^WARNING: Location" || true
+MSG_FILES := $(wildcard msg_defs/msg/*.msg) msg_defs/CMakeLists.txt msg_defs/package.xml
+PKG_FILES := setup.py setup.cfg package.xml $(wildcard config/*.yaml) \
+             $(shell find ptos_servo ptos_sim -name '*.py' 2>/dev/null)
+PYTEST_ARGS ?=
+
+ifeq ($(ROS_DISTRO),jazzy)
+VENV_FLAGS := --system-site-packages
+ROS_REQUIREMENTS :=
+else
+VENV_FLAGS :=
+ROS_REQUIREMENTS := -r requirements-ros.txt
+endif
+
+.PHONY: setup demo test bench clean
+
+setup: $(STAMP_BUILD)
+
+$(VPY):
+	$(PYTHON) -m venv $(VENV_FLAGS) $(VENV)
+
+$(STAMP_DEPS): requirements.txt requirements-ros.txt tools/fix_wheel_prefix.py | $(VPY)
+	@echo "== installing pinned Python packages into $(VENV)"
+	set -o pipefail; $(VPY) -m pip install $(PIP_QUIET) $(ROS_REQUIREMENTS) -r requirements.txt $(PIP_FILTER)
+	$(VPY) -c "import numpy, scipy, mcap, yaml, pytest"
+	$(if $(ROS_REQUIREMENTS),$(VPY) tools/fix_wheel_prefix.py)
+	touch $@
+
+$(STAMP_BUILD): $(STAMP_DEPS) $(MSG_FILES) $(PKG_FILES)
+	@echo "== building ptos_msgs and ptos_servo with colcon"
+	AMENT_PREFIX_PATH="$(CURDIR)/$(VENV)$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}" \
+	CMAKE_PREFIX_PATH="$(CURDIR)/$(VENV)$${CMAKE_PREFIX_PATH:+:$$CMAKE_PREFIX_PATH}" \
+	  $(VENV)/bin/colcon --log-base log build --base-paths . msg_defs \
+	  --event-handlers console_cohesion- summary+ \
+	  --cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$(CURDIR)/$(VPY)" \
+	  2>&1 | grep -v "doesn't contain any 'local_setup" ; test $${PIPESTATUS[0]} -eq 0
+	$(VPY) -m pip install $(PIP_QUIET) --no-deps --no-build-isolation -e . $(PIP_FILTER)
+	ln -sf ../lib/ptos_servo/ptos $(VENV)/bin/ptos
+	$(VENV)/bin/ptos --version
+	touch $@
+
+demo: setup
+	$(VENV)/bin/ptos offline table2
+
+test: setup
+	$(VPY) -m ptos_servo.workspace $(VPY) -m pytest $(PYTEST_ARGS)
+
+bench: setup
+	@for script in bench/*.py; do echo "== $$script"; $(VPY) $$script || exit 1; done
+
+clean:
+	rm -rf build install log

@@ -1,0 +1,27 @@
+# State of the robust PTOS position controller, published every control cycle.
+# Quantities and names follow Cheng & Hu (2014); SI units (REP 103).
+
+# mode: which law produced the command
+uint8 MODE_IDLE=0               # no set-point received yet: command 0 A
+uint8 MODE_PTOS=1               # PTOS law (11), outside the linear zone
+uint8 MODE_SPEED_REGULATION=2   # speed-regulation law (21), |v_hat| held at v_max
+uint8 MODE_HOLD=3               # PTOS law inside its linear zone (|e| <= y_l): settling / holding
+uint8 MODE_FAULT=4              # a fault is active: command 0 A
+
+# fault_bits: bitwise OR of these
+uint32 FAULT_NONE=0
+uint32 FAULT_ENCODER_TIMEOUT=1      # no encoder sample within the configured timeout
+uint32 FAULT_ENCODER_NONFINITE=2    # an encoder sample was NaN or Inf
+uint32 FAULT_ENCODER_JUMP=4         # an encoder sample moved further than the motor can in one sample
+
+std_msgs/Header header          # stamp = the encoder sample this cycle used
+
+float64 setpoint                # r, target position [rad]
+float64 position                # y, measured position [rad]
+float64 error                   # e = r - y [rad]
+float64 velocity_estimate       # v_hat, observer velocity estimate [rad/s]
+float64 disturbance_estimate    # d_hat, observer lumped disturbance estimate [A]
+float64 u_unsaturated           # control before the actuator limit [A]
+float64 u_applied               # control after saturation to +-u_max, as commanded [A]
+uint8 mode
+uint32 fault_bits

@@ -1,0 +1,12 @@
+# True state of the simulated permanent-magnet synchronous motor (dq frame, amplitude invariant).
+std_msgs/Header header
+
+float64 angle               # rotor (mechanical) angle theta_r [rad]
+float64 speed               # rotor (mechanical) speed omega_r [rad/s]
+float64 iq                  # q-axis current [A]
+float64 id                  # d-axis current [A]
+float64 uq                  # q-axis voltage applied by the inverter [V]
+float64 ud                  # d-axis voltage applied by the inverter [V]
+float64 electrical_angle    # p * theta_r wrapped to [0, 2 pi) [rad]
+float64 load_torque         # T_L [N m]
+float64 disturbance         # true lumped disturbance d = -(k_b omega_r + T_L) / k_t [A]

@@ -1,0 +1,1 @@
+"""The ``ptos`` command line: one module a subcommand, each with ``register(subparsers)``."""

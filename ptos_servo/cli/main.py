@@ -1,0 +1,57 @@
+"""Entry point of the ``ptos`` command and of the ``ros2 run ptos_servo <node>`` executables.
+
+Each subcommand lives in its own module of :mod:`ptos_servo.cli` and exposes
+``register(subparsers) -> None``, which adds its parser and sets ``handler`` to a function
+``(argparse.Namespace) -> int``. Modules import their heavy dependencies (numpy, rclpy)
+inside the handler, so ``ptos --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from ptos_servo import __version__
+from ptos_servo.workspace import ensure_environment
+
+#: Subcommand modules, in the order ``ptos --help`` lists them.
+SUBCOMMANDS: tuple[str, ...] = ()
+
+
+class UserError(Exception):
+    """An error caused by the user's input; printed as one line, exit status 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ptos",
+        description="Robust PTOS servo positioning (Cheng & Hu, 2014) on ROS 2 Jazzy.",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    subparsers = parser.add_subparsers(title="commands", metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        importlib.import_module(f"ptos_servo.cli.{name}").register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``ptos`` with ``argv`` (default: the process's arguments); return the exit status."""
+    ensure_environment(None if argv is None else ["-m", "ptos_servo.cli.main", *argv])
+    parser = build_parser()
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    handler = getattr(args, "handler", None)
+    if handler is None:
+        parser.print_help()
+        return 0
+    try:
+        return int(handler(args) or 0)
+    except UserError as exc:
+        print(f"ptos: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

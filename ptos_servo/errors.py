@@ -1,0 +1,22 @@
+"""The one exception hierarchy of ptos_servo and ptos_sim.
+
+Every error the package raises on bad input derives from :class:`PtosError`, so a caller
+(the CLI, a node) can catch the family and report it in one line.
+"""
+
+from __future__ import annotations
+
+
+class PtosError(Exception):
+    """Base of every error ptos_servo raises deliberately."""
+
+
+class ParameterError(PtosError, ValueError):
+    """A parameter is missing, non-finite or outside its allowed range.
+
+    The message names the parameter, the value and the allowed range.
+    """
+
+
+class BagError(PtosError):
+    """A bag cannot be read or written (missing file, truncated, corrupt, unknown type)."""
