@@ -1,0 +1,115 @@
+"""Start child processes as a group and make sure every one of them ends.
+
+Used by ``ptos run`` / ``ptos demo`` (simulator, controller, recorder as separate nodes)
+and by the tests. Each child gets its own session (process group), so stopping it also
+stops anything it started; :meth:`ProcessGroup.stop` sends SIGINT (a node's clean
+shutdown: last command 0 A, bag closed), then SIGTERM, then SIGKILL after timeouts.
+No rclpy here.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Mapping, Sequence
+
+
+def ptos_argv(*args: str) -> list[str]:
+    """The argv that runs ``ptos ARGS...`` with this interpreter."""
+    return [sys.executable, "-m", "ptos_servo.cli.main", *args]
+
+
+@dataclass
+class Child:
+    """One started process and where its output goes."""
+
+    name: str
+    popen: subprocess.Popen
+    log_path: Path | None = None
+
+    @property
+    def running(self) -> bool:
+        return self.popen.poll() is None
+
+
+@dataclass
+class ProcessGroup:
+    """A set of child processes that are all stopped together (also on error).
+
+    Use as a context manager; leaving the block stops every child still running.
+    """
+
+    log_dir: Path | None = None
+    env: Mapping[str, str] | None = None
+    children: list[Child] = field(default_factory=list)
+
+    def start(self, name: str, argv: Sequence[str], *, stdout: IO | int | None = None) -> Child:
+        """Start ``argv`` in a new session; its output goes to ``<log_dir>/<name>.log``
+        when a log directory is set, else to ``stdout`` (default: inherited)."""
+        log_path = None
+        out: IO | int | None = stdout
+        if self.log_dir is not None and stdout is None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            log_path = self.log_dir / f"{name}.log"
+            out = open(log_path, "wb")  # noqa: SIM115 - closed with the child
+        popen = subprocess.Popen(
+            list(argv),
+            stdin=subprocess.DEVNULL,
+            stdout=out,
+            stderr=subprocess.STDOUT if out is not None else None,
+            env=dict(self.env) if self.env is not None else None,
+            start_new_session=True,
+        )
+        if log_path is not None:
+            out.close()  # the child holds its own descriptor
+        child = Child(name, popen, log_path)
+        self.children.append(child)
+        return child
+
+    def stop(self, child: Child, timeout: float = 5.0) -> int | None:
+        """Stop one child: SIGINT, then SIGTERM, then SIGKILL, each after ``timeout`` [s].
+
+        Signals go to the child's whole process group. Returns its exit status.
+        """
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if child.popen.poll() is not None:
+                break
+            _signal_group(child.popen.pid, sig)
+            try:
+                child.popen.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                continue
+        # the leader may be gone while others of its group live on
+        _signal_group(child.popen.pid, signal.SIGKILL)
+        return child.popen.returncode
+
+    def stop_all(self, timeout: float = 5.0) -> None:
+        """Stop every child, the last started first."""
+        for child in reversed(self.children):
+            self.stop(child, timeout)
+
+    def wait_any(self, poll: float = 0.05) -> Child:
+        """Block until some child exits; return it."""
+        while True:
+            for child in self.children:
+                if not child.running:
+                    return child
+            time.sleep(poll)
+
+    def __enter__(self) -> "ProcessGroup":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop_all()
+
+
+def _signal_group(pid: int, sig: signal.Signals) -> None:
+    try:
+        os.killpg(pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
