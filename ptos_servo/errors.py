@@ -20,3 +20,7 @@ class ParameterError(PtosError, ValueError):
 
 class BagError(PtosError):
     """A bag cannot be read or written (missing file, truncated, corrupt, unknown type)."""
+
+
+class TopicNotFoundError(BagError):
+    """A bag lacks a topic the caller needs (the message lists the topics it has)."""
