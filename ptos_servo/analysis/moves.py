@@ -1,0 +1,144 @@
+"""A run split into point-to-point moves, each measured against the physical limit.
+
+A move starts at every sample where the set-point r changes by more than ``min_step`` [rad]
+from the current target (the first finite set-point counts as a change), unless the axis is
+already within ``min_step`` of the new target; it ends at the next change, or at the end of
+the record. Per move, on the samples of its window, with the core's metrics (:mod:`ptos_servo.core.metrics`):
+
+* settling time [s] into the ±band (2 %) of |target − y0|, staying there to the window's end
+  (NaN if the window ends outside it), overshoot [% of the move], steady-state error [rad]
+  (max |y − target| over the window's last ``tail`` seconds);
+* peak speed [rad/s] (true speed when recorded, else v_hat) and its excess over v_max [%];
+* saturation share: fraction of samples with |u| at u_max;
+* limit [s]: minimum time to enter and stay within the band from rest with |u| ≤ u_max on the
+  double integrator (1) with gain b (and |v| ≤ v_max), :func:`ptos_servo.core.limits.band_entry_time`;
+  ratio = settling time / limit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from ptos_servo.analysis.run_data import RunData
+from ptos_servo.core.limits import band_entry_time
+from ptos_servo.core.metrics import BAND, move_metrics, peak_speed, speed_excess_percent
+from ptos_servo.errors import ParameterError
+
+#: Paper's rig (Section 5): i_q limit [A] and plant gain b = k_t / J [rad/(s^2 A)].
+PAPER_U_MAX = 1.5
+PAPER_B = 1120.0
+#: Smallest set-point change that starts a move [rad] (about 1.6 encoder counts at 2500 lines x4).
+MIN_STEP = 1e-3
+#: Length of the end of a move's window over which the steady-state error is taken [s].
+TAIL = 0.05
+
+#: Keys of a move in ``--json`` output, in order (SI units, overshoot in %).
+JSON_KEYS: tuple[str, ...] = ("start", "target", "settling_time", "overshoot",
+                              "steady_state_error", "peak_speed", "limit", "ratio")
+
+
+@dataclass(frozen=True)
+class Segment:
+    """Samples [k0, k1) of a run forming one move from y0 to target [rad]."""
+
+    k0: int
+    k1: int
+    y0: float
+    target: float
+
+
+@dataclass(frozen=True)
+class Move:
+    """One move's metrics (see the module docstring); times relative to the run's t [s]."""
+
+    start: float
+    end: float
+    y0: float
+    target: float
+    settling_time: float
+    overshoot: float
+    steady_state_error: float
+    peak_speed: float
+    speed_excess: float
+    saturation: float
+    limit: float
+    ratio: float
+
+    def as_dict(self) -> dict[str, float | None]:
+        """JSON-ready: the :data:`JSON_KEYS` first, then the rest; NaN as None."""
+        raw = asdict(self)
+        ordered = {k: raw[k] for k in JSON_KEYS} | {k: v for k, v in raw.items() if k not in JSON_KEYS}
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                for k, v in ordered.items()}
+
+
+def split_moves(run: RunData, min_step: float = MIN_STEP) -> list[Segment]:
+    """The moves of ``run`` at its set-point changes (module docstring); [] if there are none."""
+    if not (math.isfinite(min_step) and min_step > 0.0):
+        raise ParameterError(f"min_step = {min_step!r} is outside the allowed range (0, inf)")
+    changes: list[tuple[int, float]] = []  # every set-point change: it ends the move before
+    target = math.nan
+    for k in np.flatnonzero(np.isfinite(run.r)):
+        r = float(run.r[k])
+        if math.isnan(target) or abs(r - target) > min_step:
+            target = r
+            changes.append((int(k), r))
+    ends = [k for k, _ in changes[1:]] + [len(run)]
+    return [Segment(k0, k1, float(run.y[k0]), r) for (k0, r), k1 in zip(changes, ends)
+            if abs(r - float(run.y[k0])) > min_step]
+
+
+def _check(name: str, value: float, allow_inf: bool = False) -> float:
+    ok = value > 0.0 and (math.isfinite(value) or (allow_inf and value == math.inf))
+    if not ok:
+        allowed = "(0, inf]" if allow_inf else "(0, inf)"
+        raise ParameterError(f"{name} = {value!r} is outside the allowed range {allowed}")
+    return float(value)
+
+
+def measure(run: RunData, segment: Segment, u_max: float, b: float, v_max: float,
+            band: float = BAND, tail: float = TAIL) -> Move:
+    """The metrics of one move of ``run`` (module docstring)."""
+    k0, k1 = segment.k0, segment.k1
+    t = run.t[k0:k1]
+    start = float(t[0])
+    end = float(run.t[k1]) if k1 < len(run) else float(run.t[-1])
+    metrics = move_metrics(t, run.y[k0:k1], segment.target, start=start, y0=segment.y0,
+                           u=run.u[k0:k1], u_max=u_max, band=band, tail=tail)
+    ts, vs = run.speed
+    window = (ts >= start) & ((ts < end) if k1 < len(run) else (ts <= end))
+    v = vs[window]
+    peak = peak_speed(v) if v.size else math.nan
+    excess = 0.0 if (math.isinf(v_max) or not v.size) else speed_excess_percent(v, v_max)
+    limit = band_entry_time(segment.target - segment.y0, b, u_max, v_max, band)
+    return Move(
+        start=start, end=end, y0=segment.y0, target=segment.target,
+        settling_time=metrics.settling_time, overshoot=metrics.overshoot_percent,
+        steady_state_error=metrics.steady_state_error, peak_speed=peak, speed_excess=excess,
+        saturation=float(metrics.saturated_fraction), limit=limit,
+        ratio=metrics.settling_time / limit,
+    )
+
+
+def analyze(run: RunData, u_max: float = PAPER_U_MAX, b: float = PAPER_B,
+            v_max: float = math.inf, *, band: float = BAND, min_step: float = MIN_STEP,
+            tail: float = TAIL) -> list[Move]:
+    """Every move of ``run`` with its metrics; [] for a run without set-point changes.
+
+    Args:
+        u_max: actuator limit [A] (saturation share and the limit).
+        b: plant gain [rad/(s^2 A)] of the physical limit.
+        v_max: speed limit [rad/s] of the limit and of the speed excess; inf: none.
+    """
+    u_max, b = _check("u_max", u_max), _check("b", b)
+    v_max = _check("v_max", v_max, allow_inf=True)
+    return [measure(run, s, u_max, b, v_max, band, tail) for s in split_moves(run, min_step)]
+
+
+def moves_json(moves: list[Move]) -> dict[str, Any]:
+    """``{"moves": [move.as_dict(), ...]}``."""
+    return {"moves": [m.as_dict() for m in moves]}
