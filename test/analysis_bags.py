@@ -36,14 +36,16 @@ def definition(type_name: str) -> str:
     return text
 
 
-def header(t: float) -> dict[str, Any]:
-    ns = int(round(t * 1e9))
+def header(t: float, epoch_ns: int = 0) -> dict[str, Any]:
+    """A std_msgs/Header stamped ``epoch_ns`` + t [s]."""
+    ns = epoch_ns + int(round(t * 1e9))
     return {"stamp": {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}, "frame_id": ""}
 
 
 def write_bag(directory: Path, messages: Iterable[tuple[str, str, float, dict[str, Any]]],
-              log_offset: float = 0.0) -> Path:
-    """Write ``(topic, type, stamp [s], fields)`` messages into ``directory/<name>_0.mcap``."""
+              epoch_ns: int = 0, log_delay: float = 0.0) -> Path:
+    """Write ``(topic, type, t [s], fields)`` messages into ``directory/<name>_0.mcap``,
+    logged at ``epoch_ns`` + t + log_delay."""
     from mcap_ros2.writer import Writer
 
     directory.mkdir(parents=True)
@@ -54,20 +56,21 @@ def write_bag(directory: Path, messages: Iterable[tuple[str, str, float, dict[st
         for topic, type_name, t, fields in messages:
             if type_name not in schemas:
                 schemas[type_name] = writer.register_msgdef(type_name, definition(type_name))
-            log_time = int(round((t + log_offset) * 1e9))
+            log_time = epoch_ns + int(round((t + log_delay) * 1e9))
             writer.write_message(topic, schemas[type_name], fields, log_time=log_time)
         writer.finish()
     return path
 
 
 def controller_state(t: float, r: float, y: float, v_hat: float, d_hat: float,
-                     u: float, u_max: float = 1.5, mode: int = 1) -> dict[str, Any]:
-    return {"header": header(t), "setpoint": r, "position": y, "error": r - y,
+                     u: float, epoch_ns: int = 0, u_max: float = 1.5) -> dict[str, Any]:
+    return {"header": header(t, epoch_ns), "setpoint": r, "position": y, "error": r - y,
             "velocity_estimate": v_hat, "disturbance_estimate": d_hat, "u_unsaturated": u,
-            "u_applied": max(-u_max, min(u_max, u)), "mode": mode, "fault_bits": 0}
+            "u_applied": max(-u_max, min(u_max, u)), "mode": 1, "fault_bits": 0}
 
 
-def motor_state(t: float, angle: float, speed: float, iq: float, uq: float) -> dict[str, Any]:
-    return {"header": header(t), "angle": angle, "speed": speed, "iq": iq, "id": 0.01 * iq,
+def motor_state(t: float, angle: float, speed: float, iq: float, uq: float,
+                epoch_ns: int = 0) -> dict[str, Any]:
+    return {"header": header(t, epoch_ns), "angle": angle, "speed": speed, "iq": iq, "id": 0.01 * iq,
             "uq": uq, "ud": -0.1 * uq, "electrical_angle": (4 * angle) % (2 * math.pi),
             "load_torque": 0.1, "disturbance": -0.1 / 0.712}

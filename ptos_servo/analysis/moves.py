@@ -35,6 +35,9 @@ PAPER_B = 1120.0
 MIN_STEP = 1e-3
 #: Length of the end of a move's window over which the steady-state error is taken [s].
 TAIL = 0.05
+#: Time tolerance of window edges [s]: the 1 ns resolution of bag stamps, so that a sample on
+#: an edge counts alike whether the time base came from a bag or from memory.
+TIME_EPS = 1e-9
 
 #: Keys of a move in ``--json`` output, in order (SI units, overshoot in %).
 JSON_KEYS: tuple[str, ...] = ("start", "target", "settling_time", "overshoot",
@@ -108,9 +111,10 @@ def measure(run: RunData, segment: Segment, u_max: float, b: float, v_max: float
     start = float(t[0])
     end = float(run.t[k1]) if k1 < len(run) else float(run.t[-1])
     metrics = move_metrics(t, run.y[k0:k1], segment.target, start=start, y0=segment.y0,
-                           u=run.u[k0:k1], u_max=u_max, band=band, tail=tail)
+                           u=run.u[k0:k1], u_max=u_max, band=band, tail=tail + TIME_EPS)
     ts, vs = run.speed
-    window = (ts >= start) & ((ts < end) if k1 < len(run) else (ts <= end))
+    window = (ts >= start - TIME_EPS) & ((ts < end - TIME_EPS) if k1 < len(run) else
+                                         (ts <= end + TIME_EPS))
     v = vs[window]
     peak = peak_speed(v) if v.size else math.nan
     excess = 0.0 if (math.isinf(v_max) or not v.size) else speed_excess_percent(v, v_max)
