@@ -1,0 +1,16 @@
+# The paper's controller values (Cheng & Hu 2014, Section 5), SI units.
+# ROS 2 parameter-file layout: the controller node reads the same section.
+# v_max: .inf disables the speed-regulation stage (the paper's Table 2 row "v_m = inf");
+# set it to 100.0 or 150.0 rad/s for the speed-constrained runs.
+controller:
+  ros__parameters:
+    b: 1120.0        # plant gain k_t / J [rad/(s^2 A)]
+    u_max: 1.5       # i_q limit [A]
+    zeta: 0.8        # damping of the linear zone
+    y_l: 1.2         # linear-zone half width [rad]
+    alpha: 0.95      # acceleration discount factor
+    T: 0.002         # sample period [s]
+    omega_o: 110.0   # observer pole radius [rad/s]
+    v_max: .inf      # speed constraint [rad/s]
+    k_p: 0.1         # speed-regulation gain [A s/rad]
+    observer: zoh    # zoh | paper

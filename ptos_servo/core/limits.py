@@ -1,0 +1,55 @@
+"""Physical limits of a point-to-point move on the double integrator (1), |u| <= u_max.
+
+All from rest, acceleration bound a = b u_max [rad/s^2], stroke theta > 0 [rad]:
+
+* TOC formula of the paper (Table 2): 2 sqrt(theta / a), the bang-bang time to reach the
+  target exactly (and stop there).
+* Minimum time to enter and stay within the band theta +- delta, delta = band * theta: the
+  axis must reach p = theta - delta with a speed v_f from which it can still stop inside
+  the band, v_f^2 <= 2 a (2 delta), and (with a speed limit) |v| <= v_max. The fastest way is
+  bang-coast-bang: accelerate at a to the peak speed v_p, coast at v_p if v_p = v_max, brake
+  at a to v_f = min(sqrt(4 a delta), v_max) at p. With v_p = sqrt(a p + v_f^2 / 2):
+
+    - 2 a p <= v_f^2 (never needs braking):  t = sqrt(2 p / a)
+    - v_p <= v_max:                          t = (2 v_p - v_f) / a
+      (without a speed limit: 2 sqrt((theta + delta)/a) - 2 sqrt(delta/a), the equations sheet)
+    - otherwise:   t = (2 v_max - v_f)/a + (p - (2 v_max^2 - v_f^2) / (2 a)) / v_max
+"""
+
+from __future__ import annotations
+
+import math
+
+from ptos_servo.errors import ParameterError
+
+
+def _acceleration(b: float, u_max: float) -> float:
+    if not (b > 0.0 and u_max > 0.0 and math.isfinite(b * u_max)):
+        raise ParameterError(f"b = {b!r}, u_max = {u_max!r}: both must be in (0, inf)")
+    return b * u_max
+
+
+def toc_time(theta: float, b: float, u_max: float) -> float:
+    """The paper's TOC formula 2 sqrt(|theta| / (b u_max)) [s]."""
+    return 2.0 * math.sqrt(abs(theta) / _acceleration(b, u_max))
+
+
+def band_entry_time(
+    theta: float, b: float, u_max: float, v_max: float = math.inf, band: float = 0.02
+) -> float:
+    """Minimum time [s] to enter and stay within +-band*|theta| of theta from rest."""
+    a = _acceleration(b, u_max)
+    if not v_max > 0.0:
+        raise ParameterError(f"v_max = {v_max!r} is outside the allowed range (0, inf]")
+    if not 0.0 < band < 1.0:
+        raise ParameterError(f"band = {band!r} is outside the allowed range (0, 1)")
+    theta = abs(theta)
+    delta = band * theta
+    p = theta - delta
+    v_f = min(math.sqrt(4.0 * a * delta), v_max)
+    if 2.0 * a * p <= v_f * v_f:
+        return math.sqrt(2.0 * p / a)
+    v_p = math.sqrt(a * p + 0.5 * v_f * v_f)
+    if v_p <= v_max:
+        return (2.0 * v_p - v_f) / a
+    return (2.0 * v_max - v_f) / a + (p - (2.0 * v_max**2 - v_f**2) / (2.0 * a)) / v_max
