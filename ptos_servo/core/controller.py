@@ -18,8 +18,12 @@ Modes (values match ptos_msgs/ControllerState): IDLE before the first sample, PT
 Work flow of Fig. 2, as implemented (the only state besides the observer is the direction
 sigma in {-1, 0, +1} of an active speed-regulation stage):
 
-* enter speed regulation when |v_hat| >= v_max, v_hat moves towards the target
-  (sign(v_hat) = sign(e)) and |e| > e_m (20); sigma = sign(e);
+* enter speed regulation when the speed predicted for the next sample,
+  v_pred = v_hat + b T (u_prev + d_hat) (u_prev: the control held over the last sample),
+  reaches v_max towards the target (sign(e) v_pred >= v_max) and |e| > e_m (20);
+  sigma = sign(e). The paper switches at |v_hat| >= v_max; checking one sample ahead keeps
+  the speed from overshooting v_max by up to b (u_max + |d|) T (3.4 % of 100 rad/s at
+  T = 2 ms) and changes the settling times of Table 2 by less than 1 ms;
 * stay in it while sign(e) = sigma and |e| > e_m -- a dip of v_hat below v_max does not
   leave it (no chattering between the laws);
 * leave it for PTOS when |e| <= e_m (braking and settling), or at once when sign(e) != sigma:
@@ -96,6 +100,7 @@ class PtosController:
         self._k_p = params.k_p
         self._e_m = params.e_m
         self._limited = params.speed_limited
+        self._bT = params.b * params.T
 
     @property
     def params(self) -> PtosParams:
@@ -155,7 +160,7 @@ class PtosController:
             elif (
                 sigma == 0.0
                 and abs_e > self._e_m
-                and v_hat * direction >= self._v_max
+                and (v_hat + self._bT * (self._u_prev + d_hat)) * direction >= self._v_max
             ):
                 sigma = direction
             self._sigma = sigma

@@ -1,0 +1,176 @@
+"""``ptos offline``: the controller on the simulated double integrator, no ROS.
+
+* ``ptos offline table2 [--json] [--observer zoh|paper] [--compare-observers]``: the paper's
+  Table 2 (settling times into the +-2 % band) beside ours, the TOC formula and the physical
+  +-2 % limit.
+* ``ptos offline step --target R [...]``: one move from rest at 0, its metrics.
+
+The plant of ``step`` is built by :func:`build_plant` from the options that
+:func:`add_plant_arguments` adds; other plants extend those two functions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from typing import Any
+
+#: Targets of Table 2 [multiples of pi] and the paper's settling times [s] (None: not given).
+TABLE2_TARGETS: tuple[int, ...] = (1, 2, 4, 8, 16)
+PAPER_PTOS: dict[int, float | None] = {1: None, 2: 0.131, 4: 0.172, 8: 0.235, 16: 0.325}
+PAPER_PTOS_VM100: dict[int, float | None] = {1: None, 2: 0.131, 4: 0.181, 8: 0.296, 16: 0.535}
+TABLE2_V_MAX = 100.0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("offline", help="simulate the controller on the double integrator")
+    sub = parser.add_subparsers(title="offline commands", metavar="WHAT", required=True)
+
+    table = sub.add_parser("table2", help="reproduce the paper's Table 2 (settling times)")
+    table.add_argument("--json", action="store_true", help="print one JSON object per target")
+    table.add_argument("--observer", choices=("zoh", "paper"), default="zoh")
+    table.add_argument(
+        "--compare-observers", action="store_true",
+        help="add columns with the other observer variant (keys *_other_observer)",
+    )
+    table.set_defaults(handler=run_table2)
+
+    step = sub.add_parser("step", help="one move from rest; print its metrics")
+    step.add_argument("--target", type=float, required=True, help="target position R [rad]")
+    step.add_argument("--v-max", type=float, default=math.inf, help="speed limit [rad/s] (default: none)")
+    step.add_argument("--zeta", type=float, default=None)
+    step.add_argument("--y-l", type=float, default=None, help="linear-zone half width [rad]")
+    step.add_argument("--alpha", type=float, default=None)
+    step.add_argument("--omega-o", type=float, default=None, help="observer pole radius [rad/s]")
+    step.add_argument("--b", type=float, default=None, help="the controller's b [rad/(s^2 A)]")
+    step.add_argument("--observer", choices=("zoh", "paper"), default=None)
+    step.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: automatic)")
+    step.add_argument("--json", action="store_true")
+    add_plant_arguments(step)
+    step.set_defaults(handler=run_step)
+
+
+def add_plant_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options describing the simulated plant of ``step``."""
+    parser.add_argument("--disturbance", type=float, default=0.0, help="constant input disturbance d [A]")
+    parser.add_argument("--b-plant", type=float, default=None, help="the plant's b (default: the controller's)")
+
+
+def build_plant(args: argparse.Namespace, params: Any) -> Any:
+    """The plant of ``step``, at rest at 0, saturating at the controller's u_max."""
+    from ptos_sim.double_integrator import DoubleIntegrator
+
+    b_plant = params.b if args.b_plant is None else args.b_plant
+    plant = DoubleIntegrator(b=b_plant, disturbance=args.disturbance, u_max=params.u_max)
+    plant.reset()
+    return plant
+
+
+def _params_from_args(args: argparse.Namespace) -> Any:
+    from ptos_servo.core.params import PtosParams
+
+    names = {"zeta": "zeta", "y_l": "y_l", "alpha": "alpha", "omega_o": "omega_o", "b": "b", "observer": "observer"}
+    changes = {field: getattr(args, attr) for attr, field in names.items() if getattr(args, attr) is not None}
+    return PtosParams().replace(v_max=args.v_max, **changes)
+
+
+def simulate_move(params: Any, plant: Any, target: float, duration: float) -> Any:
+    """Simulate one move from the plant's state to ``target``; return its MoveMetrics."""
+    from ptos_servo.core.metrics import move_metrics
+    from ptos_servo.core.simulate import simulate
+
+    y0 = plant.encoder_position()
+    trace = simulate(params, plant, target, duration)
+    return move_metrics(
+        trace.t, trace.y, target, y0=y0, v=trace.v, u=trace.u, u_max=params.u_max, v_max=params.v_max
+    )
+
+
+def _auto_duration(params: Any, target: float) -> float:
+    from ptos_servo.core.limits import band_entry_time
+
+    return 3.0 * band_entry_time(target, params.b, params.u_max, params.v_max) + 0.4
+
+
+def run_step(args: argparse.Namespace) -> int:
+    from ptos_servo.cli.main import UserError
+
+    if args.target == 0.0 or not math.isfinite(args.target):
+        raise UserError(f"--target {args.target} must be finite and nonzero")
+    params = _params_from_args(args)
+    plant = build_plant(args, params)
+    duration = args.duration if args.duration is not None else _auto_duration(params, args.target)
+    metrics = simulate_move(params, plant, args.target, duration)
+    result = metrics.as_dict()
+    if args.json:
+        print(json.dumps(result))
+    else:
+        units = {"target": "rad", "y0": "rad", "settling_time": "s", "overshoot_percent": "%",
+                 "steady_state_error": "rad", "rise_time": "s", "peak_speed": "rad/s",
+                 "speed_excess_percent": "%", "saturated_fraction": ""}
+        for key, value in result.items():
+            text = "n/a" if value is None else f"{value:.6g}"
+            print(f"{key:22s} {text} {units[key]}".rstrip())
+    return 0
+
+
+def table2_rows(observer: str = "zoh", compare: bool = False) -> list[dict[str, float | None]]:
+    """One dict per Table 2 target: the paper's values, ours, TOC and the +-2 % limit [s]."""
+    from ptos_servo.core.limits import band_entry_time, toc_time
+    from ptos_servo.core.params import PtosParams
+    from ptos_sim.double_integrator import DoubleIntegrator
+
+    def settle(variant: str, v_max: float, theta: float) -> float | None:
+        params = PtosParams(v_max=v_max, observer=variant)
+        plant = DoubleIntegrator(b=params.b, u_max=params.u_max)
+        plant.reset()
+        value = simulate_move(params, plant, theta, 1.2).settling_time
+        return None if math.isnan(value) else value
+
+    base = PtosParams()
+    other = "paper" if observer == "zoh" else "zoh"
+    rows = []
+    for m in TABLE2_TARGETS:
+        theta = m * math.pi
+        row: dict[str, float | None] = {
+            "target": theta,
+            "paper_ptos": PAPER_PTOS[m],
+            "paper_ptos_vm100": PAPER_PTOS_VM100[m],
+            "ptos": settle(observer, math.inf, theta),
+            "ptos_vm100": settle(observer, TABLE2_V_MAX, theta),
+            "toc": toc_time(theta, base.b, base.u_max),
+            "limit": band_entry_time(theta, base.b, base.u_max),
+            "limit_vm100": band_entry_time(theta, base.b, base.u_max, TABLE2_V_MAX),
+        }
+        row["ratio_ptos_limit"] = _ratio(row["ptos"], row["limit"])
+        row["ratio_ptos_vm100_limit"] = _ratio(row["ptos_vm100"], row["limit_vm100"])
+        if compare:
+            row["ptos_other_observer"] = settle(other, math.inf, theta)
+            row["ptos_vm100_other_observer"] = settle(other, TABLE2_V_MAX, theta)
+        rows.append(row)
+    return rows
+
+
+def _ratio(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None else a / b
+
+
+def run_table2(args: argparse.Namespace) -> int:
+    rows = table2_rows(args.observer, args.compare_observers)
+    if args.json:
+        for row in rows:
+            print(json.dumps({"observer": args.observer, **row}))
+        return 0
+    columns = [k for k in rows[0] if k != "target"]
+    other = "paper" if args.observer == "zoh" else "zoh"
+    print(f"Table 2: settling time [s] into +-2 % (observer {args.observer!r}"
+          + (f", *_other_observer: {other!r})" if args.compare_observers else ")"))
+    print(f"{'target':>8s} " + " ".join(f"{c:>{max(10, len(c))}s}" for c in columns))
+    for row in rows:
+        cells = []
+        for c in columns:
+            v = row[c]
+            cells.append(f"{'-' if v is None else f'{v:.4f}':>{max(10, len(c))}s}")
+        print(f"{row['target'] / math.pi:6.0f}pi " + " ".join(cells))
+    return 0
