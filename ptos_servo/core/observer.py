@@ -24,8 +24,11 @@ Under a known input and constant d it is exact after its transient (no bias).
 L = -[sqrt(2) omega_o, omega_o^2 / b]:  x_v' = M x_v + B2c sat(u) - M L y,  w_hat = x_v - L y,
 M = A22c + L A12c = [[-sqrt(2) omega_o, b], [-omega_o^2/b, 0]], B2c = [b, 0]. Discretised
 exactly (matrix exponential) with y and sat(u) held constant over each sample at their
-values at t_{k-1}; then F = e^{MT}, G = int_0^T e^{Ms} ds B2c, H = -L. Holding y constant
-while the true y moves leaves an estimation bias proportional to the acceleration.
+values at t_{k-1} (MATLAB's c2d 'zoh' of the observer); then F = e^{MT},
+G = int_0^T e^{Ms} ds B2c, H = -L. Holding y constant while the true y moves delays it by
+about T/2, which leaves a bias: to first order in T, at constant speed v,
+v_hat - v = (sqrt(2) omega_o T / 2) v (15.6 % at the paper's values) and
+d_hat - d = (omega_o^2 T / (2 b)) v; the settling of Table 2 is about 50 % slower with it.
 """
 
 from __future__ import annotations

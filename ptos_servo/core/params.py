@@ -68,7 +68,8 @@ class PtosParams:
                 raise ParameterError(f"{f.name} = {value!r} must be a number")
             object.__setattr__(self, f.name, float(value))
             if math.isnan(value) or (math.isinf(value) and f.name != "v_max"):
-                raise ParameterError(f"{f.name} = {value!r} must be finite")
+                allowed = "(0, inf]" if f.name == "v_max" else "finite"
+                raise ParameterError(f"{f.name} = {value!r} is outside the allowed range {allowed}")
         for name in ("b", "u_max", "zeta", "y_l", "T", "k_p"):
             value = getattr(self, name)
             _require(name, value, value > 0.0, "(0, inf)")
