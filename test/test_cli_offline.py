@@ -1,0 +1,59 @@
+"""`ptos offline table2|step` through the installed command."""
+
+import json
+import math
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PTOS = ROOT / ".venv" / "bin" / "ptos"
+KEYS = {"target", "paper_ptos", "paper_ptos_vm100", "ptos", "ptos_vm100", "toc", "limit", "limit_vm100"}
+
+
+def _ptos(*args, check=True):
+    if not PTOS.exists():
+        pytest.skip(f"{PTOS} missing: run `make setup`")
+    proc = subprocess.run([str(PTOS), *args], capture_output=True, text=True, timeout=120)
+    if check:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def test_table2_json():
+    lines = _ptos("offline", "table2", "--json", "--compare-observers").stdout.splitlines()
+    rows = [json.loads(line) for line in lines]
+    assert [round(r["target"] / math.pi) for r in rows] == [1, 2, 4, 8, 16]
+    for r in rows:
+        assert KEYS <= set(r)
+        assert r["ptos_other_observer"] > r["ptos"]
+    assert rows[0]["paper_ptos"] is None and rows[0]["paper_ptos_vm100"] is None
+    for r in rows[1:]:
+        assert abs(r["ptos"] - r["paper_ptos"]) <= 0.003
+        assert abs(r["ptos_vm100"] - r["paper_ptos_vm100"]) <= 0.003
+
+
+def test_table2_text():
+    out = _ptos("offline", "table2").stdout
+    assert "16pi" in out and "0.3250" in out and "limit_vm100" in out
+
+
+def test_step_json_with_options():
+    out = _ptos(
+        "offline", "step", "--target", "12.566", "--v-max", "100", "--disturbance", "0.2",
+        "--b-plant", "1120", "--zeta", "0.8", "--y-l", "1.2", "--alpha", "0.95",
+        "--omega-o", "110", "--observer", "zoh", "--duration", "0.8", "--json",
+    ).stdout
+    m = json.loads(out)
+    assert m["target"] == 12.566 and m["speed_excess_percent"] <= 2.0
+    assert 0.15 < m["settling_time"] < 0.2 and m["steady_state_error"] <= 1e-6
+
+
+def test_step_text_and_errors():
+    out = _ptos("offline", "step", "--target", "3.14159").stdout
+    assert "settling_time" in out and "overshoot_percent" in out
+    bad = _ptos("offline", "step", "--target", "3", "--alpha", "1.5", check=False)
+    assert bad.returncode == 2 and "alpha" in bad.stderr and "Traceback" not in bad.stderr
+    zero = _ptos("offline", "step", "--target", "0", check=False)
+    assert zero.returncode == 2 and "target" in zero.stderr
