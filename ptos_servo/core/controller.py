@@ -70,7 +70,11 @@ _IDLE, _PTOS, _SR, _HOLD, _FAULT = Mode.IDLE, Mode.PTOS, Mode.SPEED_REGULATION, 
 
 
 def ptos_velocity_profile(e: float, params: PtosParams) -> float:
-    """f_p(e) of (4) [rad/s] for a position error e [rad] (reference implementation)."""
+    """f_p(e) of (4) [rad/s] for a position error e [rad].
+
+    The reference form of the profile; :meth:`PtosController.step` inlines it with
+    precomputed floats for speed (the tests check the two agree).
+    """
     if abs(e) <= params.y_l:
         return params.k1 / params.k2 * e
     return math.copysign(math.sqrt(2.0 * params.b * params.alpha * params.u_max * abs(e)) - params.J_p, e)
@@ -80,7 +84,9 @@ class PtosController:
     """Robust PTOS with extended state observer and speed-regulation stage."""
 
     def __init__(self, params: PtosParams) -> None:
-        self._observer = ExtendedStateObserver(params)
+        #: The extended state observer (read its estimates; do not step or replace it).
+        self.observer = ExtendedStateObserver(params)
+        self._observer = self.observer
         self._load(params)
         self._u_prev = 0.0
         self._sigma = 0.0
@@ -107,16 +113,6 @@ class PtosController:
         """The parameters in use."""
         return self._params
 
-    @property
-    def mode(self) -> Mode:
-        """Mode of the last sample (IDLE before the first)."""
-        return self._mode
-
-    @property
-    def observer(self) -> ExtendedStateObserver:
-        """The extended state observer (read its estimates; do not step it directly)."""
-        return self._observer
-
     def set_params(self, params: PtosParams) -> None:
         """Swap parameters between two samples.
 
@@ -129,6 +125,11 @@ class PtosController:
         self._load(params)
         if not self._limited:
             self._sigma = 0.0
+
+    @property
+    def mode(self) -> Mode:
+        """Mode of the last sample (IDLE before the first)."""
+        return self._mode
 
     def reset(self, y0: float) -> None:
         """Start at rest at position y0 [rad]: estimates zeroed, set-point r = y0, u = 0."""
