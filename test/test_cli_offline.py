@@ -50,6 +50,17 @@ def test_step_json_with_options():
     assert 0.15 < m["settling_time"] < 0.2 and m["steady_state_error"] <= 1e-6
 
 
+def test_controller_b_error_leaves_the_plant_nominal():
+    # --b changes only the controller (Fig. 14): slower than nominal, settles, small overshoot
+    nominal = json.loads(_ptos("offline", "step", "--target", "3.14159", "--json").stdout)
+    low = json.loads(_ptos("offline", "step", "--target", "3.14159", "--b", "840", "--json").stdout)
+    matched = json.loads(_ptos("offline", "step", "--target", "3.14159", "--b", "840",
+                               "--b-plant", "840", "--json").stdout)
+    assert nominal["settling_time"] < low["settling_time"] <= 2 * nominal["settling_time"]
+    assert low["overshoot_percent"] <= 6.0
+    assert matched["settling_time"] != low["settling_time"]
+
+
 def test_step_text_and_errors():
     out = _ptos("offline", "step", "--target", "3.14159").stdout
     assert "settling_time" in out and "overshoot_percent" in out

@@ -43,7 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     step.add_argument("--y-l", type=float, default=None, help="linear-zone half width [rad]")
     step.add_argument("--alpha", type=float, default=None)
     step.add_argument("--omega-o", type=float, default=None, help="observer pole radius [rad/s]")
-    step.add_argument("--b", type=float, default=None, help="the controller's b [rad/(s^2 A)]")
+    step.add_argument("--b", type=float, default=None, help="the controller's b [rad/(s^2 A)] (plant: --b-plant)")
     step.add_argument("--observer", choices=("zoh", "paper"), default=None)
     step.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: automatic)")
     step.add_argument("--json", action="store_true")
@@ -54,14 +54,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def add_plant_arguments(parser: argparse.ArgumentParser) -> None:
     """Options describing the simulated plant of ``step``."""
     parser.add_argument("--disturbance", type=float, default=0.0, help="constant input disturbance d [A]")
-    parser.add_argument("--b-plant", type=float, default=None, help="the plant's b (default: the controller's)")
+    parser.add_argument(
+        "--b-plant", type=float, default=None,
+        help="the plant's b [rad/(s^2 A)] (default: the paper's 1120, whatever the controller's --b)",
+    )
 
 
 def build_plant(args: argparse.Namespace, params: Any) -> Any:
     """The plant of ``step``, at rest at 0, saturating at the controller's u_max."""
+    from ptos_servo.core.params import PtosParams
     from ptos_sim.double_integrator import DoubleIntegrator
 
-    b_plant = params.b if args.b_plant is None else args.b_plant
+    b_plant = PtosParams().b if args.b_plant is None else args.b_plant
     plant = DoubleIntegrator(b=b_plant, disturbance=args.disturbance, u_max=params.u_max)
     plant.reset()
     return plant
