@@ -173,10 +173,14 @@ def test_fault_outputs_zero_and_keeps_observer_fed():
 
 
 @pytest.mark.parametrize("b_ctrl", [840.0, 1400.0])
-@pytest.mark.parametrize("target", [PI, 4 * PI])
-def test_robust_to_b_error(b_ctrl, target):
-    _, nominal = _move(target)
-    _, m = _move(target, duration=1.5, b=b_ctrl)
+@pytest.mark.parametrize(
+    "target, d",
+    # no load; Fig. 14's load T_L = 0.1 N m (d = -0.1 / 0.712 A); Fig. 8's d = 0.2 A at pi
+    [(PI, 0.0), (4 * PI, 0.0), (PI, -0.1 / 0.712), (4 * PI, -0.1 / 0.712), (PI, 0.2)],
+)
+def test_robust_to_b_error(b_ctrl, target, d):
+    _, nominal = _move(target, d=d)
+    _, m = _move(target, duration=1.5, d=d, b=b_ctrl)
     assert not math.isnan(m.settling_time)
     assert m.overshoot_percent <= 6.0
     assert m.settling_time <= 2.0 * nominal.settling_time
