@@ -74,8 +74,8 @@ def build_plant(args: argparse.Namespace, params: Any) -> Any:
 def _params_from_args(args: argparse.Namespace) -> Any:
     from ptos_servo.core.params import PtosParams
 
-    names = {"zeta": "zeta", "y_l": "y_l", "alpha": "alpha", "omega_o": "omega_o", "b": "b", "observer": "observer"}
-    changes = {field: getattr(args, attr) for attr, field in names.items() if getattr(args, attr) is not None}
+    names = ("zeta", "y_l", "alpha", "omega_o", "b", "observer")  # PtosParams fields == option dests
+    changes = {name: getattr(args, name) for name in names if getattr(args, name) is not None}
     return PtosParams().replace(v_max=args.v_max, **changes)
 
 
