@@ -35,12 +35,20 @@ def _python_dir() -> str:
     return f"python{sys.version_info.major}.{sys.version_info.minor}"
 
 
-def workspace_environment(base: Path, environ: dict[str, str]) -> dict[str, str]:
+#: The package running from this source tree: its installed copy must not shadow the source.
+SOURCE_PACKAGE = "ptos_servo"
+
+
+def workspace_environment(
+    base: Path, environ: dict[str, str], *, shadowed: tuple[str, ...] = (SOURCE_PACKAGE,)
+) -> dict[str, str]:
     """Return ``environ`` extended with the paths of every package under ``base``.
 
     Mirrors what colcon's ``setup.bash`` exports: ``AMENT_PREFIX_PATH``,
     ``CMAKE_PREFIX_PATH``, ``PYTHONPATH`` (``lib/pythonX.Y/site-packages``) and
-    ``LD_LIBRARY_PATH`` (``lib``) of each package prefix.
+    ``LD_LIBRARY_PATH`` (``lib``) of each package prefix. The Python path of the packages
+    in ``shadowed`` is left out: ``ptos`` runs from the source tree (editable install), and
+    colcon's copy under ``install/`` would otherwise hide every edit until the next build.
     """
     env = dict(environ)
     prefixes = sorted(p for p in base.iterdir() if (p / "share").is_dir()) if base.is_dir() else []
@@ -51,7 +59,8 @@ def workspace_environment(base: Path, environ: dict[str, str]) -> dict[str, str]
 
     extend("AMENT_PREFIX_PATH", [str(p) for p in prefixes] + [sys.prefix])
     extend("CMAKE_PREFIX_PATH", [str(p) for p in prefixes])
-    extend("PYTHONPATH", [str(p / "lib" / _python_dir() / "site-packages") for p in prefixes])
+    extend("PYTHONPATH", [str(p / "lib" / _python_dir() / "site-packages")
+                          for p in prefixes if p.name not in shadowed])
     extend("LD_LIBRARY_PATH", [str(p / "lib") for p in prefixes])
     return env
 

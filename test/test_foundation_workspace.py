@@ -76,7 +76,14 @@ def test_workspace_environment_lists_every_prefix(tmp_path: Path) -> None:
     assert env["LD_LIBRARY_PATH"].split(os.pathsep) == [
         str(tmp_path / "ptos_msgs" / "lib"), str(tmp_path / "ptos_servo" / "lib"), "/opt/x/lib"]
     py = f"python{sys.version_info.major}.{sys.version_info.minor}"
-    assert env["PYTHONPATH"].split(os.pathsep)[0] == str(tmp_path / "ptos_msgs" / "lib" / py / "site-packages")
+    # ptos_servo itself runs from source: its installed copy stays off the Python path
+    assert env["PYTHONPATH"].split(os.pathsep) == [str(tmp_path / "ptos_msgs" / "lib" / py / "site-packages")]
+
+
+def test_ptos_runs_from_source() -> None:
+    import ptos_servo
+
+    assert Path(ptos_servo.__file__).resolve().parent == REPO_ROOT / "ptos_servo"
 
 
 def test_run_is_isolated() -> None:
