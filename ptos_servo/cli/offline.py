@@ -16,11 +16,12 @@ import json
 import math
 from typing import Any
 
-#: Targets of Table 2 [multiples of pi] and the paper's settling times [s] (None: not given).
-TABLE2_TARGETS: tuple[int, ...] = (1, 2, 4, 8, 16)
-PAPER_PTOS: dict[int, float | None] = {1: None, 2: 0.131, 4: 0.172, 8: 0.235, 16: 0.325}
-PAPER_PTOS_VM100: dict[int, float | None] = {1: None, 2: 0.131, 4: 0.181, 8: 0.296, 16: 0.535}
-TABLE2_V_MAX = 100.0
+from ptos_servo.core.paper import TABLE2_PTOS as PAPER_PTOS
+from ptos_servo.core.paper import TABLE2_PTOS_VM100 as PAPER_PTOS_VM100
+from ptos_servo.core.paper import TABLE2_V_MAX
+
+#: Targets of Table 2 [multiples of pi] (the paper gives no pi row; ours is shown).
+TABLE2_TARGETS: tuple[int, ...] = tuple(PAPER_PTOS)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
