@@ -184,16 +184,18 @@ def test_from_trace_uses_the_encoder_reading_and_the_true_speed() -> None:
 
 
 def test_offline_core_run_reproduces_table2() -> None:
-    """The offline core's 2π and 4π moves (v_m = ∞ and 100 rad/s) against Table 2, ±3 ms."""
-    simulate = pytest.importorskip("ptos_servo.core.simulate").simulate
+    """The offline core's moves (v_m = ∞ and 100 rad/s) against Table 2, ±3 ms."""
+    from ptos_servo.core.paper import TABLE2_PTOS, TABLE2_PTOS_VM100, TABLE2_V_MAX
     from ptos_servo.core.params import PtosParams
+    from ptos_servo.core.simulate import simulate
     from ptos_sim.double_integrator import DoubleIntegrator
 
-    cases = [(2 * math.pi, math.inf, 0.131), (4 * math.pi, math.inf, 0.172),
-             (4 * math.pi, 100.0, 0.181), (8 * math.pi, 100.0, 0.296)]
-    for target, v_max, paper in cases:
-        trace = simulate(PtosParams(v_max=v_max), DoubleIntegrator(), target, 0.8)
-        (move,) = analyze(RunData.from_trace(trace), v_max=v_max)
-        assert move.settling_time == pytest.approx(paper, abs=3e-3), (target, v_max)
-        assert move.overshoot <= 2.0 and 1.0 < move.ratio < 1.5
-        assert move.peak_speed <= v_max * 1.02
+    cases = [(2, math.inf, TABLE2_PTOS), (4, math.inf, TABLE2_PTOS),
+             (4, TABLE2_V_MAX, TABLE2_PTOS_VM100), (8, TABLE2_V_MAX, TABLE2_PTOS_VM100)]
+    for multiple, v_max, table in cases:
+        trace = simulate(PtosParams(v_max=v_max), DoubleIntegrator(), multiple * math.pi, 0.8)
+        for position in ("y_meas", "y"):
+            (move,) = analyze(RunData.from_trace(trace, position=position), v_max=v_max)
+            assert move.settling_time == pytest.approx(table[multiple], abs=3e-3), (multiple, v_max)
+            assert move.overshoot <= 2.0 and 1.0 < move.ratio < 1.5
+            assert move.peak_speed <= v_max * 1.02

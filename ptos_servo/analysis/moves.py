@@ -26,11 +26,13 @@ import numpy as np
 from ptos_servo.analysis.run_data import RunData
 from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.metrics import BAND, move_metrics, peak_speed, speed_excess_percent
+from ptos_servo.core.params import PtosParams
 from ptos_servo.errors import ParameterError
 
-#: Paper's rig (Section 5): i_q limit [A] and plant gain b = k_t / J [rad/(s^2 A)].
-PAPER_U_MAX = 1.5
-PAPER_B = 1120.0
+#: Paper's rig (Section 5, the controller's defaults): i_q limit [A], plant gain b = k_t / J
+#: [rad/(s^2 A)].
+PAPER_U_MAX = PtosParams().u_max
+PAPER_B = PtosParams().b
 #: Smallest set-point change that starts a move [rad] (about 1.6 encoder counts at 2500 lines x4).
 MIN_STEP = 1e-3
 #: Length of the end of a move's window over which the steady-state error is taken [s].

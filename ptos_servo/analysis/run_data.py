@@ -6,8 +6,8 @@ The controller's signals share one time base t [s] (the controller's samples): s
 motor state, when known, is on its own time base (:class:`MotorData`). NaN marks a signal a
 source did not record (e.g. d_hat of a bag holding only encoder and set-point topics).
 
-Sources: :meth:`RunData.from_trace` (the offline core's ``Trace``; y is the encoder reading
-y_meas, as a ControllerState's ``position``) and :meth:`RunData.from_bag` (a rosbag2 MCAP bag;
+Sources: :meth:`RunData.from_trace` (the offline core's ``Trace``; y is by default the
+encoder reading y_meas, as a ControllerState's ``position``) and :meth:`RunData.from_bag` (a rosbag2 MCAP bag;
 topics and field paths chosen by :class:`BagTopics`).
 """
 
@@ -108,11 +108,17 @@ class RunData:
         return self.t, self.v_hat
 
     @classmethod
-    def from_trace(cls, trace: Any, label: str = "") -> RunData:
-        """From the offline core's ``Trace`` (t, r, y_meas, v_hat, d_hat, u, mode; true v)."""
+    def from_trace(cls, trace: Any, label: str = "", position: str = "y_meas") -> RunData:
+        """From the offline core's ``Trace`` (t, r, v_hat, d_hat, u, mode; true speed v).
+
+        ``position``: ``"y_meas"`` (the encoder reading, as a bag's ControllerState holds) or
+        ``"y"`` (the true position, as ``ptos offline`` measures); equal without quantisation.
+        """
+        if position not in ("y_meas", "y"):
+            raise ParameterError(f"position = {position!r} is not one of 'y_meas', 'y'")
         motor = MotorData(t=trace.t, speed=trace.v)
-        return cls(t=trace.t, r=trace.r, y=trace.y_meas, v_hat=trace.v_hat, d_hat=trace.d_hat,
-                   u=trace.u, mode=trace.mode, motor=motor, label=label)
+        return cls(t=trace.t, r=trace.r, y=getattr(trace, position), v_hat=trace.v_hat,
+                   d_hat=trace.d_hat, u=trace.u, mode=trace.mode, motor=motor, label=label)
 
     @classmethod
     def from_bag(cls, path: str | Path, topics: BagTopics | None = None,
