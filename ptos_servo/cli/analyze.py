@@ -35,7 +35,7 @@ def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "analyze", help="metrics of the moves in recorded bags, and figures",
         description="Split each bag's run into moves at set-point changes; print per move the "
-                    "2 %% settling time, overshoot, steady-state error, peak speed, speed excess, "
+                    "2 % settling time, overshoot, steady-state error, peak speed, speed excess, "
                     "saturation share and the ratio to the physical limit. Exit status 0 also "
                     "when a bag holds no moves; 2 on an unreadable bag or bad option.")
     parser.add_argument("bags", nargs="+", metavar="BAG", help="bag directory or .mcap file")
@@ -88,12 +88,15 @@ def run(args: argparse.Namespace) -> int:
 
     from ptos_servo.analysis.moves import analyze
     from ptos_servo.analysis.run_data import BagTopics, RunData
+    from ptos_servo.cli.main import UserError
     from ptos_servo.errors import TopicNotFoundError
 
     topics = BagTopics(controller=_topic(args.topic_controller), motor=_topic(args.topic_motor),
                        encoder=_topic(args.topic_encoder), encoder_field=args.field_encoder,
                        setpoint=_topic(args.topic_setpoint), setpoint_field=args.field_setpoint)
     labels = list(args.label or [])
+    if len(labels) > len(args.bags):
+        raise UserError(f"{len(labels)} --label options for {len(args.bags)} bags")
     runs, rows, records = [], [], []
     for i, bag in enumerate(args.bags):
         label = labels[i] if i < len(labels) else None
@@ -110,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         if not moves:
             print(f"ptos analyze: {bag}: holds no moves (the set-point never changes)",
                   file=sys.stderr)
+            continue
         runs.append(run_data)
         for k, move in enumerate(moves, start=1):
             rows.append((bag, k, move))
