@@ -170,3 +170,15 @@ def test_analysis_imports_without_rclpy() -> None:
     result = subprocess.run([sys.executable, "-c", code], cwd=REPO_ROOT, capture_output=True,
                             text=True, timeout=120)
     assert result.returncode == 0, result.stderr
+
+
+def test_bag_whose_set_point_never_changes_holds_no_moves(tmp_path) -> None:
+    messages = [("/controller_state", "ptos_msgs/msg/ControllerState", k * T,
+                 controller_state(k * T, 1.0, 1.0, 0.0, 0.0, 0.0)) for k in range(50)]
+    bag = tmp_path / "held"
+    write_bag(bag, messages)
+    assert analyze(RunData.from_bag(bag)) == []
+    result = ptos("analyze", str(bag), "--plots", str(tmp_path / "plots"))
+    assert result.returncode == 0 and result.stdout == ""
+    assert "holds no moves (the set-point never changes)" in result.stderr
+    assert not (tmp_path / "plots").exists()
