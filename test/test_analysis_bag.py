@@ -149,6 +149,9 @@ def test_peer_bag_holds_no_moves() -> None:
     assert json.loads(result.stdout) == {"moves": []}
     (message,) = result.stderr.strip().splitlines()
     assert "holds no moves" in message and "controller_state" in message and "/topic" in message
+    with pytest.raises(BagError, match="must be numbers"):  # std_msgs/String as a position
+        RunData.from_bag(PEER_BAGS / "talker", BagTopics(controller=None, encoder="topic",
+                                                         encoder_field="data", setpoint="topic"))
 
 
 def test_bad_path_is_a_one_line_error(tmp_path) -> None:

@@ -143,7 +143,11 @@ def read_fields(
     types: dict[str, str] = {}
     for topic, type_name, log_time, message in _decoded(files, list(requests)):
         types[topic] = type_name
-        values = [float(field_value(message, f)) for f in requests[topic]]
+        try:
+            values = [float(field_value(message, f)) for f in requests[topic]]
+        except (TypeError, ValueError) as exc:
+            raise BagError(f"{topic} ({type_name}): fields {list(requests[topic])} must be "
+                           f"numbers ({exc})") from exc
         rows[topic].append((_stamp_ns(message, log_time), values))
     result = {}
     for topic, samples in rows.items():
