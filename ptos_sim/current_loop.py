@@ -17,9 +17,9 @@ are K_i = k_i/T_s = 3810 V/(A·s) (PI zero at 200 rad/s, below the electrical po
 R_s/L ≈ 527 1/s) and K_d = k_d·T_s = 0.9 mV·s/A (a small lead next to L = 11 mH): exactly
 the magnitudes of a tuned current loop. The d loop (43.301, 0.1443, 0) reads the same way.
 
-Anti-windup (``anti_windup=True``): conditional integration. When the inverter limits
-the vector, an axis whose error has the sign of its unsaturated command does not
-integrate that sample (S_k = S_{k−1}), so the integral cannot wind up while the voltage
+Anti-windup (``anti_windup=True``): conditional integration. When the inverter cuts an
+axis's voltage (d priority, see :mod:`ptos_sim.inverter`), that axis does not integrate a
+sample whose error has the sign of its unsaturated command (S_k = S_{k−1}), so the integral cannot wind up while the voltage
 is exhausted (e.g. at high speed, where the back-EMF ψ·ω approaches V_dc/√3).
 
 Optional decoupling (``decoupling=True``, off by default as in the paper): the
@@ -132,12 +132,11 @@ def run_ticks(
         if decouple:
             v_q = v_q + dec * w * (p_ld * i_d + p_psi)
             v_d = v_d - dec * w * p_lq * i_q
-        u_d, u_q, sat = limit_voltage(v_d, v_q, u_max)
-        # conditional integration: keep S_{k-1} on an axis pushing further into the limit
-        if anti_windup and any_true(sat):
-            hold = sat * aw
-            s_q = s_q1 - hold * (e_q * v_q > 0) * e_q
-            s_d = s_d1 - hold * (e_d * v_d > 0) * e_d
+        u_d, u_q, sat_d, sat_q = limit_voltage(v_d, v_q, u_max)
+        # conditional integration: keep S_{k-1} on an axis pushing further into its limit
+        if anti_windup and (any_true(sat_q) or any_true(sat_d)):
+            s_q = s_q1 - aw * sat_q * (e_q * v_q > 0) * e_q
+            s_d = s_d1 - aw * sat_d * (e_d * v_d > 0) * e_d
         else:
             s_q, s_d = s_q1, s_d1
         e_q1, e_d1 = e_q, e_d

@@ -63,6 +63,11 @@ class MotorCoefficients(NamedTuple):
             p_psi_over_lq=p * m.psi / m.L_q,
         )
 
+    def with_speed_held(self) -> "MotorCoefficients":
+        """The same motor with its speed held constant by an ideal dynamometer (infinite
+        inertia): ω̇_r = 0, so θ_r advances at the initial speed; speed 0 is a locked rotor."""
+        return self._replace(b=0.0 * self.b, kb_over_j=0.0 * self.kb_over_j, inv_j=0.0 * self.inv_j)
+
 
 class StepCoefficients(NamedTuple):
     """:class:`MotorCoefficients` pre-multiplied by half the step g = h/2, so that each

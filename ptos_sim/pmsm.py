@@ -16,11 +16,12 @@ by at most T_c·T_s/J (≈ 4 mrad/s for T_c = 0.05 N·m) instead of sticking.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Callable
 
 from ptos_servo.errors import ParameterError
 from ptos_sim.current_loop import DriveState, LoopCoefficients, run_ticks
 from ptos_sim.encoder import Encoder
+from ptos_sim.inverter import any_true
 from ptos_sim.load import LoadFunction, as_load
 from ptos_sim.motor import MotorCoefficients
 from ptos_sim.params import PmsmConfig, check_range
@@ -34,6 +35,8 @@ class PmsmPlant:
     ``load`` overrides ``config.load_torque``: a torque [N·m] or a function (t, ω_r) -> T_L
     (see :mod:`ptos_sim.load`). ``substeps`` > 1 integrates the motor with a finer step
     than the current loop's period (for accuracy checks; 1 is accurate, see motor.py).
+    ``speed_held`` drives the rotor at its reset speed by an ideal dynamometer (a locked
+    rotor at speed 0): the electrical side and the current loops run, ω̇_r = 0.
     """
 
     def __init__(
@@ -41,6 +44,7 @@ class PmsmPlant:
         config: PmsmConfig | None = None,
         load: float | LoadFunction | None = None,
         substeps: int = 1,
+        speed_held: bool = False,
     ) -> None:
         self.config = config or PmsmConfig()
         if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
@@ -51,22 +55,16 @@ class PmsmPlant:
         self.encoder = Encoder(self.config.encoder)
         self._motor = MotorCoefficients.of(motor)
         self._loop = LoopCoefficients.of(self.config.current_loop, motor)
+        self._k_t, self._k_b, self._psi = motor.k_t, motor.k_b, motor.psi
+        self._pole_pairs = motor.pole_pairs
         self._h = self.config.current_loop.period
-        self._torque = self._external_torque_function()
+        self.speed_held = bool(speed_held)
+        if self.speed_held:
+            self._motor = self._motor.with_speed_held()
+        self._torque = external_torque(self.load, motor.coulomb, _sign)
         self._x = DriveState()
         self._ticks = 0
         self._requested = 0.0
-
-    def _external_torque_function(self) -> LoadFunction:
-        """T_ext(t, ω_r) = T_L(t, ω_r) + T_c sign(ω_r) [N·m]: the load alone without friction."""
-        load, t_c = self.load, self.config.motor.coulomb
-        if t_c == 0.0:
-            return load
-
-        def with_friction(t: float, omega_r: Any) -> Any:
-            return load(t, omega_r) + t_c * ((omega_r > 0) - (omega_r < 0))
-
-        return with_friction
 
     # --- the Plant protocol -------------------------------------------------------------
 
@@ -86,11 +84,15 @@ class PmsmPlant:
         return self._x.omega_r
 
     @property
-    def disturbance(self) -> float:
+    def disturbance(self) -> Any:
         """d = −(k_b ω_r + T_L + T_f)/k_t [A] at the present time and speed."""
-        m = self.config.motor
         w = self._x.omega_r
-        return -(m.k_b * w + self._torque(self.time, w)) / m.k_t
+        return -(self._k_b * w + self._torque(self.time, w)) / self._k_t
+
+    @property
+    def torque(self) -> Any:
+        """Electromagnetic torque T_e = 1.5 p ψ i_q = k_t i_q [N·m] (amplitude-invariant dq)."""
+        return 1.5 * self._pole_pairs * self._psi * self._x.i_q
 
     def reset(self, position: float = 0.0, speed: float = 0.0) -> None:
         """Rotor at ``position`` [rad] and ``speed`` [rad/s], currents and PID memories zero."""
@@ -105,6 +107,10 @@ class PmsmPlant:
         """Hold i_q* = ``iq_ref`` [A] for ``duration`` [s]: run the current-loop ticks that
         start in that interval (durations that are not whole ticks carry over)."""
         check_range("iq_ref", iq_ref)
+        self._advance(float(iq_ref), duration)
+
+    def _advance(self, iq_ref: Any, duration: float) -> None:
+        """Run the ticks due after ``duration`` more seconds with a validated reference."""
         check_range("duration", duration, 0.0)
         self._requested += duration
         n = round(self._requested / self._h) - self._ticks
@@ -112,7 +118,7 @@ class PmsmPlant:
             return
         run_ticks(
             self._x,
-            float(iq_ref),
+            iq_ref,
             n,
             self.time,
             self._h,
@@ -127,10 +133,9 @@ class PmsmPlant:
         """The encoder's reading of θ_r [rad] (quantised, plus noise if configured)."""
         return self.encoder.measure(self._x.theta)
 
-    def state(self) -> dict[str, float]:
+    def state(self) -> dict[str, Any]:
         """Snapshot for the MotorState message (SI units)."""
-        x, m = self._x, self.config.motor
-        load = self.load(self.time, x.omega_r)
+        x = self._x
         return {
             "angle": x.theta,
             "speed": x.omega_r,
@@ -138,7 +143,22 @@ class PmsmPlant:
             "id": x.i_d,
             "uq": x.u_q,
             "ud": x.u_d,
-            "electrical_angle": (m.pole_pairs * x.theta) % TWO_PI,
-            "load_torque": float(load),
+            "electrical_angle": (self._pole_pairs * x.theta) % TWO_PI,
+            "load_torque": self.load(self.time, x.omega_r),
             "disturbance": self.disturbance,
         }
+
+
+def _sign(x: float) -> int:
+    return (x > 0) - (x < 0)
+
+
+def external_torque(load: LoadFunction, t_c: Any, sign: Callable[[Any], Any]) -> LoadFunction:
+    """T_ext(t, ω_r) = T_L(t, ω_r) + T_c sign(ω_r) [N·m]; the load itself when T_c = 0."""
+    if not any_true(t_c):
+        return load
+
+    def with_friction(t: float, omega_r: Any) -> Any:
+        return load(t, omega_r) + t_c * sign(omega_r)
+
+    return with_friction
