@@ -1,9 +1,10 @@
-"""``ptos offline``: the controller on the simulated double integrator, no ROS.
+"""``ptos offline``: the controller on a simulated plant (double integrator or PMSM), no ROS.
 
 * ``ptos offline table2 [--json] [--observer zoh|paper] [--compare-observers]``: the paper's
   Table 2 (settling times into the +-2 % band) beside ours, the TOC formula and the physical
   +-2 % limit.
-* ``ptos offline step --target R [...]``: one move from rest at 0, its metrics.
+* ``ptos offline step --target R [--plant pmsm] [--load-torque T_L] [...]``: one move from
+  rest at 0 on the double integrator (default) or the PMSM with its current loops, its metrics.
 
 The plant of ``step`` is built by :func:`build_plant` from the options that
 :func:`add_plant_arguments` adds; other plants extend those two functions.
@@ -24,7 +25,7 @@ TABLE2_V_MAX = 100.0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("offline", help="simulate the controller on the double integrator")
+    parser = subparsers.add_parser("offline", help="simulate the controller on a plant, no ROS")
     sub = parser.add_subparsers(title="offline commands", metavar="WHAT", required=True)
 
     table = sub.add_parser("table2", help="reproduce the paper's Table 2 (settling times)")
@@ -53,20 +54,45 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def add_plant_arguments(parser: argparse.ArgumentParser) -> None:
     """Options describing the simulated plant of ``step``."""
+    parser.add_argument(
+        "--plant", choices=("double-integrator", "pmsm"), default="double-integrator",
+        help="the paper's double integrator (1) or the PMSM (22) with its 20 kHz current loops",
+    )
     parser.add_argument("--disturbance", type=float, default=0.0, help="constant input disturbance d [A]")
+    parser.add_argument(
+        "--load-torque", type=float, default=0.0,
+        help="constant load torque T_L [N m]; on the double integrator d = -T_L / k_t",
+    )
     parser.add_argument(
         "--b-plant", type=float, default=None,
         help="the plant's b [rad/(s^2 A)] (default: the paper's 1120, whatever the controller's --b)",
     )
+    parser.add_argument(
+        "--pmsm-config", default=None,
+        help="ROS parameter file with a 'simulator' section for --plant pmsm (default: the rig)",
+    )
 
 
 def build_plant(args: argparse.Namespace, params: Any) -> Any:
-    """The plant of ``step``, at rest at 0, saturating at the controller's u_max."""
+    """The plant of ``step``, at rest at 0. The double integrator saturates at the
+    controller's u_max; on the PMSM, a --disturbance d [A] adds the load torque -d k_t."""
+    from dataclasses import replace
+
     from ptos_servo.core.params import PtosParams
     from ptos_sim.double_integrator import DoubleIntegrator
+    from ptos_sim.params import PmsmConfig
+    from ptos_sim.pmsm import PmsmPlant
 
     b_plant = PtosParams().b if args.b_plant is None else args.b_plant
-    plant = DoubleIntegrator(b=b_plant, disturbance=args.disturbance, u_max=params.u_max)
+    config = PmsmConfig() if args.pmsm_config is None else PmsmConfig.from_yaml(args.pmsm_config)
+    if args.plant == "pmsm":
+        if args.b_plant is not None:
+            config = replace(config, motor=replace(config.motor, b=b_plant))
+        load = config.load_torque + args.load_torque - args.disturbance * config.motor.k_t
+        plant: Any = PmsmPlant(config, load=load)
+    else:
+        d = args.disturbance - args.load_torque / config.motor.k_t
+        plant = DoubleIntegrator(b=b_plant, disturbance=d, u_max=params.u_max)
     plant.reset()
     return plant
 
