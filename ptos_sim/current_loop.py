@@ -118,7 +118,8 @@ def run_ticks(
     s_d, s_q, e_d1, e_q1 = x.s_d, x.s_q, x.e_d, x.e_q
     u_d, u_q, t_ext = x.u_d, x.u_q, x.t_ext
     kp_q, ki_q, kd_q, kp_d, ki_d, kd_d, u_max, aw, dec, p_ld, p_lq, p_psi = loop
-    step = for_step(motor, h / substeps)
+    h_sub = h / substeps
+    step = for_step(motor, h_sub)
     decouple, anti_windup = any_true(dec), any_true(aw)
     for k in range(n):
         t_ext = torque(t0 + k * h, w)
@@ -141,7 +142,7 @@ def run_ticks(
             s_q, s_d = s_q1, s_d1
         e_q1, e_d1 = e_q, e_d
         for _ in range(substeps):
-            theta, w, i_d, i_q = motor_step(theta, w, i_d, i_q, u_d, u_q, t_ext, step)
+            theta, w, i_d, i_q = motor_step(theta, w, i_d, i_q, u_d, u_q, t_ext, step, h_sub)
     x.theta, x.omega_r, x.i_d, x.i_q = theta, w, i_d, i_q
     x.s_d, x.s_q, x.e_d, x.e_q = s_d, s_q, e_d1, e_q1
     x.u_d, x.u_q, x.t_ext = u_d, u_q, t_ext

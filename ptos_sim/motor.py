@@ -69,28 +69,11 @@ class MotorCoefficients(NamedTuple):
         return self._replace(b=0.0 * self.b, kb_over_j=0.0 * self.kb_over_j, inv_j=0.0 * self.inv_j)
 
 
-class StepCoefficients(NamedTuple):
-    """:class:`MotorCoefficients` pre-multiplied by half the step g = h/2, so that each
-    RK4 stage costs the fewest operations (:meth:`MotorCoefficients.for_step`)."""
-
-    b: Any
-    kb_over_j: Any
-    inv_j: Any
-    r_over_lq: Any
-    r_over_ld: Any
-    inv_lq: Any
-    inv_ld: Any
-    p_ld_over_lq: Any
-    p_lq_over_ld: Any
-    p_psi_over_lq: Any
-    #: the step h [s]
-    h: float
-
-
-def for_step(c: MotorCoefficients, h: float) -> StepCoefficients:
-    """The coefficients of (22) scaled by h/2 for :func:`motor_step` with step ``h`` [s]."""
+def for_step(c: MotorCoefficients, h: float) -> MotorCoefficients:
+    """The coefficients of (22) pre-multiplied by half the step, g = h/2 [s], so that each
+    RK4 stage of :func:`motor_step` with step ``h`` costs the fewest operations."""
     g = 0.5 * h
-    return StepCoefficients(*(g * v for v in c), h=h)
+    return MotorCoefficients(*(g * v for v in c))
 
 
 def motor_step(
@@ -101,9 +84,11 @@ def motor_step(
     u_d: Any,
     u_q: Any,
     t_ext: Any,
-    s: StepCoefficients,
+    s: MotorCoefficients,
+    h: float,
 ) -> tuple[Any, Any, Any, Any]:
-    """One RK4 step of (22) of length ``s.h`` [s] with u_d, u_q [V] and T_ext [N·m] held.
+    """One RK4 step of (22) of length ``h`` [s] with u_d, u_q [V] and T_ext [N·m] held;
+    ``s`` = :func:`for_step` (coefficients, h).
 
     Returns the new (θ_r [rad], ω_r [rad/s], i_d [A], i_q [A]). Each stage k̃ = (h/2)·f(x)
     is evaluated with the pre-scaled coefficients ``s``; then the RK4 update
@@ -137,7 +122,7 @@ def motor_step(
     k4w = b * q4 - kbj * w4 - aw
     k4q = aq - rq * q4 - w4 * (cq * d4 + ce)
     k4d = ad - rd * d4 + cd * w4 * q4
-    theta_new = theta + s.h / 6.0 * (omega_r + 2.0 * (w2 + w3) + w4)
+    theta_new = theta + h / 6.0 * (omega_r + 2.0 * (w2 + w3) + w4)
     omega_new = omega_r + (k1w + 2.0 * (k2w + k3w) + k4w) / 3.0
     i_q_new = i_q + (k1q + 2.0 * (k2q + k3q) + k4q) / 3.0
     i_d_new = i_d + (k1d + 2.0 * (k2d + k3d) + k4d) / 3.0

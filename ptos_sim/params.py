@@ -34,11 +34,13 @@ def check_range(
     high: float = math.inf,
     *,
     low_open: bool = False,
+    integer: bool = False,
 ) -> None:
     """Raise :class:`ParameterError` unless ``value`` is finite and in [low, high]
-    (or (low, high] when ``low_open``)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f"{name} = {value!r}: must be a number")
+    (or (low, high] when ``low_open``), and an int when ``integer``."""
+    kinds = int if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, kinds):
+        raise ParameterError(f"{name} = {value!r}: must be {'an integer' if integer else 'a number'}")
     too_low = value <= low if low_open else value < low
     if not math.isfinite(value) or too_low or value > high:
         bracket = "(" if low_open else "["
@@ -72,9 +74,7 @@ class MotorParams:
     v_dc: float = 311.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.pole_pairs, bool) or not isinstance(self.pole_pairs, int):
-            raise ParameterError(f"pole_pairs = {self.pole_pairs!r}: must be an integer >= 1")
-        check_range("pole_pairs", self.pole_pairs, 1, 100)
+        check_range("pole_pairs", self.pole_pairs, 1, 100, integer=True)
         check_range("k_t", self.k_t, 0.0, 100.0, low_open=True)
         check_range("b", self.b, 0.0, 1e7, low_open=True)
         check_range("R_s", self.R_s, 0.0, 1e3, low_open=True)
@@ -145,12 +145,9 @@ class EncoderParams:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if isinstance(self.counts_per_rev, bool) or not isinstance(self.counts_per_rev, int):
-            raise ParameterError(f"counts_per_rev = {self.counts_per_rev!r}: must be an integer")
-        check_range("counts_per_rev", self.counts_per_rev, 1, 2**31)
+        check_range("counts_per_rev", self.counts_per_rev, 1, 2**31, integer=True)
         check_range("noise_std", self.noise_std, 0.0, 1.0)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise ParameterError(f"seed = {self.seed!r}: must be an integer")
+        check_range("seed", self.seed, 0, 2**63, integer=True)
 
     @property
     def resolution(self) -> float:

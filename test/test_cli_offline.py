@@ -1,4 +1,4 @@
-"""`ptos offline table2|step` through the installed command."""
+"""`ptos offline table2|step` (double integrator and PMSM plants) through the installed command."""
 
 import json
 import math
@@ -68,3 +68,30 @@ def test_step_text_and_errors():
     assert bad.returncode == 2 and "alpha" in bad.stderr and "Traceback" not in bad.stderr
     zero = _ptos("offline", "step", "--target", "0", check=False)
     assert zero.returncode == 2 and "target" in zero.stderr
+
+
+# --- the PMSM plant (issue 4): --plant pmsm, --load-torque, --pmsm-config ---
+
+
+def test_step_on_pmsm_with_load_prints_json_metrics() -> None:
+    target = str(2 * math.pi)
+    pmsm = json.loads(_ptos("offline", "step", "--target", target, "--plant", "pmsm",
+                            "--load-torque", "0.24", "--json").stdout)
+    assert pmsm["settling_time"] == pytest.approx(0.142, abs=0.01)
+    assert pmsm["overshoot_percent"] <= 2.0
+    assert pmsm["steady_state_error"] <= 2 * 2 * math.pi / 10000
+    # the same load on the double integrator is d = -T_L/k_t: close, not identical
+    di = json.loads(_ptos("offline", "step", "--target", target, "--load-torque", "0.24",
+                          "--json").stdout)
+    assert di["settling_time"] == pytest.approx(pmsm["settling_time"], abs=0.01)
+    assert di["settling_time"] != pmsm["settling_time"]
+
+
+def test_step_on_pmsm_text_and_config_errors(tmp_path: Path) -> None:
+    out = _ptos("offline", "step", "--target", "3.14159", "--plant", "pmsm").stdout
+    assert "settling_time" in out and "overshoot_percent" in out
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("simulator:\n  ros__parameters:\n    motor: {R_s: -1.0}\n")
+    proc = _ptos("offline", "step", "--target", "3", "--plant", "pmsm", "--pmsm-config",
+                 str(bad), check=False)
+    assert proc.returncode == 2 and "R_s" in proc.stderr and "Traceback" not in proc.stderr

@@ -38,7 +38,7 @@ def test_q_loop_step_with_table1_gains_is_stable_and_settles(capsys: pytest.Capt
     m = step_metrics(t, iq, 1.0)
     with capsys.disabled():
         print(f"\nq loop step (Table 1): rise {m['rise'] * 1e3:.2f} ms, "
-              f"overshoot {m['overshoot'] * 100:.2f} %, settling (2 %) {m['settle'] * 1e3:.2f} ms")
+              f"overshoot {max(0.0, m['overshoot']) * 100:.2f} %, settling (2 %) {m['settle'] * 1e3:.2f} ms")
     assert 2e-3 < m["rise"] < 5e-3
     assert m["overshoot"] < 0.01
     assert 8e-3 < m["settle"] < 20e-3

@@ -44,7 +44,7 @@ def test_rk4_step_matches_dop853_on_held_voltages(motor: MotorParams) -> None:
     for _ in range(20):
         u_d, u_q, t_load = rng.uniform(-40, 40), rng.uniform(20, 150), rng.uniform(0, 0.6)
         for _ in range(20):  # hold each input for 1 ms
-            x = motor_step(*x, u_d, u_q, t_load, step)
+            x = motor_step(*x, u_d, u_q, t_load, step, H)
         sol = solve_ivp(pmsm_22(motor, u_d, u_q, t_load), (0.0, 20 * H), ref,
                         method="DOP853", rtol=1e-12, atol=1e-12)
         ref = sol.y[:, -1]
