@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 
 from ptos_servo.core.metrics import move_metrics
+from ptos_servo.core.paper import FIG9_SETTLING, RATED_TORQUE, target_of
 from ptos_servo.core.params import PtosParams
 from ptos_servo.core.simulate import Trace, simulate
+from ptos_sim.params import MotorParams
 from ptos_sim.pmsm import PmsmPlant
 
 COUNT = 2 * math.pi / 10000  # one encoder count [rad]
@@ -27,8 +29,9 @@ def move(target: float, duration: float, load: float = 0.0, v_max: float = math.
     return simulate(PtosParams(v_max=v_max), plant, target, duration)
 
 
-@pytest.mark.parametrize("target, paper", [(PI, 0.106), (2 * PI, 0.128), (4 * PI, 0.172)])
-def test_fig9_settling_times_and_overshoot_without_load(target: float, paper: float) -> None:
+@pytest.mark.parametrize("multiple", sorted(FIG9_SETTLING))
+def test_fig9_settling_times_and_overshoot_without_load(multiple: int) -> None:
+    target, paper = target_of(multiple), FIG9_SETTLING[multiple]
     trace = move(target, 0.5)
     m = move_metrics(trace.t, trace.y, target, y0=0.0)
     assert m.settling_time == pytest.approx(paper, rel=0.10)
@@ -44,7 +47,8 @@ def test_negative_move_mirrors_the_positive_one() -> None:
 
 @pytest.mark.parametrize(
     "target, load",
-    [(2 * PI, 0.1), (2 * PI, 0.24), (2 * PI, 0.64), (4 * PI, 0.1), (4 * PI, 0.24), (PI, 0.1)],
+    [(2 * PI, 0.1), (2 * PI, 0.24), (2 * PI, RATED_TORQUE), (4 * PI, 0.1), (4 * PI, 0.24),
+     (PI, 0.1)],
 )
 def test_load_torque_steady_state_error_within_one_count(target: float, load: float) -> None:
     """Figs. 10–13: T_L up to the rated 0.64 N·m (d = −0.9 A). The encoder reading settles
@@ -56,7 +60,7 @@ def test_load_torque_steady_state_error_within_one_count(target: float, load: fl
     assert np.max(np.abs(trace.y[tail] - target)) < 2 * COUNT
     m = move_metrics(trace.t, trace.y, target, y0=0.0)
     assert m.overshoot_percent <= 2.0
-    assert trace.d[-1] == pytest.approx(-load / 0.712, rel=1e-9)
+    assert trace.d[-1] == pytest.approx(-load / MotorParams().k_t, rel=1e-9)
     assert trace.d_hat[-1] == pytest.approx(trace.d[-1], rel=0.01)
 
 
