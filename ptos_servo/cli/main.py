@@ -17,7 +17,7 @@ from ptos_servo.errors import PtosError
 from ptos_servo.workspace import ensure_environment
 
 #: Subcommand modules, in the order ``ptos --help`` lists them.
-SUBCOMMANDS: tuple[str, ...] = ("offline", "analyze")
+SUBCOMMANDS: tuple[str, ...] = ("offline", "analyze", "demo")
 
 
 class UserError(Exception):

@@ -13,11 +13,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Mapping
 
+from ptos_servo.analysis.figures import pi_label
 from ptos_servo.core import paper
-
-#: Time at rest before the first move [s]: every node is up and recording by then.
-LEAD_IN = 0.1
-
 
 @dataclass(frozen=True)
 class Scenario:
@@ -27,7 +24,8 @@ class Scenario:
         name: file-safe identifier, unique within the campaign (bag and figure names).
         label: legend text, e.g. ``"4π, v_m=100"``.
         plant: ``"double_integrator"`` (the paper's simulation plant (1)) or ``"pmsm"`` (22).
-        targets: set-points [rad] after the lead-in, each held for ``hold`` [s].
+        targets: set-points [rad], each held for ``hold`` [s], after a first hold at rest
+            (0 rad, as long), so every node is up and recording before the first move.
         hold: time each set-point is held [s].
         controller: overrides of the controller node's parameters (e.g. ``v_max``, ``b``).
         simulator: overrides of the simulator node's parameters (e.g. ``load_torque``).
@@ -51,7 +49,7 @@ class Scenario:
     @property
     def duration(self) -> float:
         """Simulated length of the run [s]."""
-        return LEAD_IN + self.hold * len(self.targets)
+        return self.hold * len(self.setpoint_sequence)
 
 
 @dataclass(frozen=True)
@@ -63,12 +61,6 @@ class Campaign:
     scenarios: tuple[Scenario, ...]
     #: What the paper's numbers are (shown in the report).
     reference: str
-
-
-def pi_label(theta: float) -> str:
-    """``2π`` for 2 pi [rad]."""
-    m = theta / math.pi
-    return "π" if abs(m - 1) < 1e-9 else f"{m:g}π"
 
 
 def _vm_label(v_max: float) -> str:

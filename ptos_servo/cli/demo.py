@@ -1,0 +1,73 @@
+"""``ptos demo``: the paper's campaign over ROS, with figures, a report and a summary.
+
+    ptos demo                          every campaign, lockstep (deterministic)
+    ptos demo --only table2 fig9       a subset
+    ptos demo --realtime               the nodes on the wall clock instead of lockstep
+    ptos demo --out runs/mydemo        where to write (default: runs/demo-<date-time>)
+
+Each run starts simulator, controller, set-point driver and recorder as separate nodes
+(``ptos run --record``). Per campaign it writes ``<out>/<campaign>/``: ``bags/`` (one MCAP
+bag per run), the figures, ``report.md`` (paper beside this run, the physical limit and the
+ratio; what was assumed) and ``summary.json``; ``<out>/report.md`` collects them. Prints the
+main table at the end; exit status 1 if a reproduction check against the paper fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+CAMPAIGN_NAMES = ("table2", "fig9", "fig10", "fig11_12", "fig14")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("demo", help="run the paper's campaign over ROS and report",
+                                   description=__doc__,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--only", nargs="+", choices=CAMPAIGN_NAMES, metavar="CAMPAIGN",
+                        help=f"campaigns to run (default: all of {', '.join(CAMPAIGN_NAMES)})")
+    parser.add_argument("--realtime", action="store_true", help="run the nodes in real time, not lockstep")
+    parser.add_argument("--out", type=Path, help="output folder (default: runs/demo-<date-time>)")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ptos_servo.demo.campaigns import all_campaigns
+    from ptos_servo.demo.checks import check
+    from ptos_servo.demo.document import write_campaign, write_index
+    from ptos_servo.demo.report import analyse
+    from ptos_servo.demo.runner import run_scenario
+
+    campaigns = [c for name, c in all_campaigns().items() if not args.only or name in args.only]
+    out = args.out or Path("runs") / time.strftime("demo-%Y%m%d-%H%M%S")
+    if out.exists() and any(out.iterdir()):
+        from ptos_servo.cli.main import UserError
+
+        raise UserError(f"{out} exists and is not empty: choose another --out")
+    mode = "realtime" if args.realtime else "lockstep"
+    total = sum(len(c.scenarios) for c in campaigns)
+    print(f"ptos demo: {total} runs in {len(campaigns)} campaign(s), {mode}, into {out}", flush=True)
+    started, done, all_checks, summaries = time.monotonic(), 0, [], {}
+    for campaign in campaigns:
+        results = []
+        for scenario in campaign.scenarios:
+            done += 1
+            print(f"[{done:2d}/{total}] {campaign.name:<8} {scenario.label:<22} ", end="", flush=True)
+            ran = run_scenario(scenario, out / campaign.name, mode=mode)
+            result = analyse(scenario, ran.bag, ran.wall_time)
+            first = result.first
+            settled = "no move" if first is None else f"settled {first.settling_time:.4f} s"
+            paper = "" if scenario.paper is None else f" (paper {scenario.paper:.3f})"
+            print(f"{settled}{paper}  [{ran.wall_time:.1f} s]", flush=True)
+            results.append(result)
+        checks = check(campaign.name, results)
+        all_checks += checks
+        summaries[campaign.name] = write_campaign(campaign, results, checks, out / campaign.name, mode)
+    write_index(out, summaries, all_checks, mode, time.monotonic() - started)
+    print()
+    print((out / "report.md").read_text(encoding="utf-8").split("\n## ", 2)[1].split("\n", 1)[1])
+    for item in all_checks:
+        print(item.line())
+    print(f"\nreport: {out / 'report.md'}   summary: {out}/<campaign>/summary.json")
+    return 0 if all(c.passed for c in all_checks) else 1

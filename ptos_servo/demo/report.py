@@ -1,0 +1,106 @@
+"""Turn a campaign's bags into figures, ``report.md`` rows and ``summary.json`` entries.
+
+Every number comes from analysing the recorded bag (:mod:`ptos_servo.analysis`), exactly as
+``ptos analyze`` would; the physical limit is the core's (±2 % band, |u| ≤ u_max, and
+|v| ≤ v_max where the run has a speed limit).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+from ptos_servo.analysis.moves import Move, analyze
+from ptos_servo.analysis.run_data import RunData
+from ptos_servo.core.params import PtosParams
+from ptos_servo.demo.campaigns import Campaign, Scenario
+
+#: Plant values of the limit (the motor is the paper's whatever the controller believes).
+PLANT = PtosParams()
+
+
+@dataclass(frozen=True)
+class ScenarioResult:
+    """A scenario's analysed run: its moves (the first is the move of the paper's number)."""
+
+    scenario: Scenario
+    bag: Path
+    run: RunData
+    moves: tuple[Move, ...]
+    wall_time: float
+
+    @property
+    def first(self) -> Move | None:
+        return self.moves[0] if self.moves else None
+
+    @property
+    def deviation(self) -> float | None:
+        """Our first move's settling time minus the paper's [s], where both exist."""
+        move = self.first
+        if move is None or self.scenario.paper is None or not math.isfinite(move.settling_time):
+            return None
+        return move.settling_time - self.scenario.paper
+
+
+def analyse(scenario: Scenario, bag: Path, wall_time: float) -> ScenarioResult:
+    """Read ``bag`` and measure its moves with the scenario's speed limit."""
+    run = RunData.from_bag(bag, label=scenario.label)
+    v_max = float(scenario.controller.get("v_max", math.inf))
+    moves = analyze(run, u_max=PLANT.u_max, b=PLANT.b, v_max=v_max)
+    return ScenarioResult(scenario, bag, run, tuple(moves), wall_time)
+
+
+def write_campaign_figures(campaign: Campaign, results: Sequence[ScenarioResult], out_dir: Path) -> list[Path]:
+    """The campaign's figures (four panels, dq panel where motor state exists) in ``out_dir``."""
+    from ptos_servo.analysis.figures import write_figures
+
+    written = write_figures([r.run for r in results], out_dir, stem=campaign.name, title=campaign.title)
+    return [Path(p) for p in written]
+
+
+def _fmt(value: float | None, digits: int = 4, unit: str = "") -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    return f"{value:.{digits}f}{unit}"
+
+
+def markdown_table(results: Sequence[ScenarioResult]) -> list[str]:
+    """Rows of the report's table for one campaign (every move of every run)."""
+    lines = ["| run | move | paper [s] | settling [s] | Δ paper [ms] | overshoot [%] | "
+             "steady-state error [rad] | peak speed [rad/s] | limit [s] | ratio |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for result in results:
+        for index, move in enumerate(result.moves):
+            paper = result.scenario.paper if index == 0 else None
+            delta = result.deviation if index == 0 else None
+            lines.append(
+                f"| {result.scenario.label} | {move.y0:.3f} → {move.target:.3f} rad | {_fmt(paper, 3)} | "
+                f"{_fmt(move.settling_time)} | {_fmt(None if delta is None else 1e3 * delta, 1)} | "
+                f"{_fmt(move.overshoot, 2)} | {move.steady_state_error:.2e} | {_fmt(move.peak_speed, 1)} | "
+                f"{_fmt(move.limit)} | {_fmt(move.ratio, 3)} |")
+        if not result.moves:
+            lines.append(f"| {result.scenario.label} | no move recorded | | | | | | | | |")
+    return lines
+
+
+def finite_or_none(value: float | None) -> float | None:
+    """JSON-ready float: NaN and infinities (e.g. v_max = inf, no limit) as None."""
+    return value if value is not None and math.isfinite(value) else None
+
+
+def summary_entry(result: ScenarioResult, root: Path) -> dict[str, Any]:
+    """The scenario's record in ``summary.json`` (SI units; None where not defined)."""
+    return {
+        "name": result.scenario.name,
+        "label": result.scenario.label,
+        "plant": result.scenario.plant,
+        "controller": {k: finite_or_none(v) for k, v in result.scenario.controller.items()},
+        "simulator": {k: finite_or_none(v) for k, v in result.scenario.simulator.items()},
+        "bag": str(result.bag.relative_to(root)),
+        "paper_settling_time": result.scenario.paper,
+        "deviation": result.deviation,
+        "wall_time": result.wall_time,
+        "moves": [m.as_dict() for m in result.moves],
+    }
