@@ -1,0 +1,126 @@
+"""Decoding of raw bag messages and numpy arrays of message fields for analysis.
+
+A message is decoded with its installed Python class (``pkg.msg.Type`` imported with
+importlib) and ``rclpy.serialization.deserialize_message`` (both imported lazily, so reading raw
+messages needs neither), or, when the type is not installed or rclpy is unavailable, with
+``mcap_ros2``'s dynamic decoder built from the bag's own ``ros2msg`` schema.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+from mcap.records import Schema
+
+from ptos_servo.bag.errors import BagError, UnknownTypeError
+from ptos_servo.bag.reader import BagReader, RawMessage
+from ptos_servo.bag.schema import split_type_name
+
+
+def message_class(type_name: str) -> type | None:
+    """The installed Python class of ``pkg/msg/Type``, or None when it is not importable."""
+    package, name = split_type_name(type_name)
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError):
+        return None
+
+
+def _rclpy_decoder(type_name: str) -> Callable[[bytes], Any] | None:
+    cls = message_class(type_name)
+    if cls is None:
+        return None
+    try:
+        from rclpy.serialization import deserialize_message
+    except ImportError:
+        return None
+    return lambda data: deserialize_message(data, cls)
+
+
+def _schema_decoder(schema: Schema | None) -> Callable[[bytes], Any] | None:
+    if schema is None or schema.encoding != "ros2msg" or not schema.data:
+        return None
+    from mcap_ros2.decoder import DecoderFactory
+
+    return DecoderFactory().decoder_for("cdr", schema)
+
+
+class MessageDecoder:
+    """Decode :class:`RawMessage` of one bag; ``prefer_schema`` skips the installed classes."""
+
+    def __init__(self, reader: BagReader, prefer_schema: bool = False):
+        self._reader = reader
+        self._prefer_schema = prefer_schema
+        self._decoders: dict[str, Callable[[bytes], Any]] = {}
+
+    def decoder(self, type_name: str) -> Callable[[bytes], Any]:
+        """The decoding function of ``type_name``; UnknownTypeError if neither source has it."""
+        found = self._decoders.get(type_name)
+        if found is None:
+            sources = [lambda: _schema_decoder(self._reader.schema(type_name)),
+                       lambda: _rclpy_decoder(type_name)]
+            for source in sources if self._prefer_schema else reversed(sources):
+                try:
+                    found = source()
+                except Exception as exc:  # noqa: BLE001 - a malformed schema: try the next
+                    last = exc
+                    found = None
+                else:
+                    last = None
+                if found is not None:
+                    break
+            if found is None:
+                detail = f" ({last})" if last else ""
+                raise UnknownTypeError(
+                    f"cannot decode {type_name or '(untyped)'}: not installed and no ros2msg "
+                    f"schema in bag {self._reader.path}{detail}")
+            self._decoders[type_name] = found
+        return found
+
+    def __call__(self, message: RawMessage) -> Any:
+        try:
+            return self.decoder(message.type)(message.data)
+        except BagError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - corrupt CDR from a bag: report, not crash
+            raise BagError(f"cannot decode a {message.type} message on {message.topic} at "
+                           f"log_time {message.log_time}: {type(exc).__name__}: {exc}") from None
+
+
+def field_value(message: Any, path: str) -> Any:
+    """``message.a.b`` for ``path = "a.b"``; a Time/Duration becomes float seconds."""
+    value = message
+    for part in path.split("."):
+        try:
+            value = getattr(value, part)
+        except AttributeError:
+            raise BagError(f"message {type(message).__name__} has no field {path!r}") from None
+    if hasattr(value, "sec") and (hasattr(value, "nanosec") or hasattr(value, "nsec")):
+        return value.sec + getattr(value, "nanosec", getattr(value, "nsec", 0)) * 1e-9
+    return value
+
+
+def read_topic_arrays(bag: str | Path | BagReader, topic: str,
+                      fields: Iterable[str]) -> dict[str, np.ndarray]:
+    """Numpy arrays of ``fields`` (dotted paths, e.g. ``"header.stamp"``, ``"position"``).
+
+    Also returned: ``log_time`` and ``publish_time`` [s, float64] of each message. A
+    ``builtin_interfaces/Time`` field comes as float seconds. BagError if the topic is absent.
+    """
+    reader = bag if isinstance(bag, BagReader) else BagReader(bag)
+    if topic not in reader.topics:
+        raise BagError(f"bag {reader.path} has no topic {topic} "
+                       f"(topics: {', '.join(sorted(reader.topics)) or 'none'})")
+    names = list(fields)
+    decode = MessageDecoder(reader)
+    columns: dict[str, list[Any]] = {name: [] for name in ["log_time", "publish_time", *names]}
+    for raw in reader.messages(topics=[topic]):
+        message = decode(raw)
+        columns["log_time"].append(raw.log_time * 1e-9)
+        columns["publish_time"].append(raw.publish_time * 1e-9)
+        for name in names:
+            columns[name].append(field_value(message, name))
+    return {name: np.asarray(values) for name, values in columns.items()}
