@@ -131,8 +131,12 @@ def scan_file(path: Path) -> FileScan:
         return scan
 
 
-def _file_sort_key(path: Path) -> tuple[Any, ...]:
-    return tuple(int(p) if p.isdigit() else p for p in re.split(r"(\d+)", path.name))
+def bag_files(directory: Path) -> list[Path]:
+    """The ``.mcap`` files of a directory in split order (``X_2`` before ``X_10``)."""
+    def key(path: Path) -> tuple[Any, ...]:
+        return tuple(int(p) if p.isdigit() else p for p in re.split(r"(\d+)", path.name))
+
+    return sorted(directory.glob("*.mcap"), key=key)
 
 
 def topics_from_scans(scans: Iterable[FileScan]) -> tuple[TopicInfo, ...]:
@@ -199,7 +203,7 @@ class BagReader:
                         f"missing (run `ptos bag reindex {base}` to index the files present)")
             else:
                 listed = None
-                files = sorted(base.glob("*.mcap"), key=_file_sort_key)
+                files = bag_files(base)
                 if not files:
                     raise BagNotFoundError(f"bag {base}: no metadata.yaml and no .mcap file")
         else:
@@ -213,6 +217,18 @@ class BagReader:
         self.topics: dict[str, TopicInfo] = {t.name: t for t in self.metadata.topics}
         for name, topic in found.items():  # topics missing from an older metadata.yaml
             self.topics.setdefault(name, topic)
+
+    @property
+    def start_time(self) -> int:
+        """log_time of the first message [ns], from the files (metadata.yaml may disagree)."""
+        starts = [s.start for s in self.scans if any(s.counts.values())]
+        return min(starts) if starts else self.metadata.starting_time
+
+    @property
+    def end_time(self) -> int:
+        """log_time of the last message [ns], from the files."""
+        ends = [s.end for s in self.scans if any(s.counts.values())]
+        return max(ends) if ends else self.metadata.starting_time + self.metadata.duration
 
     def schema(self, type_name: str) -> Schema | None:
         """The MCAP schema of ``type_name`` stored in the bag (None if absent)."""

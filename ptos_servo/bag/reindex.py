@@ -16,8 +16,8 @@ from mcap.writer import Writer
 
 from ptos_servo.bag.errors import BagNotFoundError
 from ptos_servo.bag.metadata import ROS_DISTRO, BagMetadata, write_metadata
-from ptos_servo.bag.reader import FileScan, _file_sort_key, metadata_from_scans, scan_file, \
-    scan_records
+from ptos_servo.bag.reader import (
+    FileScan, bag_files, metadata_from_scans, scan_file, scan_records)
 from ptos_servo.bag.writer import CHUNK_SIZE, LIBRARY
 
 
@@ -60,17 +60,17 @@ def reindex(bag: str | Path) -> ReindexResult:
     if not path.exists():
         raise BagNotFoundError(f"bag {path} does not exist")
     base = path if path.is_dir() else path.parent
-    files = sorted(base.glob("*.mcap"), key=_file_sort_key) if path.is_dir() else [path]
+    files = bag_files(base) if path.is_dir() else [path]
     if not files:
         raise BagNotFoundError(f"bag {base}: no .mcap file to index")
     rewritten: list[Path] = []
     problems: list[str] = []
     scans = []
     for file in files:
-        scan = scan_file(file)
-        if not scan.indexed or scan.problems:
-            scan = scan if not scan.indexed else scan_records(file)
-            problems += scan.problems
+        indexed = scan_file(file).indexed
+        scan = scan_records(file)  # full read: also finds corrupt chunks of an indexed file
+        if not indexed or scan.problems:
+            problems += scan.problems or [f"{file}: no summary or index"]
             tmp = file.with_suffix(".mcap.tmp")
             rewrite_file(scan, tmp)
             file.replace(file.with_suffix(".mcap.damaged"))

@@ -13,10 +13,11 @@ import importlib
 import sys
 
 from ptos_servo import __version__
+from ptos_servo.errors import PtosError
 from ptos_servo.workspace import ensure_environment
 
 #: Subcommand modules, in the order ``ptos --help`` lists them.
-SUBCOMMANDS: tuple[str, ...] = ()
+SUBCOMMANDS: tuple[str, ...] = ("record", "replay", "bag")
 
 
 class UserError(Exception):
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         return int(handler(args) or 0)
-    except UserError as exc:
+    except (UserError, PtosError) as exc:
         print(f"ptos: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

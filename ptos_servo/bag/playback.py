@@ -1,0 +1,48 @@
+"""Playback schedule of a bag: when (wall time) to publish each message and each /clock tick.
+
+With ``begin`` = first log_time + ``start_offset`` [ns], a message logged at ``log_time`` is due
+``(log_time - begin) / rate`` after playback starts; ``rate`` scales time as ``ros2 bag play
+--rate``. With ``clock_hz > 0`` clock ticks are interleaved every ``1 / clock_hz`` s of wall
+time, carrying the bag time ``begin + rate * t`` (as ``ros2 bag play --clock``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Iterator
+
+from ptos_servo.bag.reader import BagReader, RawMessage
+from ptos_servo.errors import ParameterError
+
+
+@dataclass(frozen=True)
+class PlaybackEvent:
+    """At ``at`` s after start: publish ``message`` (or, if None, a clock tick) at bag time."""
+
+    at: float
+    bag_time: int
+    message: RawMessage | None = None
+
+
+def _check(name: str, value: float, low: float, strict: bool) -> None:
+    if not math.isfinite(value) or value < low or (strict and value == low):
+        raise ParameterError(f"{name}={value} must be {'>' if strict else '>='} {low}")
+
+
+def playback_schedule(reader: BagReader, *, rate: float = 1.0,
+                      topics: Iterable[str] | None = None, start_offset: float = 0.0,
+                      clock_hz: float = 0.0) -> Iterator[PlaybackEvent]:
+    """Events of one pass over the bag, in wall-time order (see the module docstring)."""
+    _check("rate", rate, 0.0, strict=True)
+    _check("start_offset", start_offset, 0.0, strict=False)
+    _check("clock_hz", clock_hz, 0.0, strict=False)
+    begin = reader.start_time + int(start_offset * 1e9)
+    period = 1.0 / clock_hz if clock_hz else math.inf
+    tick = 0
+    for message in reader.messages(topics=topics, start=begin):
+        at = (message.log_time - begin) / rate * 1e-9
+        while tick * period <= at:
+            yield PlaybackEvent(tick * period, begin + int(tick * period * rate * 1e9))
+            tick += 1
+        yield PlaybackEvent(at, message.log_time, message)

@@ -1,0 +1,53 @@
+"""``ptos replay BAG``: republish a bag's messages with their recorded timing."""
+
+from __future__ import annotations
+
+import argparse
+import threading
+import time
+from pathlib import Path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("replay", help="republish a bag (directory, split or .mcap)")
+    parser.add_argument("bag", type=Path, help="bag directory or .mcap file")
+    parser.add_argument("--rate", type=float, default=1.0, help="time scale (2 = twice as fast)")
+    parser.add_argument("--loop", action="store_true", help="replay again and again")
+    parser.add_argument("--topics", nargs="+", metavar="TOPIC", help="topics to replay (all)")
+    parser.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+                        help="skip the first S seconds of the bag")
+    parser.add_argument("--clock", nargs="?", type=float, const=40.0, default=0.0, metavar="HZ",
+                        help="publish /clock with the bag time at HZ (default 40, as ros2 bag)")
+    parser.add_argument("--delay", type=float, default=0.5, metavar="S",
+                        help="wait S seconds after creating publishers (discovery) [0.5]")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ptos_servo.nodes.signals import init_without_signals, stop_event_on_signals
+
+    stop = stop_event_on_signals()
+    from ptos_servo.bag.reader import BagReader
+
+    reader = BagReader(args.bag)
+    for problem in reader.warnings:
+        print(f"ptos replay: warning: {problem}", flush=True)
+    rclpy = init_without_signals()
+    from ptos_servo.nodes.replayer import ReplayerNode
+
+    node = ReplayerNode(reader, args.topics, clock=args.clock > 0)
+    try:
+        if args.delay > 0:
+            stop.wait(args.delay)
+        begin = time.monotonic()
+        stats = node.play(rate=args.rate, start_offset=args.start_offset, loop=args.loop,
+                          clock_hz=args.clock, stop=stop)
+        threading.Event().wait(0.2)  # let reliable writers hand the last samples over
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    late = sorted(stats.lateness)
+    p99 = late[min(len(late) - 1, int(0.99 * len(late)))] * 1e3 if late else 0.0
+    print(f"ptos replay: published {stats.published} messages in {time.monotonic() - begin:.2f} s"
+          f" (lateness p99 {p99:.2f} ms, {stats.clock_ticks} /clock ticks)", flush=True)
+    return 0

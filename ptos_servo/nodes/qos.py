@@ -1,0 +1,64 @@
+"""Conversion between rclpy QoS profiles and the bag core's :class:`QosProfile`."""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+from rclpy.duration import Duration
+from rclpy.qos import (
+    DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy)
+
+from ptos_servo.bag.metadata import INFINITE_NS, QosProfile
+
+_ENUMS = {"history": HistoryPolicy, "reliability": ReliabilityPolicy,
+          "durability": DurabilityPolicy, "liveliness": LivelinessPolicy}
+_DURATIONS = ("deadline", "lifespan", "liveliness_lease_duration")
+
+
+def from_rclpy(profile: QoSProfile) -> QosProfile:
+    """The core profile of an rclpy one (as a publisher offers it in the graph)."""
+    kwargs: dict[str, object] = {key: getattr(profile, key).name.lower() for key in _ENUMS}
+    for key in _DURATIONS:
+        kwargs[key] = min(max(getattr(profile, key).nanoseconds, 0), INFINITE_NS)
+    return QosProfile(depth=int(profile.depth),
+                      avoid_ros_namespace_conventions=bool(
+                          profile.avoid_ros_namespace_conventions), **kwargs)
+
+
+def to_rclpy(profile: QosProfile, min_depth: int = 10) -> QoSProfile:
+    """An rclpy profile to publish with a recorded one ("unknown" policies -> defaults).
+
+    Infinite durations become 0 ("unspecified", the same meaning) and the depth is at least
+    ``min_depth`` so a replay burst is not dropped by the publisher's own history.
+    """
+    def policy(key: str, default: str) -> object:
+        value = getattr(profile, key)
+        return _ENUMS[key][(default if value == "unknown" else value).upper()]
+
+    def duration(key: str) -> Duration:
+        ns = getattr(profile, key)
+        return Duration(nanoseconds=0 if ns >= INFINITE_NS else ns)
+
+    history = policy("history", "keep_last")
+    return QoSProfile(
+        history=history, depth=max(profile.depth, min_depth),
+        reliability=policy("reliability", "reliable"),
+        durability=policy("durability", "volatile"),
+        liveliness=policy("liveliness", "system_default"),
+        deadline=duration("deadline"), lifespan=duration("lifespan"),
+        liveliness_lease_duration=duration("liveliness_lease_duration"),
+        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions)
+
+
+def request_for_offers(offers: Iterable[QosProfile], depth: int) -> QoSProfile:
+    """Subscription QoS matching every publisher (rosbag2's adapt_request_to_offers).
+
+    Reliable only if all publishers are, transient-local only if all are; keep-last ``depth``.
+    """
+    offered = list(offers)
+    reliable = bool(offered) and all(p.reliability == "reliable" for p in offered)
+    latched = bool(offered) and all(p.durability == "transient_local" for p in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)

@@ -1,0 +1,110 @@
+"""Recorder node: raw subscriptions to topics, written to a :class:`BagWriter` by a thread.
+
+Topics are the given names, or every topic in the graph (polled every ``poll_period`` s, so
+topics that appear later are recorded too). Each subscription takes serialized messages
+(``raw=True``) with a QoS matching the publishers' offers; the offers are recorded as
+``offered_qos_profiles`` and the graph's type hash as ``topic_type_hash``. The executor's
+callback only queues ``(topic, bytes, receive time, source time)``; a writer thread empties the
+queue into the bag, so compression and file I/O never block the reception of messages.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from typing import Any, Iterable
+
+from rclpy.node import Node
+
+from ptos_servo.bag.decode import message_class
+from ptos_servo.bag.metadata import BagMetadata
+from ptos_servo.bag.writer import BagWriter
+from ptos_servo.nodes.qos import from_rclpy, request_for_offers
+
+#: Subscription history depth: absorbs bursts while the executor is busy.
+QUEUE_DEPTH = 1000
+
+
+class RecorderNode(Node):
+    """Record ``topics`` (all discovered if None) into ``writer`` until :meth:`close`."""
+
+    def __init__(self, writer: BagWriter, topics: Iterable[str] | None = None, *,
+                 poll_period: float = 0.2, queue_depth: int = QUEUE_DEPTH,
+                 node_name: str = "ptos_recorder"):
+        super().__init__(node_name)
+        self._writer = writer
+        self._wanted = None if topics is None else set(topics)
+        self._depth = queue_depth
+        self._topic_subscriptions: dict[str, Any] = {}
+        self._skipped: set[str] = set()
+        self._queue: queue.SimpleQueue[tuple[str, bytes, int, int] | None] = queue.SimpleQueue()
+        self.received = 0
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._drain, name="bag-writer", daemon=True)
+        self._thread.start()
+        self._poll_timer = self.create_timer(poll_period, self.poll_graph)
+        self.poll_graph()
+
+    @property
+    def recorded_topics(self) -> list[str]:
+        return sorted(self._topic_subscriptions)
+
+    def poll_graph(self) -> None:
+        """Subscribe to every wanted topic that has a publisher and is not yet subscribed."""
+        for name, types in self.get_topic_names_and_types():
+            if name in self._topic_subscriptions or name in self._skipped:
+                continue
+            if self._wanted is not None and name not in self._wanted:
+                continue
+            publishers = self.get_publishers_info_by_topic(name)
+            if not publishers or not types:
+                continue  # QoS is matched to publishers: wait until one exists
+            type_name = types[0]
+            cls = message_class(type_name)
+            if cls is None:
+                self.get_logger().warning(f"not recording {name}: type {type_name} not installed")
+                self._skipped.add(name)
+                continue
+            offers = [from_rclpy(p.qos_profile) for p in publishers]
+            type_hash = publishers[0].topic_type_hash
+            self._writer.add_topic(name, type_name, offers,
+                                   str(type_hash) if type_hash.version > 0 else None)
+            self._topic_subscriptions[name] = self.create_subscription(
+                cls, name, self._callback_for(name), request_for_offers(offers, self._depth),
+                raw=True)
+            self.get_logger().info(f"recording {name} [{type_name}]")
+
+    def _callback_for(self, topic: str):  # noqa: ANN202 - rclpy inspects the arity
+        put = self._queue.put
+
+        def callback(data: bytes, info: dict[str, int]) -> None:
+            received = info.get("received_timestamp") or time.time_ns()
+            put((topic, data, received, info.get("source_timestamp") or received))
+
+        return callback
+
+    def _drain(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            try:
+                self._writer.write(item[0], item[1], item[2], item[3])
+                self.received += 1
+            except BaseException as exc:  # noqa: BLE001 - reported by close()
+                self._error = exc
+                return
+
+    def close(self) -> BagMetadata:
+        """Stop subscribing, write what is queued, close the bag; return its metadata."""
+        for subscription in self._topic_subscriptions.values():
+            self.destroy_subscription(subscription)
+        self._topic_subscriptions.clear()
+        self.destroy_timer(self._poll_timer)
+        self._queue.put(None)
+        self._thread.join()
+        metadata = self._writer.close()
+        if self._error is not None:
+            raise self._error
+        return metadata

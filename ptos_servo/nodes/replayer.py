@@ -1,0 +1,98 @@
+"""Replayer: republish a bag's serialized messages with their recorded timing.
+
+One publisher a topic, with the QoS the bag recorded (first offered profile; rclpy defaults if
+none), publishing the raw CDR bytes (``Publisher.publish(bytes)``). Timing follows
+:func:`ptos_servo.bag.playback.playback_schedule`; ``/clock`` (rosgraph_msgs/Clock, best effort
+depth 1 as rclpy's time source subscribes) when ``clock_hz > 0``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Iterable
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from ptos_servo.bag.decode import message_class
+from ptos_servo.bag.errors import UnknownTypeError
+from ptos_servo.bag.metadata import QosProfile
+from ptos_servo.bag.playback import playback_schedule
+from ptos_servo.bag.reader import BagReader
+from ptos_servo.nodes.qos import to_rclpy
+
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+@dataclass
+class ReplayStats:
+    """Messages published and how late each was against its schedule [s]."""
+
+    published: int = 0
+    clock_ticks: int = 0
+    lateness: list[float] = field(default_factory=list)
+
+
+class ReplayerNode(Node):
+    """Publishers for a bag's topics; :meth:`play` runs one or more passes."""
+
+    def __init__(self, reader: BagReader, topics: Iterable[str] | None = None,
+                 clock: bool = False, node_name: str = "ptos_replayer"):
+        super().__init__(node_name)
+        self.reader = reader
+        names = list(reader.topics) if topics is None else list(topics)
+        missing = [n for n in names if n not in reader.topics]
+        if missing:
+            raise UnknownTypeError(f"bag {reader.path} has no topic {', '.join(missing)} "
+                                   f"(topics: {', '.join(sorted(reader.topics))})")
+        self._topic_publishers: dict[str, Any] = {}
+        for name in names:
+            info = reader.topics[name]
+            cls = message_class(info.type) if info.type else None
+            if cls is None:
+                problem = (f"cannot replay {name}: type {info.type or '?'} is not installed "
+                           "(a publisher needs its type support)")
+                if topics is not None:
+                    raise UnknownTypeError(problem)
+                self.get_logger().warning(f"{problem}; skipping its {info.message_count} messages")
+                continue
+            offered = info.offered_qos_profiles[0] if info.offered_qos_profiles else QosProfile()
+            self._topic_publishers[name] = self.create_publisher(cls, name, to_rclpy(offered))
+        self.topics = list(self._topic_publishers)
+        self._clock = None
+        if clock:
+            from rosgraph_msgs.msg import Clock
+
+            self._clock_msg = Clock()
+            self._clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+
+    def play(self, *, rate: float = 1.0, start_offset: float = 0.0, loop: bool = False,
+             clock_hz: float = 40.0, stop: threading.Event | None = None) -> ReplayStats:
+        """Publish the bag (again and again with ``loop``) until done or ``stop`` is set."""
+        stop = stop or threading.Event()
+        stats = ReplayStats()
+        hz = clock_hz if self._clock is not None else 0.0
+        while not stop.is_set():
+            start, pass_published = time.monotonic(), stats.published
+            for event in playback_schedule(self.reader, rate=rate, topics=self.topics,
+                                           start_offset=start_offset, clock_hz=hz):
+                delay = start + event.at - time.monotonic()
+                if delay > 0 and stop.wait(delay):
+                    break
+                if event.message is None:
+                    self._publish_clock(event.bag_time)
+                    stats.clock_ticks += 1
+                    continue
+                self._topic_publishers[event.message.topic].publish(event.message.data)
+                stats.lateness.append(time.monotonic() - start - event.at)
+                stats.published += 1
+            if not loop or pass_published == stats.published:
+                break  # one pass, or a loop over nothing to publish
+        return stats
+
+    def _publish_clock(self, bag_time: int) -> None:
+        assert self._clock is not None
+        self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = divmod(bag_time, 10**9)
+        self._clock.publish(self._clock_msg)
