@@ -91,7 +91,7 @@ class MessageDecoder:
 
 
 def field_value(message: Any, path: str) -> Any:
-    """``message.a.b`` for ``path = "a.b"``; a Time/Duration becomes float seconds."""
+    """``message.a.b`` for ``path = "a.b"``; a Time/Duration becomes int ns."""
     value = message
     for part in path.split("."):
         try:
@@ -99,7 +99,7 @@ def field_value(message: Any, path: str) -> Any:
         except AttributeError:
             raise BagError(f"message {type(message).__name__} has no field {path!r}") from None
     if hasattr(value, "sec") and (hasattr(value, "nanosec") or hasattr(value, "nsec")):
-        return value.sec + getattr(value, "nanosec", getattr(value, "nsec", 0)) * 1e-9
+        return value.sec * 1_000_000_000 + getattr(value, "nanosec", getattr(value, "nsec", 0))
     return value
 
 
@@ -107,8 +107,9 @@ def read_topic_arrays(bag: str | Path | BagReader, topic: str,
                       fields: Iterable[str]) -> dict[str, np.ndarray]:
     """Numpy arrays of ``fields`` (dotted paths, e.g. ``"header.stamp"``, ``"position"``).
 
-    Also returned: ``log_time`` and ``publish_time`` [s, float64] of each message. A
-    ``builtin_interfaces/Time`` field comes as float seconds. BagError if the topic is absent.
+    Also returned: ``log_time`` and ``publish_time`` [ns, int64] of each message. A
+    ``builtin_interfaces/Time`` field comes as int64 ns (float seconds since the epoch would
+    lose ~0.2 us). BagError if the topic is absent.
     """
     reader = bag if isinstance(bag, BagReader) else BagReader(bag)
     if topic not in reader.topics:
@@ -119,8 +120,8 @@ def read_topic_arrays(bag: str | Path | BagReader, topic: str,
     columns: dict[str, list[Any]] = {name: [] for name in ["log_time", "publish_time", *names]}
     for raw in reader.messages(topics=[topic]):
         message = decode(raw)
-        columns["log_time"].append(raw.log_time * 1e-9)
-        columns["publish_time"].append(raw.publish_time * 1e-9)
+        columns["log_time"].append(raw.log_time)
+        columns["publish_time"].append(raw.publish_time)
         for name in names:
             columns[name].append(field_value(message, name))
     return {name: np.asarray(values) for name, values in columns.items()}

@@ -254,7 +254,7 @@ class BagReader:
                     reader = SeekingReader(stream, validate_crcs=True)
                     for schema, channel, message in reader.iter_messages(
                             topics=None if wanted is None else sorted(wanted),
-                            start_time=start, end_time=end):
+                            starting_at=start, ending_before=end):
                         at_last = at_last + 1 if message.log_time == last else 1
                         last = message.log_time
                         yield self._raw(schema, channel, message)
