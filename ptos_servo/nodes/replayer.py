@@ -23,6 +23,8 @@ from ptos_servo.bag.playback import playback_schedule
 from ptos_servo.bag.reader import BagReader
 from ptos_servo.nodes.qos import to_rclpy
 
+#: Publisher history depth at least: a bag's burst (many messages at one time) is not dropped.
+REPLAY_DEPTH = 1000
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
@@ -59,7 +61,8 @@ class ReplayerNode(Node):
                 self.get_logger().warning(f"{problem}; skipping its {info.message_count} messages")
                 continue
             offered = info.offered_qos_profiles[0] if info.offered_qos_profiles else QosProfile()
-            self._topic_publishers[name] = self.create_publisher(cls, name, to_rclpy(offered))
+            self._topic_publishers[name] = self.create_publisher(
+                cls, name, to_rclpy(offered, min_depth=REPLAY_DEPTH))
         self.topics = list(self._topic_publishers)
         self._clock = None
         if clock:
