@@ -165,3 +165,29 @@ def test_record_cli_errors_are_one_line(tmp_path: Path, processes: Processes) ->
     rate = processes.ptos("replay", str(peer_bags() / "talker"), "--rate", "0", "--delay", "0")
     _, err = rate.communicate(timeout=60)
     assert rate.returncode == 2 and "rate=0.0" in err and "Traceback" not in err
+
+
+def test_in_process_recorder(tmp_path: Path, processes: Processes,
+                             ros_env: dict[str, str]) -> None:
+    import threading
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ptos_servo.nodes.recorder import open_recorder
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        executor = SingleThreadedExecutor(context=context)
+        node = open_recorder(str(tmp_path / "inproc"), ["/load_0"], context=context)
+        executor.add_node(node)
+        spinning = threading.Thread(target=executor.spin, daemon=True)
+        spinning.start()
+        published = publish_load(processes, "--topics", "1", "--rate", "200", "--duration", "1")
+        meta = node.close()
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    assert meta.topic("/load_0").message_count == published["/load_0"] == 200

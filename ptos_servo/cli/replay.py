@@ -46,8 +46,10 @@ def run(args: argparse.Namespace) -> int:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    late = sorted(stats.lateness)
-    p99 = late[min(len(late) - 1, int(0.99 * len(late)))] * 1e3 if late else 0.0
+    import numpy as np
+
+    late = np.percentile(stats.lateness, [50, 99]) * 1e3 if stats.lateness else [0.0, 0.0]
     print(f"ptos replay: published {stats.published} messages in {time.monotonic() - begin:.2f} s"
-          f" (lateness p99 {p99:.2f} ms, {stats.clock_ticks} /clock ticks)", flush=True)
+          f" (lateness p50 {late[0]:.3f} ms p99 {late[1]:.3f} ms, {stats.clock_ticks} /clock "
+          "ticks)", flush=True)
     return 0

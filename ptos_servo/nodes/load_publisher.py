@@ -23,6 +23,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=3.0)
     parser.add_argument("--burst", type=int, default=0)
     parser.add_argument("--depth", type=int, default=100, help="publisher history depth")
+    parser.add_argument("--payload", type=int, default=0,
+                        help="bytes of header.frame_id (to load in MB/s, not only msgs/s)")
     parser.add_argument("--subscribers", type=int, default=1)
     parser.add_argument("--wait", type=float, default=20.0, help="max wait for subscribers [s]")
     args = parser.parse_args(argv)
@@ -45,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     time.sleep(0.2)  # matched on our side; let the other side finish matching too
     counts = [0] * args.topics
     message = MotorState()
+    message.header.frame_id = "x" * args.payload
 
     def publish(k: int) -> None:
         message.angle = float(counts[k])

@@ -31,8 +31,8 @@ class RecorderNode(Node):
 
     def __init__(self, writer: BagWriter, topics: Iterable[str] | None = None, *,
                  poll_period: float = 0.2, queue_depth: int = QUEUE_DEPTH,
-                 node_name: str = "ptos_recorder"):
-        super().__init__(node_name)
+                 node_name: str = "ptos_recorder", context: Any = None):
+        super().__init__(node_name, context=context)
         self._writer = writer
         self._wanted = None if topics is None else set(topics)
         self._depth = queue_depth
@@ -108,3 +108,14 @@ class RecorderNode(Node):
         if self._error is not None:
             raise self._error
         return metadata
+
+
+def open_recorder(out: str, topics: Iterable[str] | None = None, *, context: Any = None,
+                  **writer_options: Any) -> RecorderNode:
+    """In-process recording: a RecorderNode writing a new bag ``out`` (after ``rclpy.init``).
+
+    Add it to the run's executor; at the end ``node.close()`` (returns the BagMetadata) and
+    ``node.destroy_node()``. ``writer_options`` go to :class:`BagWriter` (max_bag_size...);
+    ``context`` is the rclpy context (default: the global one).
+    """
+    return RecorderNode(BagWriter(out, **writer_options), topics, context=context)
