@@ -16,7 +16,8 @@ from typing import Iterator
 
 import pytest
 
-from ptos_servo.workspace import GUARD_VARIABLE, install_base, repository_root, workspace_environment
+from ptos_servo.workspace import (
+    GUARD_VARIABLE, install_base, repository_root, workspace_environment)
 
 REPO = repository_root()
 PEER_BAGS = REPO.parent / "shared" / "peer-bags"

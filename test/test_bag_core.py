@@ -55,7 +55,8 @@ def test_rosbags_reads_our_bag(written: Written) -> None:
     for (topic, log_time, _, message), (topic2, time2, decoded) in zip(written.records, got):
         assert (topic, log_time) == (topic2, time2)
         fields_equal(message, decoded)
-    assert qos["/setpoint"][0].depth == 1 and qos["/setpoint"][0].durability.name == "TRANSIENT_LOCAL"
+    latched = qos["/setpoint"][0]
+    assert latched.depth == 1 and latched.durability.name == "TRANSIENT_LOCAL"
     assert qos["/setpoint"][0].deadline.sec == 2 and qos["/setpoint"][0].deadline.nsec == 5e8
     assert len(qos["/joints"]) == 2
 
@@ -112,7 +113,8 @@ def test_metadata_consistent_with_files(written: Written) -> None:
     counts = {t.name: t.message_count for t in meta.topics}
     assert counts == {t: sum(r[0] == t for r in written.records) for t in TOPICS}
     assert meta.relative_file_paths == ["ref_0.mcap"] and meta.files[0].message_count == len(times)
-    raw = yaml.safe_load((written.path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    document = yaml.safe_load((written.path / "metadata.yaml").read_text())
+    raw = document["rosbag2_bagfile_information"]
     assert set(raw) == {"version", "storage_identifier", "duration", "starting_time",
                         "message_count", "topics_with_message_count", "compression_format",
                         "compression_mode", "relative_file_paths", "files", "custom_data",
@@ -152,7 +154,8 @@ def test_schema_identical_to_rosbag2s(tmp_path: Path) -> None:
     from ros_helpers import peer_bags
 
     with open(peer_bags() / "only_topics.mcap", "rb") as stream:
-        stored = {s.name: s.data.decode() for s in make_reader(stream).get_summary().schemas.values()}
+        schemas = make_reader(stream).get_summary().schemas.values()
+        stored = {s.name: s.data.decode() for s in schemas}
     # rosbag2 (rolling, 2023) wrote these; the same parts in the same order, same texts except
     # builtin_interfaces/Time, whose comments were edited between that release and Jazzy's
     for name in ("rcl_interfaces/msg/ParameterEvent", "rcl_interfaces/msg/Log"):

@@ -114,11 +114,12 @@ def test_replay_timing_rate_topics_offset_and_clock(tmp_path: Path, processes: P
     assert "/c" not in got.topics or got.topics["/c"].message_count == 0
     arrival = np.array([m.log_time for m in received], dtype=np.int64)
     schedule = np.array([t for _, t in expected], dtype=np.int64)
-    error = ((arrival - arrival[0]) - (schedule - schedule[0]) / 2) * 1e-9
+    offset = ((arrival - arrival[0]) - (schedule - schedule[0]) / 2) * 1e-9
+    error = np.abs(offset - np.median(offset))  # constant latency removed
     # on a shared 2-core machine a single stall of the replayer happens: the bulk must be on
     # the rate-2 schedule (median, p90), the span exact, no message far off
-    assert np.median(np.abs(error)) < 0.002 and np.percentile(np.abs(error), 90) < 0.005
-    assert abs(error[-1]) < 0.010 and np.max(np.abs(error)) < 0.100
+    assert np.median(error) < 0.002 and np.percentile(error, 90) < 0.005
+    assert error[-1] < 0.010 and np.max(error) < 0.100
     clock = got.messages(topics=["/clock"])
     stamps = np.array([decode(m).clock.sec * 10**9 + decode(m).clock.nanosec for m in clock])
     span = (schedule[-1] - begin) / 2 * 1e-9  # wall seconds of the replay

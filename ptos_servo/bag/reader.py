@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import heapq
 import re
+import struct
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,7 +30,7 @@ from ptos_servo.bag.metadata import (
 
 #: What a damaged file can raise while being parsed.
 PARSE_ERRORS = (McapError, EOFError, ValueError, KeyError, IndexError, OSError, MemoryError,
-                UnicodeDecodeError, __import__("struct").error)
+                UnicodeDecodeError, struct.error)
 
 
 class BagWarning(UserWarning):
@@ -127,7 +128,8 @@ def scan_file(path: Path) -> FileScan:
     except (BagFormatError, *PARSE_ERRORS):
         scan = scan_records(path)
         if not scan.channels and scan.problems:
-            raise BagFormatError(f"{path}: not a readable MCAP file ({scan.problems[0]})") from None
+            raise BagFormatError(
+                f"{path}: not a readable MCAP file ({scan.problems[0]})") from None
         return scan
 
 
@@ -152,7 +154,8 @@ def topics_from_scans(scans: Iterable[FileScan]) -> tuple[TopicInfo, ...]:
             found[channel.topic] = TopicInfo(
                 name=channel.topic, type=schema.name if schema else "",
                 serialization_format=channel.message_encoding,
-                offered_qos_profiles=qos_from_yaml(channel.metadata.get("offered_qos_profiles", "")),
+                offered_qos_profiles=qos_from_yaml(
+                    channel.metadata.get("offered_qos_profiles", "")),
                 type_description_hash=channel.metadata.get("topic_type_hash", ""))
     return tuple(TopicInfo(**{**t.__dict__, "message_count": counts[t.name]})
                  for t in found.values())

@@ -231,6 +231,7 @@ class BagWriter:
         self._closed_files.append(current.info())
         self._file = None
         current.writer.add_metadata(
-            "rosbag2", {"serialized_metadata": self.metadata().to_yaml(), "ROS_DISTRO": ROS_DISTRO})
+            "rosbag2",
+            {"serialized_metadata": self.metadata().to_yaml(), "ROS_DISTRO": ROS_DISTRO})
         current.writer.finish()
         current.stream.close()
