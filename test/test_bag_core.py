@@ -17,6 +17,7 @@ from ptos_servo.bag import schema
 from ptos_servo.bag.decode import MessageDecoder, read_topic_arrays
 from ptos_servo.bag.metadata import BagMetadata, qos_from_yaml, read_metadata
 from ptos_servo.bag.reader import BagReader
+from ptos_servo.errors import BagError
 
 
 @pytest.fixture(scope="module")
@@ -102,6 +103,13 @@ def test_read_topic_arrays(written: Written) -> None:
     assert list(arrays["header.stamp"]) == [T0 + i * 2_000_000 for i in range(200)]
     assert list(arrays["log_time"]) == [r[1] for r in expected]
     assert arrays["log_time"].dtype == np.int64
+    joints = read_topic_arrays(written.path, "/joints", ["position[1]", "name[0]", "velocity[0]"])
+    assert list(joints["velocity[0]"]) == [float(i) for i in range(200)]
+    assert set(joints["name[0]"]) == {"a"} and joints["position[1]"].dtype == np.float64
+    with pytest.raises(BagError, match="no field 'position\[5\]'"):
+        read_topic_arrays(written.path, "/joints", ["position[5]"])
+    with pytest.raises(BagError, match="no topic /nope"):
+        read_topic_arrays(written.path, "/nope", ["x"])
 
 
 def test_metadata_consistent_with_files(written: Written) -> None:

@@ -9,6 +9,7 @@ messages needs neither), or, when the type is not installed or rclpy is unavaila
 from __future__ import annotations
 
 import importlib
+import re
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
@@ -91,12 +92,12 @@ class MessageDecoder:
 
 
 def field_value(message: Any, path: str) -> Any:
-    """``message.a.b`` for ``path = "a.b"``; a Time/Duration becomes int ns."""
+    """``message.a.b[1]`` for ``path = "a.b[1]"``; a Time/Duration becomes int ns."""
     value = message
-    for part in path.split("."):
+    for part in re.findall(r"[^.\[\]]+|\[\d+\]", path):
         try:
-            value = getattr(value, part)
-        except AttributeError:
+            value = value[int(part[1:-1])] if part.startswith("[") else getattr(value, part)
+        except (AttributeError, IndexError, TypeError):
             raise BagError(f"message {type(message).__name__} has no field {path!r}") from None
     if hasattr(value, "sec") and (hasattr(value, "nanosec") or hasattr(value, "nsec")):
         return value.sec * 1_000_000_000 + getattr(value, "nanosec", getattr(value, "nsec", 0))
@@ -105,7 +106,7 @@ def field_value(message: Any, path: str) -> Any:
 
 def read_topic_arrays(bag: str | Path | BagReader, topic: str,
                       fields: Iterable[str]) -> dict[str, np.ndarray]:
-    """Numpy arrays of ``fields`` (dotted paths, e.g. ``"header.stamp"``, ``"position"``).
+    """Numpy arrays of ``fields`` (paths such as ``"position"``, ``"header.stamp"``, ``"a[0]"``).
 
     Also returned: ``log_time`` and ``publish_time`` [ns, int64] of each message. A
     ``builtin_interfaces/Time`` field comes as int64 ns (float seconds since the epoch would
