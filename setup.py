@@ -25,6 +25,8 @@ setup(
     entry_points={
         "console_scripts": [
             "ptos = ptos_servo.cli.main:main",
+            "controller = ptos_servo.cli.controller:main",
+            "simulator = ptos_servo.cli.simulator:main",
         ],
     },
 )

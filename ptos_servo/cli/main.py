@@ -13,10 +13,11 @@ import importlib
 import sys
 
 from ptos_servo import __version__
+from ptos_servo.errors import PtosError
 from ptos_servo.workspace import ensure_environment
 
 #: Subcommand modules, in the order ``ptos --help`` lists them.
-SUBCOMMANDS: tuple[str, ...] = ()
+SUBCOMMANDS: tuple[str, ...] = ("controller", "simulator", "setpoint", "run")
 
 
 class UserError(Exception):
@@ -39,14 +40,18 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``ptos`` with ``argv`` (default: the process's arguments); return the exit status."""
     ensure_environment(None if argv is None else ["-m", "ptos_servo.cli.main", *argv])
     parser = build_parser()
-    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    words = sys.argv[1:] if argv is None else list(argv)
+    # ROS arguments (``--ros-args -p name:=value ...``) go to rclpy untouched
+    split = words.index("--ros-args") if "--ros-args" in words else len(words)
+    args = parser.parse_args(words[:split])
+    args.ros_args = words[split + 1:]
     handler = getattr(args, "handler", None)
     if handler is None:
         parser.print_help()
         return 0
     try:
         return int(handler(args) or 0)
-    except UserError as exc:
+    except (UserError, PtosError) as exc:
         print(f"ptos: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -1,0 +1,55 @@
+"""What ``ptos controller`` and ``ptos simulator`` share: one parser shape, one runner.
+
+``ptos NODE [--config FILE ...] [--executor single|events] [--ros-args ...]`` runs the node
+until Ctrl-C/SIGTERM. ``--config`` files are passed to rclpy as ``--params-file`` (each
+node reads its own ``<node>: ros__parameters:`` section); everything after ``--ros-args``
+goes to rclpy as is, so ``ros2 run ptos_servo controller --ros-args -p zeta:=0.7`` works.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+from typing import Sequence
+
+
+def node_ros_args(config: Sequence[Path] | None, ros_args: Sequence[str]) -> list[str]:
+    """rclpy arguments (after ``--ros-args``) for the parameter files and extra ROS args."""
+    out: list[str] = []
+    for path in config or ():
+        if not Path(path).is_file():
+            from ptos_servo.cli.main import UserError
+
+            raise UserError(f"parameter file not found: {path}")
+        out += ["--params-file", str(path)]
+    return out + list(ros_args)
+
+
+def register_node(subparsers: argparse._SubParsersAction, name: str, help_text: str,
+                  node_class: str) -> None:
+    """Add the subcommand ``name`` that spins ``node_class`` ("module:Class")."""
+    parser = subparsers.add_parser(
+        name, help=help_text, description=f"{help_text}. Arguments after --ros-args go to rclpy.")
+    parser.add_argument("--config", action="append", type=Path, metavar="FILE",
+                        help="ROS 2 parameter file (repeatable)")
+    parser.add_argument("--executor", choices=("single", "events"), default="single",
+                        help="rclpy executor: SingleThreadedExecutor (default) or the "
+                             "experimental EventsExecutor")
+    parser.set_defaults(handler=lambda args: _run(node_class, args))
+
+
+def _run(node_class: str, args: argparse.Namespace) -> int:
+    from ptos_servo.nodes.runtime import spin_node
+
+    module, cls = node_class.split(":")
+    factory = getattr(importlib.import_module(module), cls)
+    return spin_node(factory, node_ros_args(args.config, args.ros_args), args.executor)
+
+
+def entry(name: str) -> int:
+    """Console-script entry (``ros2 run ptos_servo NAME ...``): ``ptos NAME ...``."""
+    from ptos_servo.cli.main import main
+
+    return main([name, *sys.argv[1:]])

@@ -1,0 +1,114 @@
+"""``ptos run``: simulator + controller (+ set-point driver, + recorder) as separate processes.
+
+    ptos run                                          realtime PMSM loop until Ctrl-C
+    ptos run --mode lockstep --setpoints "--square 6.283 --period 1 --cycles 3"
+    ptos run --plant double_integrator --duration 5 --record runs/square
+
+Each node runs in its own session (:class:`~ptos_servo.processes.ProcessGroup`); Ctrl-C or
+SIGTERM stops every process started (SIGINT, then SIGTERM, then SIGKILL), as does the end
+of the set-point schedule, ``--duration``, or any node exiting on its own.
+Start order: recorder, controller, set-point driver, simulator -- in lockstep the
+simulator starts the clock only once the controller is there, so the first set-point is
+in place before the first sample.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import shlex
+import signal
+import time
+from pathlib import Path
+
+#: Topics a run records with ``--record``.
+RECORD_TOPICS = ("setpoint", "encoder", "iq_command", "controller_state", "motor_state")
+
+DEFAULT_CONFIGS = ("ptos_paper.yaml", "pmsm_60cb020c.yaml")
+
+
+def default_configs() -> list[Path]:
+    """The paper's parameter files: the checkout's config/, else the installed share/."""
+    import sys
+
+    from ptos_servo.workspace import repository_root
+
+    for base in (repository_root() / "config", Path(sys.prefix) / "share" / "ptos_servo" / "config"):
+        found = [base / name for name in DEFAULT_CONFIGS if (base / name).is_file()]
+        if found:
+            return found
+    return []
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("run", help="run simulator + controller (+ set-points) together",
+                                   description=__doc__,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", action="append", type=Path, metavar="FILE",
+                        help="ROS 2 parameter file for both nodes (repeatable; "
+                             "default: config/ptos_paper.yaml and config/pmsm_60cb020c.yaml)")
+    parser.add_argument("--mode", choices=("realtime", "lockstep"), default="realtime")
+    parser.add_argument("--plant", choices=("pmsm", "double_integrator"), default="pmsm")
+    parser.add_argument("--setpoints", metavar="ARGS",
+                        help='arguments of "ptos setpoint", e.g. "--sequence 0 3.14 0 --hold 0.5"; '
+                             "the run ends after the schedule")
+    parser.add_argument("--duration", type=float, help="stop after this many seconds of wall time")
+    parser.add_argument("--record", type=Path, metavar="OUT",
+                        help="record the run's topics with `ptos record OUT` (needs the record command)")
+    parser.add_argument("--log-dir", type=Path, help="write each process's output to DIR/<name>.log")
+    parser.set_defaults(handler=run)
+
+
+def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
+    """(name, ptos arguments) of every process, in start order."""
+    from ptos_servo.cli.main import UserError
+
+    configs = args.config or default_configs()
+    files = [word for path in configs for word in ("--config", str(path))]
+    lockstep = args.mode == "lockstep"
+    out: list[tuple[str, list[str]]] = []
+    if args.record is not None:
+        if importlib.util.find_spec("ptos_servo.cli.record") is None:
+            raise UserError("--record needs the `ptos record` command, which this install lacks")
+        out.append(("recorder", ["record", str(args.record), "--topics", *RECORD_TOPICS]))
+    out.append(("controller", ["controller", *files, "--ros-args", "-p",
+                               f"use_sim_time:={'true' if lockstep else 'false'}"]))
+    if args.setpoints:
+        extra = ["--use-sim-time"] if lockstep else []
+        out.append(("setpoint", ["setpoint", *shlex.split(args.setpoints), *extra]))
+    out.append(("simulator", ["simulator", *files, "--ros-args", "-p", f"mode:={args.mode}",
+                              "-p", f"plant:={args.plant}"]))
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from ptos_servo.processes import ProcessGroup, ptos_argv
+
+    plan = commands(args)
+
+    def terminate(_signum: int, _frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    status = 0
+    try:
+        with ProcessGroup(log_dir=args.log_dir) as group:
+            children = {name: group.start(name, ptos_argv(*argv)) for name, argv in plan}
+            deadline = None if args.duration is None else time.monotonic() + args.duration
+            while deadline is None or time.monotonic() < deadline:
+                ended = [c for c in group.children if not c.running]
+                if ended:
+                    driver = children.get("setpoint")
+                    if ended == [driver] and driver.popen.returncode == 0:
+                        time.sleep(0.5)  # let the last move be seen (and recorded)
+                    else:
+                        status = 1
+                        for child in ended:
+                            print(f"ptos run: {child.name} exited with status {child.popen.returncode}")
+                    break
+                time.sleep(0.05)
+    except KeyboardInterrupt:
+        status = 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    return status

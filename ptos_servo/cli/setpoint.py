@@ -1,0 +1,78 @@
+"""``ptos setpoint``: publish set-points on ``setpoint`` (std_msgs/Float64 [rad]).
+
+    ptos setpoint 3.1416                                  one target
+    ptos setpoint --sequence 0 3.14 0 --hold 0.5          targets held 0.5 s each
+    ptos setpoint --square 6.283 --period 1.0 --cycles 3  the paper's square wave
+
+Waits (bounded by ``--wait``) until a subscriber (the controller) is there, then publishes
+each target on schedule on the node clock (``--use-sim-time`` follows /clock, so a lockstep
+run gets its set-points on simulated time) and exits after the last hold.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("setpoint", help="publish position set-points [rad]",
+                                   description=__doc__,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    shape = parser.add_mutually_exclusive_group(required=True)
+    shape.add_argument("target", nargs="?", type=float, help="one target [rad]")
+    shape.add_argument("--sequence", nargs="+", type=float, metavar="R", help="targets [rad]")
+    shape.add_argument("--square", type=float, metavar="AMPLITUDE", help="square-wave amplitude [rad]")
+    parser.add_argument("--hold", type=float, default=1.0, help="hold per target [s] (default 1)")
+    parser.add_argument("--period", type=float, default=1.0, help="square-wave period [s]")
+    parser.add_argument("--cycles", type=int, default=1, help="square-wave cycles")
+    parser.add_argument("--offset", type=float, default=0.0, help="square-wave low level [rad]")
+    parser.add_argument("--use-sim-time", action="store_true", help="schedule on /clock time")
+    parser.add_argument("--wait", type=float, default=30.0,
+                        help="longest wait for a subscriber [s] (default 30)")
+    parser.set_defaults(handler=run)
+
+
+def schedule_of(args: argparse.Namespace):
+    from ptos_servo import setpoints
+
+    if args.square is not None:
+        return setpoints.square(args.square, args.period, args.cycles, args.offset)
+    if args.sequence is not None:
+        return setpoints.sequence(args.sequence, args.hold)
+    return setpoints.sequence([args.target], 0.1)
+
+
+def run(args: argparse.Namespace) -> int:
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64
+
+    from ptos_servo.cli.main import UserError
+
+    schedule = schedule_of(args)
+    rclpy.init(args=["ptos", "--ros-args", *args.ros_args] if args.ros_args else None)
+    try:
+        node = rclpy.create_node("setpoint", parameter_overrides=[
+            Parameter("use_sim_time", value=bool(args.use_sim_time))])
+        publisher = node.create_publisher(Float64, "setpoint", 10)
+        wall = rclpy.clock.Clock()
+        give_up = wall.now() + Duration(seconds=args.wait)
+        while publisher.get_subscription_count() == 0:
+            if wall.now() > give_up:
+                raise UserError(f"no subscriber on {publisher.topic_name} after {args.wait} s")
+            rclpy.spin_once(node, timeout_sec=0.05)
+        clock = node.get_clock()
+        start = clock.now()
+        for offset, target in schedule.events:
+            while clock.now() < start + Duration(seconds=offset):
+                rclpy.spin_once(node, timeout_sec=0.002)
+            publisher.publish(Float64(data=target))
+            node.get_logger().info(f"set-point {target} rad")
+        while clock.now() < start + Duration(seconds=schedule.end):
+            rclpy.spin_once(node, timeout_sec=0.002)
+        publisher.wait_for_all_acked(Duration(seconds=1.0))
+        node.destroy_node()
+        return 0
+    finally:
+        rclpy.try_shutdown()

@@ -1,0 +1,1 @@
+"""ROS 2 nodes: thin rclpy wiring over the pure cores (controller, simulator, ...)."""

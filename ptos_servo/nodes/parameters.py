@@ -1,0 +1,139 @@
+"""ROS parameters from a frozen, self-validating dataclass (shared by every node).
+
+:class:`DataclassParameters` declares one ROS parameter per leaf field of a dataclass
+(nested dataclass fields become dotted names, ``motor.k_t``, as a ROS parameter file's
+nested keys do), each with a :class:`ParameterDescriptor` (description with the unit,
+``FloatingPointRange``/``IntegerRange`` where bounded, ``read_only`` where a change needs a
+restart). Values come from the defaults, overridden by ``--params-file``/``-p``.
+
+Run-time changes are validated by building a new dataclass from the current values plus the
+change; a :class:`~ptos_servo.errors.ParameterError` rejects the whole request with
+``SetParametersResult(successful=False, reason=str(err))``. An accepted value is only
+*pending*: the node takes it with :meth:`DataclassParameters.take_pending` between two
+cycles, so a cycle never sees half an update.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, is_dataclass
+from typing import Any, Generic, Mapping, TypeVar
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ptos_servo.errors import ParameterError
+
+D = TypeVar("D")
+
+
+@dataclass(frozen=True)
+class Spec:
+    """How one field appears as a ROS parameter."""
+
+    description: str
+    unit: str = ""
+    low: float | None = None
+    high: float | None = None
+    read_only: bool = False
+
+
+def leaves(instance: Any, prefix: str = "") -> dict[str, Any]:
+    """The flat ``{dotted.name: value}`` of a (nested) dataclass instance."""
+    out: dict[str, Any] = {}
+    for f in fields(instance):
+        value = getattr(instance, f.name)
+        if is_dataclass(value):
+            out.update(leaves(value, f"{prefix}{f.name}."))
+        else:
+            out[prefix + f.name] = value
+    return out
+
+
+def build(cls: type[D], flat: Mapping[str, Any], prefix: str = "") -> D:
+    """Construct ``cls`` (recursing into nested dataclass fields) from flat dotted values;
+    fields absent from ``flat`` keep their defaults."""
+    template = cls()
+    kwargs: dict[str, Any] = {}
+    for f in fields(template):
+        name = prefix + f.name
+        sub = getattr(template, f.name)
+        if is_dataclass(sub):
+            kwargs[f.name] = build(type(sub), flat, name + ".")
+        elif name in flat:
+            kwargs[f.name] = flat[name]
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise ParameterError(str(exc)) from exc
+
+
+def _descriptor(name: str, value: Any, spec: Spec) -> ParameterDescriptor:
+    unit = f" [{spec.unit}]" if spec.unit else ""
+    descriptor = ParameterDescriptor(name=name, description=spec.description + unit,
+                                     read_only=spec.read_only)
+    bounded = spec.low is not None and spec.high is not None
+    if bounded and isinstance(value, float) and math.isfinite(value):
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    elif bounded and isinstance(value, int) and not isinstance(value, bool):
+        descriptor.integer_range = [
+            IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    return descriptor
+
+
+class DataclassParameters(Generic[D]):
+    """The ROS parameters of one dataclass on one node, and its current validated value.
+
+    Args:
+        node: the node to declare on.
+        cls: a frozen dataclass whose ``__post_init__`` validates (all fields defaulted).
+        specs: description/unit/range/read-only of each dotted field name.
+        prefix: a name prefix for all parameters ("" for none).
+
+    Raises:
+        ParameterError: the start-up values (defaults + overrides) are invalid.
+    """
+
+    def __init__(self, node: Node, cls: type[D], specs: Mapping[str, Spec], prefix: str = "") -> None:
+        self._cls = cls
+        self._prefix = prefix
+        defaults = leaves(cls())
+        missing = sorted(set(defaults) - set(specs))
+        if missing:
+            raise ParameterError(f"no parameter description for {missing}")
+        values: dict[str, Any] = {}
+        for name, default in defaults.items():
+            full = prefix + name
+            declared = node.declare_parameter(full, default, _descriptor(full, default, specs[name]))
+            values[name] = declared.value
+        self._values = values
+        self.value: D = build(cls, values)
+        self._pending: D | None = None
+        self._pending_values: dict[str, Any] | None = None
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
+        n = len(self._prefix)
+        mine = {p.name[n:]: p.value for p in parameters
+                if p.name.startswith(self._prefix) and p.name[n:] in self._values}
+        if not mine:
+            return SetParametersResult(successful=True)
+        values = dict(self._pending_values or self._values)
+        values.update(mine)
+        try:
+            candidate = build(self._cls, values)
+        except (ParameterError, ValueError) as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        self._pending, self._pending_values = candidate, values
+        return SetParametersResult(successful=True)
+
+    def take_pending(self) -> D | None:
+        """The accepted new value if one is waiting (it becomes :attr:`value`), else None."""
+        new = self._pending
+        if new is not None:
+            self.value, self._values = new, self._pending_values or self._values
+            self._pending = self._pending_values = None
+        return new

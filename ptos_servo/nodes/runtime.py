@@ -1,0 +1,68 @@
+"""Run one node until SIGINT/SIGTERM, then let it send its last words and exit cleanly.
+
+rclpy's own signal handler shuts the context down at the first Ctrl-C, after which nothing
+can be published; a controller must still send a final 0 A command. So rclpy is initialised
+without signal handlers, SIGINT/SIGTERM only set a flag, the executor spins until the flag
+is set, and then the node's ``shutdown()`` runs while the context is still alive.
+"""
+
+from __future__ import annotations
+
+import signal
+from typing import Callable, Protocol, Sequence
+
+from ptos_servo.errors import PtosError
+
+
+class StoppableNode(Protocol):
+    def shutdown(self) -> None:
+        """Publish final messages (e.g. 0 A) and wait until they are delivered."""
+
+    def destroy_node(self) -> None: ...
+
+
+def spin_node(make_node: Callable[[], StoppableNode], ros_args: Sequence[str] = (),
+              executor_kind: str = "single") -> int:
+    """Create the node with ``make_node`` (after rclpy.init with ``--ros-args ROS_ARGS``)
+    and spin it until SIGINT/SIGTERM.
+
+    ``executor_kind``: ``single`` (SingleThreadedExecutor) or ``events``
+    (rclpy.experimental.EventsExecutor). Returns the exit status (0 after a signal).
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    stop: list[int] = []
+
+    def request_stop(signum: int, _frame: object) -> None:
+        stop.append(signum)
+
+    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=["ptos", "--ros-args", *ros_args] if ros_args else None,
+               signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        try:
+            node = make_node()
+        except PtosError as exc:
+            print(f"ptos: error: {exc}")
+            return 2
+        if executor_kind == "events":
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor()
+        else:
+            executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            while not stop and rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+            node.shutdown()
+        finally:
+            executor.shutdown(timeout_sec=1.0)
+            node.destroy_node()
+        return 0
+    finally:
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+

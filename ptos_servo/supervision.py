@@ -1,0 +1,147 @@
+"""Safety supervision of the position controller: encoder validity, timeouts, set-points.
+
+Pure logic (no rclpy) used by :mod:`ptos_servo.nodes.controller` and the simulator node:
+
+* :class:`SupervisionParams` -- the node-level safety parameters (trigger mode, encoder
+  timeout, position limits, the largest plausible speed).
+* :class:`EncoderSupervisor` -- classifies every encoder sample (non-finite value, or a jump
+  no motor can make: |y_k - y_last_good| > max_speed * max(t_k - t_last_good, T)) and detects
+  an encoder timeout (no sample for longer than ``encoder_timeout``).
+* :func:`setpoint_rejection` -- why a set-point must be rejected (non-finite, outside the
+  position limits), or None.
+* :class:`FaultEdges` -- turns a fault-bit word into raised / cleared edges so a node logs
+  each fault once and its recovery once.
+
+Fault bits are the ptos_msgs ControllerState constants. Times in s, positions in rad.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ptos_servo.errors import ParameterError
+
+#: ControllerState.fault_bits constants.
+FAULT_NONE = 0
+FAULT_ENCODER_TIMEOUT = 1
+FAULT_ENCODER_NONFINITE = 2
+FAULT_ENCODER_JUMP = 4
+
+FAULT_NAMES = {
+    FAULT_ENCODER_TIMEOUT: "encoder timeout",
+    FAULT_ENCODER_NONFINITE: "non-finite encoder value",
+    FAULT_ENCODER_JUMP: "impossible encoder jump",
+}
+
+#: Trigger modes: ``sample`` steps once per encoder sample (as a drive's encoder interrupt),
+#: ``timer`` steps on the node's own 1/T timer with the latest sample.
+TRIGGERS: tuple[str, ...] = ("sample", "timer")
+
+
+def _finite_in(name: str, value: float, low: float, high: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+        math.isfinite(value) and low < value <= high
+    ):
+        raise ParameterError(f"{name} = {value!r} is outside the allowed range ({low}, {high}]")
+
+
+@dataclass(frozen=True)
+class SupervisionParams:
+    """Safety parameters of the controller node (SI units).
+
+    Attributes:
+        trigger: ``"sample"`` or ``"timer"`` (see :data:`TRIGGERS`).
+        encoder_timeout: longest gap between encoder samples before FAULT [s].
+        position_min: lowest accepted set-point [rad].
+        position_max: highest accepted set-point [rad].
+        max_speed: largest speed the motor can reach [rad/s]; a sample implying more is a
+            jump fault (the 60CB020C is rated 3000 rpm = 314 rad/s).
+    """
+
+    trigger: str = "sample"
+    encoder_timeout: float = 0.01
+    position_min: float = -1000.0
+    position_max: float = 1000.0
+    max_speed: float = 1000.0
+
+    def __post_init__(self) -> None:
+        if self.trigger not in TRIGGERS:
+            raise ParameterError(f"trigger = {self.trigger!r} is outside the allowed values {TRIGGERS}")
+        _finite_in("encoder_timeout", self.encoder_timeout, 0.0, 10.0)
+        _finite_in("max_speed", self.max_speed, 0.0, 1e5)
+        for name in ("position_min", "position_max"):
+            _finite_in(name, getattr(self, name), -1e6, 1e6)
+        if not self.position_min < self.position_max:
+            raise ParameterError(
+                f"position_min = {self.position_min!r} must be below position_max = {self.position_max!r}"
+            )
+
+
+def setpoint_rejection(r: float, params: SupervisionParams) -> str | None:
+    """The reason to reject set-point ``r`` [rad], or None when it is acceptable."""
+    if not math.isfinite(r):
+        return f"set-point {r!r} is not finite"
+    if not params.position_min <= r <= params.position_max:
+        return (f"set-point {r!r} rad is outside the position limits "
+                f"[{params.position_min}, {params.position_max}] rad")
+    return None
+
+
+class EncoderSupervisor:
+    """Validity of encoder samples and encoder timeout.
+
+    Args:
+        params: safety parameters.
+        period: nominal sample period T [s] (the smallest interval a jump is judged over).
+    """
+
+    def __init__(self, params: SupervisionParams, period: float) -> None:
+        self.params = params
+        self.period = float(period)
+        self._good_y: float | None = None
+        self._good_t = 0.0
+        self._received: float | None = None
+
+    def sample(self, y: float, stamp: float, now: float) -> int:
+        """Classify the sample y [rad] taken at ``stamp`` and received at ``now`` [s].
+
+        Returns FAULT_ENCODER_NONFINITE, FAULT_ENCODER_JUMP or FAULT_NONE. A bad sample does
+        not become the reference for the next jump check, so a single glitch faults only its
+        own sample while a real (if surprising) move is accepted once enough time passed.
+        """
+        self._received = now
+        if not math.isfinite(y):
+            return FAULT_ENCODER_NONFINITE
+        if self._good_y is not None:
+            dt = max(stamp - self._good_t, self.period)
+            if abs(y - self._good_y) > self.params.max_speed * dt:
+                return FAULT_ENCODER_JUMP
+        self._good_y, self._good_t = y, stamp
+        return FAULT_NONE
+
+    def timed_out(self, now: float) -> bool:
+        """True when samples have arrived before but none for longer than the timeout."""
+        return self._received is not None and now - self._received > self.params.encoder_timeout
+
+    def forget(self) -> None:
+        """Drop the jump reference (e.g. after a timeout the axis may have moved freely)."""
+        self._good_y = None
+
+
+class FaultEdges:
+    """Remembers the active fault bits; :meth:`update` reports which were raised/cleared."""
+
+    def __init__(self) -> None:
+        self.active = FAULT_NONE
+
+    def update(self, bits: int) -> tuple[int, int]:
+        """Set the active bits; return (newly raised, newly cleared)."""
+        raised, cleared = bits & ~self.active, self.active & ~bits
+        self.active = bits
+        return raised, cleared
+
+
+def describe_faults(bits: int, names: dict[int, str] = FAULT_NAMES) -> str:
+    """Human-readable list of the set bits, e.g. ``"encoder timeout, impossible encoder jump"``."""
+    return ", ".join(name for bit, name in names.items() if bits & bit) or "none"
