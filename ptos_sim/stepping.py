@@ -10,7 +10,7 @@ Pure logic (no rclpy) wired by :mod:`ptos_servo.nodes.simulator`:
   command answering the last published encoder sample (same stamp) has arrived; when none
   arrives within ``lockstep_timeout`` of wall time the gate expires (fault, not a hang).
 * :func:`make_plant` -- the configured :class:`~ptos_sim.plant.Plant` with a load torque
-  that can change at run time (:func:`set_load_torque`).
+  that can change at run time (:class:`RuntimeLoad`).
 """
 
 from __future__ import annotations
@@ -130,37 +130,35 @@ class LockstepGate:
         return False
 
 
-class _LoadDisturbance:
-    """d(t) = -T_L / k_t [A] for the double integrator, T_L changeable at run time."""
+class RuntimeLoad:
+    """The load torque T_L(t, omega_r) [N m] the node changes at run time (parameter
+    ``load_torque`` and topic ``load_torque``); a load function of :mod:`ptos_sim.pmsm`."""
 
-    def __init__(self, load_torque: float, k_t: float) -> None:
-        self.load_torque = load_torque
-        self.k_t = k_t
+    def __init__(self, torque: float = 0.0) -> None:
+        self.set(torque)
 
-    def __call__(self, t: float) -> float:
-        return -self.load_torque / self.k_t
+    def set(self, torque: float) -> None:
+        """Change T_L [N m]; the plant uses it from its next current-loop tick / advance."""
+        check_range("load_torque", torque, -1e3, 1e3)
+        self.torque = float(torque)
+
+    def __call__(self, t: float, omega_r: float) -> float:
+        return self.torque
 
 
-def make_plant(settings: SimulatorSettings, config: PmsmConfig) -> Plant:
-    """The plant named by ``settings.plant`` built from ``config``, at rest at 0 rad."""
+def make_plant(settings: SimulatorSettings, config: PmsmConfig) -> tuple[Plant, RuntimeLoad]:
+    """The plant named by ``settings.plant`` built from ``config`` and its run-time load.
+
+    The double integrator (1) sees the load as the input disturbance d = -T_L / k_t [A].
+    """
+    load = RuntimeLoad(config.load_torque)
     if settings.plant == "pmsm":
         from ptos_sim.pmsm import PmsmPlant
 
-        return PmsmPlant(config)
+        return PmsmPlant(config, load=load), load
     from ptos_sim.double_integrator import DoubleIntegrator
 
-    load = _LoadDisturbance(config.load_torque, config.motor.k_t)
-    plant = DoubleIntegrator(b=config.motor.b, disturbance=load,
+    k_t = config.motor.k_t
+    plant = DoubleIntegrator(b=config.motor.b, disturbance=lambda _t: -load.torque / k_t,
                              counts_per_rev=config.encoder.counts_per_rev)
-    plant.load = load  # the run-time handle of its load torque (see set_load_torque)
-    return plant
-
-
-def set_load_torque(plant: Plant, load_torque: float) -> None:
-    """Change the plant's load torque T_L [N m] from the next advance on."""
-    check_range("load_torque", load_torque, -1e3, 1e3)
-    load = getattr(plant, "load", None)
-    if isinstance(load, _LoadDisturbance):
-        load.load_torque = float(load_torque)
-    else:
-        plant.load_torque = float(load_torque)
+    return plant, load

@@ -36,8 +36,7 @@ from ptos_servo.nodes.parameters import DataclassParameters, Spec
 from ptos_servo.supervision import FaultEdges, describe_faults
 from ptos_sim.params import PmsmConfig
 from ptos_sim.stepping import (FAULT_COMMAND_TIMEOUT, FAULT_LOCKSTEP_TIMEOUT, FAULT_NAMES,
-                               CommandHold, LockstepGate, SimulatorSettings, make_plant,
-                               set_load_torque)
+                               CommandHold, LockstepGate, SimulatorSettings, make_plant)
 
 _RO = True
 SETTINGS_SPECS: dict[str, Spec] = {
@@ -90,7 +89,7 @@ class SimulatorNode(Node):
         self._settings = DataclassParameters(self, SimulatorSettings, SETTINGS_SPECS)
         self._config = DataclassParameters(self, PmsmConfig, PMSM_SPECS)
         s = self._settings.value
-        self._plant = make_plant(s, self._config.value)
+        self._plant, self._load = make_plant(s, self._config.value)
         self._plant.reset()
         self._every = s.motor_state_every
         self._period_ns = round(s.period * 1e9)
@@ -129,12 +128,12 @@ class SimulatorNode(Node):
                 self._hold.timeout = settings.command_timeout
         config = self._config.take_pending()
         if config is not None:
-            set_load_torque(self._plant, config.load_torque)
+            self._load.set(config.load_torque)
             self.get_logger().info(f"load torque {config.load_torque} N m")
 
     def _on_load_torque(self, msg: Float64) -> None:
         try:
-            set_load_torque(self._plant, msg.data)
+            self._load.set(msg.data)
         except ParameterError as err:
             self.get_logger().warning(f"rejected: {err}")
             return
