@@ -85,7 +85,7 @@ class ControllerNode(Node):
         self._command = CurrentCommand()
         self._state = ControllerState()
         self._command_pub = self.create_publisher(CurrentCommand, "iq_command", 10)
-        self._state_pub = self.create_publisher(ControllerState, "controller_state", 10)
+        self._state_pub = self.create_publisher(ControllerState, "controller_state", 100)
         self.create_subscription(JointState, "encoder", self._on_encoder, 10)
         self.create_subscription(Float64, "setpoint", self._on_setpoint, 10)
         self._sample_triggered = safety.trigger == "sample"

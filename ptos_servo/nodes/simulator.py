@@ -96,8 +96,8 @@ class SimulatorNode(Node):
         self._k = 0
         self._edges = FaultEdges()
         self._encoder = JointState(name=["rotor"], position=[0.0])
-        self._encoder_pub = self.create_publisher(JointState, "encoder", 10)
-        self._state_pub = self.create_publisher(MotorState, "motor_state", 10)
+        self._encoder_pub = self.create_publisher(JointState, "encoder", 100)
+        self._state_pub = self.create_publisher(MotorState, "motor_state", 100)
         self.create_subscription(Float64, "load_torque", self._on_load_torque, 10)
         self._lockstep = s.mode == "lockstep"
         if self._lockstep:
