@@ -1,0 +1,155 @@
+"""Real-time closed loop and the safety behaviour of the nodes, over DDS (separate processes)."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from ros_probe import PMSM_CONFIG, PTOS_CONFIG, Probe, ptos_node_argv
+
+pytestmark = pytest.mark.ros
+
+PLANT = "pmsm"
+FAULT = 4
+TIMEOUT = 0.01  # the controller's default encoder_timeout [s]
+
+
+@pytest.fixture
+def probe(ros_context):
+    p = Probe(ros_context)
+    yield p
+    p.close()
+
+
+def offline_settling(target: float) -> float:
+    from ptos_servo.core.metrics import move_metrics
+    from ptos_servo.core.params import PtosParams
+    from ptos_servo.core.simulate import simulate
+    from ptos_sim.params import PmsmConfig
+    from ptos_sim.stepping import SimulatorSettings, make_plant
+
+    plant, _ = make_plant(SimulatorSettings(plant=PLANT), PmsmConfig.from_yaml(PMSM_CONFIG))
+    plant.reset()
+    trace = simulate(PtosParams.from_yaml(PTOS_CONFIG), plant, target, 0.4)
+    return move_metrics(trace.t, trace.y_meas, target, y0=0.0).settling_time
+
+
+def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, probe) -> None:
+    from ptos_servo.core.metrics import move_metrics
+
+    controller = processes.start("controller", ptos_node_argv("controller"))
+    processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
+    probe.spin_until(lambda: len(probe.states) > 100, 30.0, "the loop to run")
+    target = 2 * math.pi
+    probe.publish_setpoint(target)
+    probe.spin_until(lambda: probe.states[-1][1].setpoint == target, 5.0, "the set-point")
+    start = len(probe.states) - 1
+    while probe.states[start - 1][1].setpoint == target:
+        start -= 1
+    probe.spin_for(0.5)
+    run = probe.state_arrays(start)
+    measured = move_metrics(run["t"], run["y"], target, start=run["t"][0], y0=0.0).settling_time
+    reference = offline_settling(target)
+    assert measured == pytest.approx(reference, rel=0.10), (measured, reference)
+
+    # Ctrl-C: the last command the controller sends is 0 A, and it exits cleanly
+    n = len(probe.commands)
+    assert processes.stop(controller, timeout=5.0) == 0
+    probe.spin_for(0.2)
+    assert len(probe.commands) > n
+    assert probe.commands[-1][1].iq == 0.0
+
+
+def test_encoder_faults_bad_inputs_timeout_and_restart(processes, probe) -> None:
+    from sensor_msgs.msg import JointState
+
+    from ptos_servo.supervision import (FAULT_ENCODER_JUMP, FAULT_ENCODER_NONFINITE,
+                                        FAULT_ENCODER_TIMEOUT)
+
+    processes.start("controller", ptos_node_argv("controller", "position_max:=50.0"))
+    # the probe is the encoder first: good, NaN and jumping samples
+    clock = probe.node.get_clock()
+
+    def sample(y: float) -> None:
+        msg = JointState(name=["rotor"], position=[y])
+        msg.header.stamp = clock.now().to_msg()
+        n, m = len(probe.states), len(probe.commands)
+        probe.encoder_pub.publish(msg)
+        probe.spin_until(lambda: len(probe.states) > n and len(probe.commands) > m, 5.0,
+                         "the controller's answer")
+
+    probe.spin_until(lambda: probe.encoder_pub.get_subscription_count() > 0, 30.0, "controller")
+    probe.spin_until(lambda: probe.node.count_publishers("iq_command") > 0, 30.0, "iq_command")
+    probe.spin_for(0.2)  # let the controller's writers match the probe's readers too
+    probe.publish_setpoint(1.0)
+    probe.spin_for(0.1)
+    for bad in (math.nan, math.inf, 60.0, -1e9):  # rejected: non-finite, outside limits
+        probe.setpoint_pub.publish(probe._float(data=bad))
+    probe.spin_for(0.05)
+    sample(0.0)
+    state = probe.states[-1][1]
+    assert (state.setpoint, state.fault_bits) == (1.0, 0)
+    assert probe.commands[-1][1].iq > 0.0
+    sample(math.nan)
+    state = probe.states[-1][1]
+    assert (state.mode, state.fault_bits, state.u_applied) == (FAULT, FAULT_ENCODER_NONFINITE, 0.0)
+    assert probe.commands[-1][1].iq == 0.0
+    sample(0.0)
+    assert probe.states[-1][1].mode != FAULT
+    sample(100.0)  # 100 rad in a few ms: no motor can
+    assert (probe.states[-1][1].mode, probe.states[-1][1].fault_bits) == (FAULT, FAULT_ENCODER_JUMP)
+
+    # the simulator takes over; invalid parameter updates are rejected, valid ones applied
+    sim = processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
+    probe.spin_until(lambda: len(probe.encoders) > 50 and probe.states[-1][1].mode != FAULT,
+                     30.0, "control from the simulator's samples")
+    for values, word in (({"alpha": 1.5}, "alpha"), ({"omega_o": 1000.0}, "omega_o"),
+                         ({"T": 0.001}, "read-only"), ({"position_min": 60.0}, "position_min")):
+        [result] = probe.set_parameters("controller", **values)
+        assert not result.successful and word in result.reason, (values, result.reason)
+    assert probe.set_parameters("controller", zeta=0.7)[0].successful
+    n = len(probe.states)
+    probe.spin_for(0.1)
+    assert len(probe.states) > n + 20 and probe.states[-1][1].mode != FAULT, "loop keeps running"
+    assert probe.states[-1][1].setpoint == 1.0
+
+    # kill the simulator: FAULT and 0 A within 20 ms of the timeout
+    os.killpg(sim.popen.pid, signal.SIGKILL)
+    sim.popen.wait(timeout=5.0)
+    killed = len(probe.states)
+    probe.spin_until(lambda: any(m.mode == FAULT for _, m in probe.states[killed:]), 2.0,
+                     "the controller's FAULT")
+    last_sample = probe.encoders[-1][0]
+    received, fault = next((t, m) for t, m in probe.states[killed:] if m.mode == FAULT)
+    assert fault.fault_bits == FAULT_ENCODER_TIMEOUT and fault.u_applied == 0.0
+    assert received - last_sample <= TIMEOUT + 0.020, received - last_sample
+    assert [m.iq for t, m in probe.commands if t >= received] == pytest.approx(
+        [0.0] * len([1 for t, _ in probe.commands if t >= received]))
+
+    # restart: control resumes
+    processes.start("simulator2", ptos_node_argv("simulator", f"plant:={PLANT}"))
+    restarted = len(probe.states)
+    probe.spin_until(lambda: any(m.mode in (1, 3) for _, m in probe.states[restarted:]), 30.0,
+                     "control to resume")
+
+
+def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
+    """The double integrator reports the applied i_q* itself, so 0 A is checked exactly."""
+    controller = processes.start("controller", ptos_node_argv("controller"))
+    processes.start("simulator", ptos_node_argv(
+        "simulator", "plant:=double_integrator", "load_torque:=0.1", "motor_state_rate:=500.0"))
+    probe.spin_until(lambda: len(probe.states) > 100, 30.0, "the loop to run")
+    probe.publish_setpoint(1.0)
+    # holding against 0.1 N m takes i_q = 0.1 / 0.712 = 0.14 A
+    probe.spin_until(lambda: len(probe.motor) > 0 and abs(probe.motor[-1][1].iq - 0.1 / 0.712) < 0.03,
+                     10.0, "the holding current")
+    os.killpg(controller.popen.pid, signal.SIGKILL)
+    killed = time.monotonic()
+    probe.spin_for(0.15)
+    # command_timeout 20 ms, and up to one more sample until the simulator notices
+    after = [m.iq for t, m in probe.motor if t > killed + 0.03]
+    assert len(after) > 20 and set(after) == {0.0}, after[:5]
