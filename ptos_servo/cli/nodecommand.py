@@ -20,9 +20,9 @@ def node_ros_args(config: Sequence[Path] | None, ros_args: Sequence[str]) -> lis
     out: list[str] = []
     for path in config or ():
         if not Path(path).is_file():
-            from ptos_servo.cli.main import UserError
+            from ptos_servo.errors import ParameterError
 
-            raise UserError(f"parameter file not found: {path}")
+            raise ParameterError(f"parameter file not found: {path}")
         out += ["--params-file", str(path)]
     return out + list(ros_args)
 

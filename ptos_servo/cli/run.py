@@ -21,6 +21,8 @@ import signal
 import time
 from pathlib import Path
 
+from ptos_servo.errors import PtosError
+
 #: Topics a run records with ``--record``.
 RECORD_TOPICS = ("setpoint", "encoder", "iq_command", "controller_state", "motor_state")
 
@@ -61,15 +63,13 @@ def register(subparsers) -> None:
 
 def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
     """(name, ptos arguments) of every process, in start order."""
-    from ptos_servo.cli.main import UserError
-
     configs = args.config or default_configs()
     files = [word for path in configs for word in ("--config", str(path))]
     lockstep = args.mode == "lockstep"
     out: list[tuple[str, list[str]]] = []
     if args.record is not None:
         if importlib.util.find_spec("ptos_servo.cli.record") is None:
-            raise UserError("--record needs the `ptos record` command, which this install lacks")
+            raise PtosError("--record needs the `ptos record` command, which this install lacks")
         out.append(("recorder", ["record", str(args.record), "--topics", *RECORD_TOPICS]))
     out.append(("controller", ["controller", *files, "--ros-args", "-p",
                                f"use_sim_time:={'true' if lockstep else 'false'}"]))

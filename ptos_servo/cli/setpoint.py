@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64
 
-    from ptos_servo.cli.main import UserError
+    from ptos_servo.errors import PtosError
 
     schedule = schedule_of(args)
     rclpy.init(args=["ptos", "--ros-args", *args.ros_args] if args.ros_args else None)
@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         give_up = wall.now() + Duration(seconds=args.wait)
         while publisher.get_subscription_count() == 0:
             if wall.now() > give_up:
-                raise UserError(f"no subscriber on {publisher.topic_name} after {args.wait} s")
+                raise PtosError(f"no subscriber on {publisher.topic_name} after {args.wait} s")
             rclpy.spin_once(node, timeout_sec=0.05)
         clock = node.get_clock()
         start = clock.now()

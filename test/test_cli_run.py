@@ -1,0 +1,59 @@
+"""``ptos run``: the whole loop as separate processes, ended by its schedule or by Ctrl-C,
+leaving no process behind; ``ptos setpoint`` argument checks."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+PTOS = [sys.executable, "-m", "ptos_servo.cli.main"]
+
+
+def children_of(pid: int) -> list[int]:
+    out = subprocess.run(["ps", "-eo", "pid,ppid,pgid,args"], capture_output=True, text=True).stdout
+    rows = [line.split(None, 3) for line in out.splitlines()[1:]]
+    return [int(r[0]) for r in rows if int(r[1]) == pid]
+
+
+def test_lockstep_run_ends_with_its_schedule(tmp_path) -> None:
+    result = subprocess.run(
+        [*PTOS, "run", "--mode", "lockstep", "--plant", "double_integrator",
+         "--setpoints", "--sequence 3.1416 0 --hold 0.3", "--log-dir", str(tmp_path)],
+        capture_output=True, text=True, timeout=90)
+    assert result.returncode == 0, result.stdout + result.stderr
+    controller = (tmp_path / "controller.log").read_text()
+    assert "target 3.1416 rad" in controller and "target 0.0 rad" in controller
+    assert "last command 0 A" in controller  # stopped with SIGINT, clean shutdown
+    assert "lockstep: controller found" in (tmp_path / "simulator.log").read_text()
+
+
+def test_ctrl_c_stops_every_process(tmp_path) -> None:
+    run = subprocess.Popen([*PTOS, "run", "--log-dir", str(tmp_path)], start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while len(children_of(run.pid)) < 2:
+            assert time.monotonic() < deadline and run.poll() is None, "nodes did not start"
+            time.sleep(0.2)
+        started = children_of(run.pid)
+        time.sleep(1.0)
+        os.kill(run.pid, signal.SIGINT)
+        assert run.wait(timeout=30) == 130
+        for pid in started:
+            assert not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z"
+    finally:
+        if run.poll() is None:
+            os.killpg(run.pid, signal.SIGKILL)
+
+
+@pytest.mark.parametrize("args", [["setpoint", "nan"], ["setpoint", "--square", "1", "--cycles", "0"],
+                                  ["run", "--record", "out"]])
+def test_user_errors_are_one_line(args) -> None:
+    result = subprocess.run([*PTOS, *args], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and result.stderr.startswith("ptos: error:"), result.stderr
