@@ -70,17 +70,24 @@ def test_encoder_faults_bad_inputs_timeout_and_restart(processes, probe) -> None
     from ptos_servo.supervision import (FAULT_ENCODER_JUMP, FAULT_ENCODER_NONFINITE,
                                         FAULT_ENCODER_TIMEOUT)
 
-    processes.start("controller", ptos_node_argv("controller", "position_max:=50.0"))
+    # a slow test-side encoder first: a long timeout, set to the default 10 ms later
+    processes.start("controller", ptos_node_argv("controller", "position_max:=50.0",
+                                                 "encoder_timeout:=2.0"))
     # the probe is the encoder first: good, NaN and jumping samples
     clock = probe.node.get_clock()
 
-    def sample(y: float) -> None:
+    def sample(y: float):
+        """Publish one encoder sample; return the (state, command) answering it."""
         msg = JointState(name=["rotor"], position=[y])
         msg.header.stamp = clock.now().to_msg()
-        n, m = len(probe.states), len(probe.commands)
         probe.encoder_pub.publish(msg)
-        probe.spin_until(lambda: len(probe.states) > n and len(probe.commands) > m, 5.0,
+
+        def answer(store):
+            return next((m for _, m in reversed(store) if m.header.stamp == msg.header.stamp), None)
+
+        probe.spin_until(lambda: answer(probe.states) and answer(probe.commands), 5.0,
                          "the controller's answer")
+        return answer(probe.states), answer(probe.commands)
 
     probe.spin_until(lambda: probe.encoder_pub.get_subscription_count() > 0, 30.0, "controller")
     probe.spin_until(lambda: probe.node.count_publishers("iq_command") > 0, 30.0, "iq_command")
@@ -90,18 +97,16 @@ def test_encoder_faults_bad_inputs_timeout_and_restart(processes, probe) -> None
     for bad in (math.nan, math.inf, 60.0, -1e9):  # rejected: non-finite, outside limits
         probe.setpoint_pub.publish(probe._float(data=bad))
     probe.spin_for(0.05)
-    sample(0.0)
-    state = probe.states[-1][1]
+    state, command = sample(0.0)
     assert (state.setpoint, state.fault_bits) == (1.0, 0)
-    assert probe.commands[-1][1].iq > 0.0
-    sample(math.nan)
-    state = probe.states[-1][1]
+    assert command.iq > 0.0
+    state, command = sample(math.nan)
     assert (state.mode, state.fault_bits, state.u_applied) == (FAULT, FAULT_ENCODER_NONFINITE, 0.0)
-    assert probe.commands[-1][1].iq == 0.0
-    sample(0.0)
-    assert probe.states[-1][1].mode != FAULT
-    sample(100.0)  # 100 rad in a few ms: no motor can
-    assert (probe.states[-1][1].mode, probe.states[-1][1].fault_bits) == (FAULT, FAULT_ENCODER_JUMP)
+    assert command.iq == 0.0
+    state, command = sample(0.0)
+    assert state.mode != FAULT and command.iq > 0.0
+    state, command = sample(100.0)  # 100 rad in a few ms: no motor can
+    assert (state.mode, state.fault_bits, command.iq) == (FAULT, FAULT_ENCODER_JUMP, 0.0)
 
     # the simulator takes over; invalid parameter updates are rejected, valid ones applied
     sim = processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
@@ -112,6 +117,7 @@ def test_encoder_faults_bad_inputs_timeout_and_restart(processes, probe) -> None
         [result] = probe.set_parameters("controller", **values)
         assert not result.successful and word in result.reason, (values, result.reason)
     assert probe.set_parameters("controller", zeta=0.7)[0].successful
+    assert probe.set_parameters("controller", encoder_timeout=TIMEOUT)[0].successful
     n = len(probe.states)
     probe.spin_for(0.1)
     assert len(probe.states) > n + 20 and probe.states[-1][1].mode != FAULT, "loop keeps running"

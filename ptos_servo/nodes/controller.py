@@ -90,8 +90,7 @@ class ControllerNode(Node):
         self.create_subscription(Float64, "setpoint", self._on_setpoint, 10)
         self._sample_triggered = safety.trigger == "sample"
         if self._sample_triggered:
-            watchdog = max(params.T, safety.encoder_timeout / 4.0)
-            self.create_timer(watchdog, self._on_watchdog)
+            self.create_timer(params.T, self._on_watchdog)  # timeout seen within T
         else:
             self.create_timer(params.T, self._on_timer)
         self.get_logger().info(
