@@ -141,6 +141,16 @@ class FaultEdges:
         self.active = bits
         return raised, cleared
 
+    def report(self, bits: int, logger, names: dict[int, str] | None = None,
+               consequence: str = "") -> None:
+        """:meth:`update`, then log each raised fault once (error) and each cleared one (info);
+        ``logger`` has ``error`` and ``info`` methods (an rclpy logger)."""
+        raised, cleared = self.update(bits)
+        if raised:
+            logger.error(f"FAULT: {describe_faults(raised, names or FAULT_NAMES)}{consequence}")
+        if cleared:
+            logger.info(f"fault cleared: {describe_faults(cleared, names or FAULT_NAMES)}")
+
 
 def describe_faults(bits: int, names: dict[int, str] = FAULT_NAMES) -> str:
     """Human-readable list of the set bits, e.g. ``"encoder timeout, impossible encoder jump"``."""

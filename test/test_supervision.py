@@ -108,3 +108,20 @@ def test_sequence_and_square_schedules() -> None:
 def test_bad_schedules_raise(make) -> None:
     with pytest.raises(ParameterError):
         make()
+
+
+def test_fault_report_logs_raise_and_clear_once() -> None:
+    class Log:
+        def __init__(self) -> None:
+            self.lines: list[str] = []
+
+        def error(self, text: str) -> None:
+            self.lines.append("E " + text)
+
+        def info(self, text: str) -> None:
+            self.lines.append("I " + text)
+
+    log, edges = Log(), FaultEdges()
+    for bits in (FAULT_ENCODER_TIMEOUT, FAULT_ENCODER_TIMEOUT, FAULT_NONE, FAULT_NONE):
+        edges.report(bits, log, consequence=": 0 A")
+    assert log.lines == ["E FAULT: encoder timeout: 0 A", "I fault cleared: encoder timeout"]

@@ -35,8 +35,7 @@ from ptos_servo.core.controller import ControlOutput, Mode, PtosController
 from ptos_servo.core.params import PtosParams
 from ptos_servo.nodes.parameters import DataclassParameters, Spec
 from ptos_servo.supervision import (FAULT_ENCODER_TIMEOUT, FAULT_NONE, EncoderSupervisor,
-                                    FaultEdges, SupervisionParams, describe_faults,
-                                    setpoint_rejection)
+                                    FaultEdges, SupervisionParams, setpoint_rejection)
 
 PTOS_SPECS: dict[str, Spec] = {
     "b": Spec("plant gain b = k_t / J of (1)", "rad/(s^2 A)", 1.0, 1e6),
@@ -163,11 +162,7 @@ class ControllerNode(Node):
         self._publish(self.get_clock().now().to_msg(), y, out, FAULT_ENCODER_TIMEOUT)
 
     def _log_faults(self, bits: int) -> None:
-        raised, cleared = self._edges.update(bits)
-        if raised:
-            self.get_logger().error(f"FAULT ({describe_faults(raised)}): commanding 0 A")
-        if cleared:
-            self.get_logger().info(f"fault cleared ({describe_faults(cleared)})")
+        self._edges.report(bits, self.get_logger(), consequence=": commanding 0 A")
 
     def _publish(self, stamp: Time, y: float, out: ControlOutput, bits: int) -> None:
         command = self._command

@@ -33,7 +33,7 @@ from std_msgs.msg import Float64
 
 from ptos_servo.errors import ParameterError
 from ptos_servo.nodes.parameters import DataclassParameters, Spec
-from ptos_servo.supervision import FaultEdges, describe_faults
+from ptos_servo.supervision import FaultEdges
 from ptos_sim.params import PmsmConfig
 from ptos_sim.stepping import (FAULT_COMMAND_TIMEOUT, FAULT_LOCKSTEP_TIMEOUT, FAULT_NAMES,
                                CommandHold, LockstepGate, SimulatorSettings, make_plant)
@@ -140,11 +140,7 @@ class SimulatorNode(Node):
         self.get_logger().info(f"load torque {msg.data} N m")
 
     def _log_faults(self, bits: int) -> None:
-        raised, cleared = self._edges.update(bits)
-        if raised:
-            self.get_logger().error(f"FAULT: {describe_faults(raised, FAULT_NAMES)}")
-        if cleared:
-            self.get_logger().info(f"fault cleared: {describe_faults(cleared, FAULT_NAMES)}")
+        self._edges.report(bits, self.get_logger(), FAULT_NAMES)
 
     # --- publication --------------------------------------------------------------------
     def _publish_sample(self, stamp: Time) -> None:
