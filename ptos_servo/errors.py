@@ -24,3 +24,11 @@ class BagError(PtosError):
 
 class TopicNotFoundError(BagError):
     """A bag lacks a topic the caller needs (the message lists the topics it has)."""
+
+
+class UserError(PtosError):
+    """An error in what the user asked for on the command line; printed as one line, exit 2.
+
+    Defined here, not in ``ptos_servo.cli.main``: under ``python -m ptos_servo.cli.main`` that
+    module is ``__main__``, and a class defined in it would exist twice.
+    """

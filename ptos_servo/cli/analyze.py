@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ptos_servo.analysis.moves import analyze
     from ptos_servo.analysis.run_data import BagTopics, RunData
-    from ptos_servo.cli.main import UserError
+    from ptos_servo.errors import UserError
     from ptos_servo.errors import TopicNotFoundError
 
     topics = BagTopics(controller=_topic(args.topic_controller), motor=_topic(args.topic_motor),

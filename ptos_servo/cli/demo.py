@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     campaigns = [c for name, c in all_campaigns().items() if not args.only or name in args.only]
     out = args.out or Path("runs") / time.strftime("demo-%Y%m%d-%H%M%S")
     if out.exists() and any(out.iterdir()):
-        from ptos_servo.cli.main import UserError
+        from ptos_servo.errors import UserError
 
         raise UserError(f"{out} exists and is not empty: choose another --out")
     mode = "realtime" if args.realtime else "lockstep"

@@ -125,7 +125,7 @@ def _auto_duration(params: Any, target: float) -> float:
 
 
 def run_step(args: argparse.Namespace) -> int:
-    from ptos_servo.cli.main import UserError
+    from ptos_servo.errors import UserError
 
     if args.target == 0.0 or not math.isfinite(args.target):
         raise UserError(f"--target {args.target} must be finite and nonzero")

@@ -1,1 +1,1 @@
-"""ROS 2 nodes (rclpy): thin wrappers of the pure core."""
+"""ROS 2 nodes: thin rclpy wiring over the pure cores (controller, simulator, recorder, replayer)."""
