@@ -19,6 +19,29 @@ from pathlib import Path
 from typing import IO, Mapping, Sequence
 
 
+#: Set by :meth:`ProcessGroup.start` to the parent's pid; see :func:`die_with_parent`.
+PARENT_VARIABLE = "PTOS_PARENT_PID"
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_parent() -> None:
+    """In a child started by :class:`ProcessGroup`: get SIGTERM when the parent dies.
+
+    A supervisor killed with SIGKILL (a test's timeout, the OOM killer) cannot stop its
+    children; the kernel's parent-death signal does it for them, so no node is orphaned.
+    Linux only; elsewhere nothing happens. Called first thing by ``ptos``.
+    """
+    parent = os.environ.pop(PARENT_VARIABLE, None)
+    if parent is None or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    if os.getppid() != int(parent):  # the parent died before the signal was armed
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
 def ptos_argv(*args: str) -> list[str]:
     """The argv that runs ``ptos ARGS...`` with this interpreter."""
     return [sys.executable, "-m", "ptos_servo.cli.main", *args]
@@ -50,19 +73,22 @@ class ProcessGroup:
 
     def start(self, name: str, argv: Sequence[str], *, stdout: IO | int | None = None) -> Child:
         """Start ``argv`` in a new session; its output goes to ``<log_dir>/<name>.log``
-        when a log directory is set, else to ``stdout`` (default: inherited)."""
+        when a log directory is set, else to ``stdout`` (default: inherited). A ``ptos``
+        child also ends when this process dies (:func:`die_with_parent`)."""
         log_path = None
         out: IO | int | None = stdout
         if self.log_dir is not None and stdout is None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
             log_path = self.log_dir / f"{name}.log"
             out = open(log_path, "wb")  # noqa: SIM115 - closed with the child
+        env = dict(self.env if self.env is not None else os.environ)
+        env[PARENT_VARIABLE] = str(os.getpid())
         popen = subprocess.Popen(
             list(argv),
             stdin=subprocess.DEVNULL,
             stdout=out,
             stderr=subprocess.STDOUT if out is not None else None,
-            env=dict(self.env) if self.env is not None else None,
+            env=env,
             start_new_session=True,
         )
         if log_path is not None:

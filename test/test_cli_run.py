@@ -53,7 +53,12 @@ def test_ctrl_c_stops_every_process(tmp_path) -> None:
 
 
 @pytest.mark.parametrize("args", [["setpoint", "nan"], ["setpoint", "--square", "1", "--cycles", "0"],
-                                  ["run", "--record", "out"]])
-def test_user_errors_are_one_line(args) -> None:
-    result = subprocess.run([*PTOS, *args], capture_output=True, text=True, timeout=60)
+                                  ["run", "--record", "{existing}"],
+                                  ["run", "--config", "{missing}"]])
+def test_user_errors_are_one_line(args, tmp_path) -> None:
+    """Refused before any node starts (nothing runs, nothing is overwritten)."""
+    (tmp_path / "existing").mkdir()
+    args = [a.format(existing=tmp_path / "existing", missing=tmp_path / "missing.yaml") for a in args]
+    result = subprocess.run([*PTOS, *args], capture_output=True, text=True, timeout=60,
+                            cwd=tmp_path)
     assert result.returncode == 2 and result.stderr.startswith("ptos: error:"), result.stderr

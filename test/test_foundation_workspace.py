@@ -125,3 +125,40 @@ def test_setup_is_idempotent() -> None:
         pytest.skip("no project venv")
     result = subprocess.run(["make", "-q", "setup"], cwd=REPO_ROOT, capture_output=True, text=True)
     assert result.returncode == 0, "make setup would rebuild: " + result.stdout
+
+
+def test_ptos_child_ends_when_its_supervisor_is_killed(tmp_path: Path) -> None:
+    """A supervisor killed with SIGKILL cannot clean up: the parent-death signal does."""
+    supervisor = (
+        "import sys, time\n"
+        "from ptos_servo.processes import ProcessGroup, ptos_argv\n"
+        "group = ProcessGroup()\n"
+        "child = group.start('setpoint', ptos_argv('setpoint', '1.0', '--wait', '120'))\n"
+        "print(child.popen.pid, flush=True)\n"
+        "time.sleep(300)\n")
+    parent = subprocess.Popen([sys.executable, "-c", supervisor], stdout=subprocess.PIPE, text=True,
+                              start_new_session=True)
+    try:
+        child_pid = int(parent.stdout.readline())
+        time.sleep(3.0)  # the child is up and has armed its parent-death signal
+        assert _alive(child_pid)
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait(timeout=10)
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline and _alive(child_pid):
+            time.sleep(0.1)
+        assert not _alive(child_pid), "the ptos child outlived its supervisor"
+    finally:
+        for pid in (parent.pid,):
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"

@@ -14,6 +14,7 @@ import sys
 
 from ptos_servo import __version__
 from ptos_servo.errors import PtosError
+from ptos_servo.processes import die_with_parent
 from ptos_servo.workspace import ensure_environment
 
 #: Subcommand modules, in the order ``ptos --help`` lists them.
@@ -37,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``ptos`` with ``argv`` (default: the process's arguments); return the exit status."""
+    die_with_parent()
     ensure_environment(None if argv is None else ["-m", "ptos_servo.cli.main", *argv])
     parser = build_parser()
     words = sys.argv[1:] if argv is None else list(argv)

@@ -15,13 +15,12 @@ in place before the first sample.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import shlex
 import signal
 import time
 from pathlib import Path
 
-from ptos_servo.errors import PtosError
+from ptos_servo.errors import UserError
 
 #: Topics a run records with ``--record``.
 RECORD_TOPICS = ("setpoint", "encoder", "iq_command", "controller_state", "motor_state")
@@ -64,12 +63,15 @@ def register(subparsers) -> None:
 def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
     """(name, ptos arguments) of every process, in start order."""
     configs = args.config or default_configs()
+    missing = [str(path) for path in configs if not Path(path).is_file()]
+    if missing:
+        raise UserError(f"no such parameter file: {', '.join(missing)}")
     files = [word for path in configs for word in ("--config", str(path))]
     lockstep = args.mode == "lockstep"
     out: list[tuple[str, list[str]]] = []
     if args.record is not None:
-        if importlib.util.find_spec("ptos_servo.cli.record") is None:
-            raise PtosError("--record needs the `ptos record` command, which this install lacks")
+        if args.record.exists():
+            raise UserError(f"--record {args.record}: exists already (a bag is never overwritten)")
         out.append(("recorder", ["record", str(args.record), "--topics", *RECORD_TOPICS]))
     out.append(("controller", ["controller", *files, "--ros-args", "-p",
                                f"use_sim_time:={'true' if lockstep else 'false'}"]))
