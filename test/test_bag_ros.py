@@ -181,7 +181,8 @@ def test_in_process_recorder(tmp_path: Path, processes: Processes,
     rclpy.init(context=context)
     try:
         executor = SingleThreadedExecutor(context=context)
-        node = open_recorder(str(tmp_path / "inproc"), ["/load_0"], context=context)
+        # a relative name resolves against the namespace, as publishers' names do
+        node = open_recorder(str(tmp_path / "inproc"), ["load_0"], context=context)
         executor.add_node(node)
         spinning = threading.Thread(target=executor.spin, daemon=True)
         spinning.start()

@@ -34,7 +34,8 @@ class RecorderNode(Node):
                  node_name: str = "ptos_recorder", context: Any = None):
         super().__init__(node_name, context=context)
         self._writer = writer
-        self._wanted = None if topics is None else set(topics)
+        # relative names ("setpoint") resolve against the node's namespace, as a publisher's do
+        self._wanted = None if topics is None else {self.resolve_topic_name(t) for t in topics}
         self._depth = queue_depth
         self._topic_subscriptions: dict[str, Any] = {}
         self._skipped: set[str] = set()
