@@ -1,39 +1,20 @@
-"""Test helpers: bags written with the mcap_ros2 writer, as a recorder or another tool would.
-
-The ros2msg schema of a type is its .msg text followed by its dependencies, each after a line
-of 80 '=' and 'MSG: pkg/Type' (rosbag2's form); the texts come from msg_defs/msg (ptos_msgs)
-and the installed interface packages under sys.prefix/share.
-"""
+"""Test helpers: bags written with the mcap_ros2 writer, as another tool would write them
+(a writer independent of the project's own ``BagWriter``), with rosbag2-form schemas."""
 
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 from typing import Any, Iterable
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-SEPARATOR = "=" * 80
-DEPENDENCIES = {
-    "ptos_msgs/msg/ControllerState": ["std_msgs/Header", "builtin_interfaces/Time"],
-    "ptos_msgs/msg/MotorState": ["std_msgs/Header", "builtin_interfaces/Time"],
-    "sensor_msgs/msg/JointState": ["std_msgs/Header", "builtin_interfaces/Time"],
-    "std_msgs/msg/Float64": [],
-}
-
-
-def msg_file(type_name: str) -> Path:
-    package, name = type_name.replace("/msg/", "/").split("/")
-    if package == "ptos_msgs":
-        return REPO_ROOT / "msg_defs" / "msg" / f"{name}.msg"
-    return Path(sys.prefix) / "share" / package / "msg" / f"{name}.msg"
 
 
 def definition(type_name: str) -> str:
-    text = msg_file(type_name).read_text()
-    for dep in DEPENDENCIES[type_name]:
-        text += f"\n{SEPARATOR}\nMSG: {dep}\n" + msg_file(dep).read_text()
-    return text
+    """The ros2msg schema in rosbag2's concatenated form (the project's one builder)."""
+    from ptos_servo.bag.schema import full_definition
+
+    return full_definition(type_name)
 
 
 def header(t: float, epoch_ns: int = 0) -> dict[str, Any]:

@@ -108,6 +108,20 @@ def test_cli_table_lists_each_move(recorded) -> None:
     assert lines[1].split()[4] == f"{LEVELS[0]:.4f}"  # bag, #, start, y0, target
 
 
+def test_lockstep_bag_stamped_from_zero_keeps_its_first_sample_first(tmp_path) -> None:
+    """A lockstep run is stamped on simulated time from exactly 0: stamp 0 is a stamp."""
+    run = square_wave()
+    messages = [("/controller_state", "ptos_msgs/msg/ControllerState", t,
+                 controller_state(t, run["r"][k], run["y"][k], run["v"][k], run["d_hat"][k],
+                                  run["u"][k], 0)) for k, t in enumerate(run["t"])]
+    bag = tmp_path / "lockstep"
+    write_bag(bag, messages, EPOCH_NS)  # logged on the wall clock, stamped from 0
+    data = RunData.from_bag(bag)
+    np.testing.assert_allclose(data.t, run["t"], atol=1e-9)
+    np.testing.assert_allclose(data.y, run["y"])
+    assert len(analyze(data)) == len(LEVELS)
+
+
 def test_bag_of_another_tool_with_encoder_and_setpoint_topics(tmp_path) -> None:
     """sensor_msgs/JointState 'encoder' (header stamps) + std_msgs/Float64 'setpoint'
     (no header: log time), with no controller_state topic."""

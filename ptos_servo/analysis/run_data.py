@@ -169,7 +169,8 @@ class BagTopics:
 
     def load(self, path: Path, label: str) -> RunData:
         """Read the selected topics of the bag at ``path`` into a RunData."""
-        available = bag_fields.list_topics(path)
+        bag = bag_fields.open_bag(path)
+        available = bag_fields.list_topics(bag)
         controller = self._pick(path, self.controller, available,
                                 required=self.encoder is None)
         encoder = self._pick(path, self.encoder, available, required=True)
@@ -188,7 +189,7 @@ class BagTopics:
         if motor is not None:
             requests.setdefault(motor, []).extend(self.motor_fields.get(k, v)
                                                   for k, v in MOTOR_FIELDS.items())
-        data = bag_fields.read_fields(path, requests)
+        data = bag_fields.read_fields(bag, requests)
         base = data[controller if controller is not None else encoder]  # type: ignore[index]
         if base.stamp.size == 0:
             raise TopicNotFoundError(f"{path}: topic {base.topic!r} holds no messages")
