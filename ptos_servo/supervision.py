@@ -57,6 +57,9 @@ class SupervisionParams:
         position_max: highest accepted set-point [rad].
         max_speed: largest speed the motor can reach [rad/s]; a sample implying more is a
             jump fault (the 60CB020C is rated 3000 rpm = 314 rad/s).
+        hold_on_start: before the first set-point, hold the position of the first valid
+            encoder sample (a drive's "servo on": a loaded axis does not drift away while
+            it waits for a target); False: command 0 A (IDLE) until the first set-point.
     """
 
     trigger: str = "sample"
@@ -64,12 +67,15 @@ class SupervisionParams:
     position_min: float = -1000.0
     position_max: float = 1000.0
     max_speed: float = 1000.0
+    hold_on_start: bool = True
 
     def __post_init__(self) -> None:
         if self.trigger not in TRIGGERS:
             raise ParameterError(f"trigger = {self.trigger!r} is outside the allowed values {TRIGGERS}")
         _finite_in("encoder_timeout", self.encoder_timeout, 0.0, 10.0)
         _finite_in("max_speed", self.max_speed, 0.0, 1e5)
+        if not isinstance(self.hold_on_start, bool):
+            raise ParameterError(f"hold_on_start = {self.hold_on_start!r} must be true or false")
         for name in ("position_min", "position_max"):
             _finite_in(name, getattr(self, name), -1e6, 1e6)
         if not self.position_min < self.position_max:

@@ -116,3 +116,34 @@ def moves(run: dict[str, np.ndarray]) -> list[dict[str, np.ndarray]]:
     n = round(HOLD / 0.002)
     starts = np.flatnonzero(np.diff(run["r"], prepend=np.nan))
     return [{k: v[i:i + n] for k, v in run.items() if k != "t"} for i in starts]
+
+
+@pytest.mark.parametrize("hold_on_start", [True, False])
+def test_loaded_axis_before_the_first_setpoint(processes, ros_context, hold_on_start) -> None:
+    """With T_L = 0.24 N m and no set-point yet: hold_on_start holds the start position
+    (HOLD: the load step sags it by < 0.2 rad until d_hat has caught up, then back within
+    2 counts); without it the controller commands 0 A and the load
+    turns the axis away (IDLE)."""
+    probe = Probe(ros_context)
+    try:
+        processes.start("controller", ptos_node_argv(
+            "controller", "use_sim_time:=true", f"hold_on_start:={str(hold_on_start).lower()}"))
+        processes.start("simulator", ptos_node_argv(
+            "simulator", "mode:=lockstep", "plant:=pmsm", "load_torque:=0.24",
+            "lockstep_start_delay:=0.2"))
+        probe.spin_until(lambda: len(probe.states) > 0 and probe.state_arrays(
+            len(probe.states) - 1)["t"][0] >= 0.3, 30.0, "0.3 s of simulated time")
+        run = probe.state_arrays()
+    finally:
+        probe.close()
+        processes.stop_all(timeout=3.0)
+    count = 2 * math.pi / 10_000
+    late = run["t"] >= 0.2
+    if hold_on_start:
+        assert set(run["mode"][late]) <= {3}  # MODE_HOLD
+        assert np.all(run["r"] == run["y"][0])
+        assert np.max(np.abs(run["y"] - run["y"][0])) < 0.2
+        assert np.max(np.abs(run["y"][late] - run["y"][0])) <= 2 * count
+    else:
+        assert set(run["mode"]) == {0} and np.all(run["u"] == 0.0)  # MODE_IDLE, 0 A
+        assert run["y"][-1] < -1.0  # 0.24 N m on 6.4e-4 kg m^2: ~ -24 rad in 0.3 s

@@ -125,3 +125,12 @@ def test_fault_report_logs_raise_and_clear_once() -> None:
     for bits in (FAULT_ENCODER_TIMEOUT, FAULT_ENCODER_TIMEOUT, FAULT_NONE, FAULT_NONE):
         edges.report(bits, log, consequence=": 0 A")
     assert log.lines == ["E FAULT: encoder timeout: 0 A", "I fault cleared: encoder timeout"]
+
+
+def test_hold_on_start_must_be_a_bool() -> None:
+    from ptos_servo.errors import ParameterError
+    from ptos_servo.supervision import SupervisionParams
+
+    assert SupervisionParams().hold_on_start is True
+    with pytest.raises(ParameterError, match="hold_on_start"):
+        SupervisionParams(hold_on_start=1)

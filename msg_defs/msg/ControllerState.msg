@@ -2,7 +2,7 @@
 # Quantities and names follow Cheng & Hu (2014); SI units (REP 103).
 
 # mode: which law produced the command
-uint8 MODE_IDLE=0               # no set-point received yet: command 0 A
+uint8 MODE_IDLE=0               # no set-point yet and hold_on_start false: command 0 A
 uint8 MODE_PTOS=1               # PTOS law (11), outside the linear zone
 uint8 MODE_SPEED_REGULATION=2   # speed-regulation law (21), |v_hat| held at v_max
 uint8 MODE_HOLD=3               # PTOS law inside its linear zone (|e| <= y_l): settling / holding

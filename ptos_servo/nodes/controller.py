@@ -59,6 +59,8 @@ SAFETY_SPECS: dict[str, Spec] = {
     "position_max": Spec("highest accepted set-point", "rad", -1e6, 1e6),
     "max_speed": Spec("largest speed the motor can reach; a larger encoder jump is a fault",
                       "rad/s", 0.0, 1e5),
+    "hold_on_start": Spec("before the first set-point: true = hold the first sample's position, "
+                          "false = command 0 A"),
 }
 
 _ZERO = ControlOutput(0.0, 0.0, 0.0, 0.0, 0.0, Mode.IDLE)
@@ -144,6 +146,11 @@ class ControllerNode(Node):
         self._log_faults(bits)
         if bits != FAULT_NONE:
             out = self._controller.step_fault(None, self._target)
+        elif self._target is None and self._safety.value.hold_on_start:
+            self._controller.reset(y)
+            self._target = y
+            self.get_logger().info(f"holding the start position {y} rad until a set-point arrives")
+            out = self._controller.step(y, self._target)
         elif self._target is None:
             self._controller.reset(y)
             out = _ZERO
