@@ -67,6 +67,10 @@ def _vm_label(v_max: float) -> str:
     return "no limit" if math.isinf(v_max) else f"v_m={v_max:g}"
 
 
+#: Speed limits of Figs. 11–12 [rad/s] (inf: none).
+SPEED_LIMITS_FIG11_12: tuple[float, ...] = (math.inf, 100.0, 60.0)
+
+
 def table2() -> Campaign:
     """Table 2: the double integrator, 2π…16π, without limit and with v_m = 100 rad/s."""
     runs = []
@@ -104,10 +108,14 @@ def fig10() -> Campaign:
 
 
 def fig11_12() -> Campaign:
-    """Figs. 11–12: 4π with T_L = 0.1 and 0.24 N·m and several v_m."""
+    """Figs. 11–12: 4π with T_L = 0.1 and 0.24 N·m and several v_m.
+
+    The paper does not list its v_m; a 4π move peaks near 140 rad/s, so the limits are
+    chosen below that (each one active): none, 100 and 60 rad/s.
+    """
     runs = []
     for tl in (0.1, 0.24):
-        for v_max in (math.inf, 150.0, 100.0):
+        for v_max in SPEED_LIMITS_FIG11_12:
             suffix = "inf" if math.isinf(v_max) else f"{v_max:g}"
             runs.append(Scenario(
                 name=f"fig11_12_TL{tl:g}_vm{suffix}", label=f"4π, T_L={tl:g}, {_vm_label(v_max)}",
