@@ -9,6 +9,9 @@ Pure logic (no rclpy) wired by :mod:`ptos_servo.nodes.simulator`:
 * :class:`LockstepGate` -- lockstep mode: the plant advances one period only when the
   command answering the last published encoder sample (same stamp) has arrived; when none
   arrives within ``lockstep_timeout`` of wall time the gate expires (fault, not a hang).
+* :class:`LockstepSchedule` -- lockstep mode: where the run ends (``stop_time``) and at
+  which samples a set-point is due (``setpoint_period``), so that a scheduled set-point
+  takes effect at exactly its simulated instant, run after run.
 * :func:`make_plant` -- the configured :class:`~ptos_sim.plant.Plant` with a load torque
   that can change at run time (:class:`RuntimeLoad`).
 """
@@ -47,6 +50,14 @@ class SimulatorSettings:
         lockstep_timeout: lockstep mode: wall time to wait for the answering command [s].
         lockstep_start_delay: lockstep mode: wall time between discovering the controller
             and the first sample, so late-joining nodes are ready [s].
+        lockstep_subscribers: lockstep mode: encoder subscribers (the controller, a
+            recorder, ...) to discover before the first sample.
+        stop_time: lockstep mode: simulated time at which the run ends [s]: /clock shows it
+            once more and no further sample is published (inf: never).
+        setpoint_period: lockstep mode: a set-point is due at every multiple of this
+            simulated time from t = 0 [s] (0: none); the encoder sample of that instant is
+            published only once the simulator has seen that set-point arrive (or after
+            ``lockstep_timeout``), so the controller steps with it at exactly that sample.
     """
 
     plant: str = "pmsm"
@@ -56,6 +67,9 @@ class SimulatorSettings:
     command_timeout: float = 0.02
     lockstep_timeout: float = 0.5
     lockstep_start_delay: float = 0.5
+    lockstep_subscribers: int = 1
+    stop_time: float = math.inf
+    setpoint_period: float = 0.0
 
     def __post_init__(self) -> None:
         if self.plant not in PLANTS:
@@ -67,6 +81,14 @@ class SimulatorSettings:
         check_range("command_timeout", self.command_timeout, 0.0, 10.0, low_open=True)
         check_range("lockstep_timeout", self.lockstep_timeout, 0.0, 60.0, low_open=True)
         check_range("lockstep_start_delay", self.lockstep_start_delay, 0.0, 60.0)
+        check_range("lockstep_subscribers", self.lockstep_subscribers, 1, 100, integer=True)
+        if not (self.stop_time == math.inf or self.stop_time >= 0.0):  # NaN fails both
+            raise ParameterError(f"stop_time = {self.stop_time!r}: allowed range is [0, inf]")
+        check_range("setpoint_period", self.setpoint_period, 0.0, 1e6)
+        if self.setpoint_period and abs(self.setpoint_period / self.period
+                                        - round(self.setpoint_period / self.period)) > 1e-6:
+            raise ParameterError(f"setpoint_period = {self.setpoint_period!r}: must be a whole "
+                                 f"number of periods ({self.period} s)")
 
     @property
     def motor_state_every(self) -> int:
@@ -128,6 +150,23 @@ class LockstepGate:
             self._awaiting = None
             return True
         return False
+
+
+class LockstepSchedule:
+    """Which lockstep samples end the run or wait for a set-point (sample k at t = k T)."""
+
+    def __init__(self, settings: SimulatorSettings) -> None:
+        self._every = round(settings.setpoint_period / settings.period) if settings.setpoint_period else 0
+        self._last = (math.inf if settings.stop_time == math.inf
+                      else round(settings.stop_time / settings.period))
+
+    def ends(self, k: int) -> bool:
+        """Sample k is at or past ``stop_time``: publish its /clock, nothing more."""
+        return k >= self._last
+
+    def setpoints_due(self, k: int) -> int:
+        """How many set-points must have arrived before sample k is published (0: none)."""
+        return k // self._every + 1 if self._every else 0
 
 
 class RuntimeLoad:

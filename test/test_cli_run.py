@@ -34,6 +34,36 @@ def test_lockstep_run_ends_with_its_schedule(tmp_path) -> None:
     assert "lockstep: controller found" in (tmp_path / "simulator.log").read_text()
 
 
+def _recorded(bag) -> dict[str, list[bytes]]:
+    from ptos_servo.bag.reader import BagReader
+
+    out: dict[str, list[bytes]] = {}
+    for message in BagReader(bag).messages():
+        out.setdefault(message.topic, []).append(message.data)
+    return out
+
+
+def test_lockstep_runs_record_identical_bags(tmp_path) -> None:
+    """Two lockstep runs of a set-point sequence give byte-identical messages on every topic:
+    each set-point takes effect at its simulated instant, and the run ends at the schedule's."""
+    bags = []
+    for name in ("first", "second"):
+        bag = tmp_path / name
+        result = subprocess.run(
+            [*PTOS, "run", "--mode", "lockstep", "--plant", "pmsm", "--record", str(bag),
+             "--setpoints", "--sequence 0 3.1416 -3.1416 --hold 0.25",
+             "--log-dir", str(tmp_path / f"{name}_logs")],
+            capture_output=True, text=True, timeout=120)
+        assert result.returncode == 0, result.stdout + result.stderr
+        bags.append(_recorded(bag))
+    first, second = bags
+    assert sorted(first) == ["/controller_state", "/encoder", "/iq_command", "/motor_state", "/setpoint"]
+    assert len(first["/encoder"]) == round(3 * 0.25 / 0.002)  # stop_time = end of the schedule
+    assert len(first["/setpoint"]) == 3
+    for topic in first:
+        assert first[topic] == second[topic], topic
+
+
 def test_ctrl_c_stops_every_process(tmp_path) -> None:
     run = subprocess.Popen([*PTOS, "run", "--log-dir", str(tmp_path)], start_new_session=True)
     try:

@@ -71,6 +71,12 @@ class MotorData:
             if value is not None:
                 object.__setattr__(self, f.name, _series(f"motor {f.name}", value, t.size))
 
+    def window(self, t0: float, t1: float) -> MotorData:
+        """The samples with t0 <= t <= t1 [s]."""
+        keep = (self.t >= t0) & (self.t <= t1)
+        return MotorData(**{f.name: (None if getattr(self, f.name) is None else getattr(self, f.name)[keep])
+                            for f in fields(self)})
+
     @property
     def has_dq(self) -> bool:
         """Whether the dq currents and voltages were recorded (Fig. 13)."""
@@ -99,6 +105,15 @@ class RunData:
 
     def __len__(self) -> int:
         return int(self.t.size)
+
+    def window(self, t0: float, t1: float) -> RunData:
+        """The part of the run with t0 <= t <= t1 [s] (same time origin), e.g. to leave out
+        what a recording holds before the experiment and after it (the shutdown command)."""
+        keep = (self.t >= t0) & (self.t <= t1)
+        return RunData(t=self.t[keep], r=self.r[keep], y=self.y[keep], v_hat=self.v_hat[keep],
+                       d_hat=self.d_hat[keep], u=self.u[keep], mode=self.mode[keep],
+                       motor=None if self.motor is None else self.motor.window(t0, t1),
+                       label=self.label)
 
     @property
     def speed(self) -> tuple[np.ndarray, np.ndarray]:

@@ -75,12 +75,44 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
         out.append(("recorder", ["record", str(args.record), "--topics", *RECORD_TOPICS]))
     out.append(("controller", ["controller", *files, "--ros-args", "-p",
                                f"use_sim_time:={'true' if lockstep else 'false'}"]))
+    recording = args.record is not None
+    simulator = ["simulator", *files, "--ros-args", "-p", f"mode:={args.mode}",
+                 "-p", f"plant:={args.plant}"]
     if args.setpoints:
-        extra = ["--use-sim-time"] if lockstep else []
-        out.append(("setpoint", ["setpoint", *shlex.split(args.setpoints), *extra]))
-    out.append(("simulator", ["simulator", *files, "--ros-args", "-p", f"mode:={args.mode}",
-                              "-p", f"plant:={args.plant}"]))
+        words = shlex.split(args.setpoints)
+        extra = []
+        if lockstep:  # every set-point at its exact simulated instant, the run ends with them
+            schedule = setpoint_schedule(words)
+            extra = ["--use-sim-time", "--subscribers", str(2 + recording)]
+            simulator += ["-p", f"setpoint_period:={schedule_spacing(schedule)!r}",
+                          "-p", f"stop_time:={schedule.end!r}"]
+        out.append(("setpoint", ["setpoint", *words, *extra]))
+    if lockstep:
+        simulator += ["-p", f"lockstep_subscribers:={1 + recording}"]
+    out.append(("simulator", simulator))
     return out
+
+
+def setpoint_schedule(words: list[str]):
+    """The :class:`~ptos_servo.setpoints.Schedule` that ``ptos setpoint WORDS`` would play."""
+    from ptos_servo.cli import setpoint
+
+    parser = argparse.ArgumentParser(prog="ptos run --setpoints", exit_on_error=False)
+    setpoint.register(parser.add_subparsers())
+    try:
+        parsed = parser.parse_args(["setpoint", *words])
+    except (argparse.ArgumentError, SystemExit) as exc:
+        raise UserError(f"--setpoints {' '.join(words)!r}: not valid `ptos setpoint` arguments") from exc
+    return setpoint.schedule_of(parsed)
+
+
+def schedule_spacing(schedule) -> float:
+    """The spacing [s] of a schedule's events (all at multiples of it from t = 0)."""
+    times = [t for t, _ in schedule.events]
+    spacing = times[1] - times[0] if len(times) > 1 else schedule.end
+    if times[0] != 0.0 or any(abs(t / spacing - round(t / spacing)) > 1e-9 for t in times):
+        raise UserError("--setpoints: lockstep needs set-points at multiples of one spacing from t = 0")
+    return spacing
 
 
 def run(args: argparse.Namespace) -> int:
@@ -102,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
                 if ended:
                     driver = children.get("setpoint")
                     if ended == [driver] and driver.popen.returncode == 0:
-                        time.sleep(0.5)  # let the last move be seen (and recorded)
+                        time.sleep(0.2)  # let the last samples reach the recorder
                     else:
                         status = 1
                         for child in ended:

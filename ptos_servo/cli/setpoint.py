@@ -22,11 +22,14 @@ def register(subparsers) -> None:
     shape.add_argument("target", nargs="?", type=float, help="one target [rad]")
     shape.add_argument("--sequence", nargs="+", type=float, metavar="R", help="targets [rad]")
     shape.add_argument("--square", type=float, metavar="AMPLITUDE", help="square-wave amplitude [rad]")
-    parser.add_argument("--hold", type=float, default=1.0, help="hold per target [s] (default 1)")
+    parser.add_argument("--hold", type=float, default=1.0, help="hold per target (and of a single target) [s] (default 1)")
     parser.add_argument("--period", type=float, default=1.0, help="square-wave period [s]")
     parser.add_argument("--cycles", type=int, default=1, help="square-wave cycles")
     parser.add_argument("--offset", type=float, default=0.0, help="square-wave low level [rad]")
     parser.add_argument("--use-sim-time", action="store_true", help="schedule on /clock time")
+    parser.add_argument("--subscribers", type=int, default=1, metavar="N",
+                        help="start once N subscribers are matched (default 1: the controller; "
+                             "a lockstep run adds the simulator and a recorder)")
     parser.add_argument("--wait", type=float, default=30.0,
                         help="longest wait for a subscriber [s] (default 30)")
     parser.set_defaults(handler=run)
@@ -39,13 +42,14 @@ def schedule_of(args: argparse.Namespace):
         return setpoints.square(args.square, args.period, args.cycles, args.offset)
     if args.sequence is not None:
         return setpoints.sequence(args.sequence, args.hold)
-    return setpoints.sequence([args.target], 0.1)
+    return setpoints.sequence([args.target], args.hold)
 
 
 def run(args: argparse.Namespace) -> int:
     import rclpy
     from rclpy.duration import Duration
     from rclpy.parameter import Parameter
+    from rclpy.time import Time
     from std_msgs.msg import Float64
 
     from ptos_servo.errors import PtosError
@@ -58,12 +62,16 @@ def run(args: argparse.Namespace) -> int:
         publisher = node.create_publisher(Float64, "setpoint", 10)
         wall = rclpy.clock.Clock()
         give_up = wall.now() + Duration(seconds=args.wait)
-        while publisher.get_subscription_count() == 0:
+        if args.subscribers < 1:
+            raise PtosError(f"--subscribers {args.subscribers}: must be at least 1")
+        while publisher.get_subscription_count() < args.subscribers:
             if wall.now() > give_up:
                 raise PtosError(f"no subscriber on {publisher.topic_name} after {args.wait} s")
             rclpy.spin_once(node, timeout_sec=0.05)
         clock = node.get_clock()
-        start = clock.now()
+        # on simulated time the schedule counts from the simulation's t = 0, so a lockstep
+        # run gets each set-point at the same simulated instant every time
+        start = Time(clock_type=clock.clock_type) if args.use_sim_time else clock.now()
         for offset, target in schedule.events:
             while clock.now() < start + Duration(seconds=offset):
                 rclpy.spin_once(node, timeout_sec=0.002)

@@ -87,8 +87,10 @@ class ControllerNode(Node):
         self._state = ControllerState()
         self._command_pub = self.create_publisher(CurrentCommand, "iq_command", 10)
         self._state_pub = self.create_publisher(ControllerState, "controller_state", 100)
-        self.create_subscription(JointState, "encoder", self._on_encoder, 10)
+        # the set-point first: when both are ready in one wait, the executor takes them in
+        # creation order, so a set-point due at a sample is in place when the sample arrives
         self.create_subscription(Float64, "setpoint", self._on_setpoint, 10)
+        self.create_subscription(JointState, "encoder", self._on_encoder, 10)
         self._sample_triggered = safety.trigger == "sample"
         if self._sample_triggered:
             self.create_timer(params.T, self._on_watchdog)  # timeout seen within T

@@ -14,6 +14,10 @@ publishes ``/clock`` (run the controller with ``use_sim_time:=true``).
   the command whose stamp equals sample k's, only once that command has arrived
   (:class:`~ptos_sim.stepping.LockstepGate`); no answer within ``lockstep_timeout`` of wall
   time logs a fault and steps with 0 A. Deterministic, and as fast as the loop can answer.
+  With ``setpoint_period`` the sample of each instant a set-point is due is held back until
+  the simulator has seen that set-point on ``setpoint`` (so the controller steps with it at
+  exactly that sample, run after run); at ``stop_time`` /clock is published once more and
+  the run ends (:class:`~ptos_sim.stepping.LockstepSchedule`).
 
 Parameters: :class:`~ptos_sim.stepping.SimulatorSettings` and
 :class:`~ptos_sim.params.PmsmConfig` (dotted: ``motor.k_t``, ``encoder.counts_per_rev``,
@@ -23,6 +27,7 @@ Parameters: :class:`~ptos_sim.stepping.SimulatorSettings` and
 from __future__ import annotations
 
 import math
+import time
 
 from builtin_interfaces.msg import Time
 from ptos_msgs.msg import CurrentCommand, MotorState
@@ -36,7 +41,8 @@ from ptos_servo.nodes.parameters import DataclassParameters, Spec
 from ptos_servo.supervision import FaultEdges
 from ptos_sim.params import PmsmConfig
 from ptos_sim.stepping import (FAULT_COMMAND_TIMEOUT, FAULT_LOCKSTEP_TIMEOUT, FAULT_NAMES,
-                               CommandHold, LockstepGate, SimulatorSettings, make_plant)
+                               CommandHold, LockstepGate, LockstepSchedule, SimulatorSettings,
+                               make_plant)
 
 _RO = True
 SETTINGS_SPECS: dict[str, Spec] = {
@@ -48,6 +54,12 @@ SETTINGS_SPECS: dict[str, Spec] = {
     "lockstep_timeout": Spec("lockstep: wall time to wait for the answering command", "s", 0.0, 60.0),
     "lockstep_start_delay": Spec("lockstep: wall time from discovery to the first sample", "s",
                                  0.0, 60.0, read_only=_RO),
+    "lockstep_subscribers": Spec("lockstep: encoder subscribers to discover before t = 0", "1",
+                                 1, 100, read_only=_RO),
+    "stop_time": Spec("lockstep: simulated time at which the run ends (.inf: never)", "s",
+                      read_only=_RO),
+    "setpoint_period": Spec("lockstep: a set-point is due at every multiple of this simulated "
+                            "time (0: none); its sample waits for it", "s", 0.0, 1e6, read_only=_RO),
 }
 
 PMSM_SPECS: dict[str, Spec] = {
@@ -75,6 +87,12 @@ PMSM_SPECS: dict[str, Spec] = {
     "encoder.seed": Spec("seed of the encoder noise", read_only=_RO),
     "load_torque": Spec("load torque T_L (also settable on topic load_torque)", "N m", -1e3, 1e3),
 }
+
+
+#: Lockstep: wall time [s] between seeing a due set-point and publishing its sample, for
+#: the controller's copy of the set-point to arrive first (both leave the driver together;
+#: loopback delivery takes tens of microseconds).
+SETPOINT_SETTLE = 0.003
 
 
 def _stamp(ns: int) -> Time:
@@ -105,6 +123,12 @@ class SimulatorNode(Node):
             self._gate = LockstepGate(s.lockstep_timeout)
             self._discovered_at: float | None = None
             self._running = False
+            self._schedule = LockstepSchedule(s)
+            self._setpoints_seen = 0
+            self._held_since: float | None = None  # a sample waiting for its set-point
+            self._ended = False
+            if s.setpoint_period:
+                self.create_subscription(Float64, "setpoint", self._on_setpoint, 10)
             self.create_subscription(CurrentCommand, "iq_command", self._on_lockstep_command, 10)
             self.create_timer(0.01, self._on_lockstep_watch)
         else:
@@ -178,10 +202,28 @@ class SimulatorNode(Node):
     # --- lockstep -----------------------------------------------------------------------
     def _lockstep_sample(self) -> None:
         ns = self._k * self._period_ns
-        stamp = _stamp(ns)
-        self._clock_pub.publish(Clock(clock=stamp))
-        self._publish_sample(stamp)
+        self._clock_pub.publish(Clock(clock=_stamp(ns)))
+        if self._schedule.ends(self._k):
+            self._ended = True
+            self.get_logger().info(f"lockstep: stop_time reached at t = {ns * 1e-9:.6f} s")
+        elif self._setpoints_seen < self._schedule.setpoints_due(self._k):
+            self._held_since = self._wall()  # released by _on_setpoint or the watch timer
+        else:
+            self._release_sample()
+
+    def _release_sample(self) -> None:
+        self._held_since = None
+        ns = self._k * self._period_ns
+        self._publish_sample(_stamp(ns))
         self._gate.sent(ns, self._wall())
+
+    def _on_setpoint(self, _msg: Float64) -> None:
+        self._setpoints_seen += 1
+        if self._held_since is not None and self._setpoints_seen >= self._schedule.setpoints_due(self._k):
+            # the controller gets the same set-point from the driver on its own path; give it
+            # that long to arrive before the sample it must be applied to
+            time.sleep(SETPOINT_SETTLE)
+            self._release_sample()
 
     def _lockstep_advance(self, iq: float) -> None:
         self._apply_pending()
@@ -196,12 +238,22 @@ class SimulatorNode(Node):
 
     def _on_lockstep_watch(self) -> None:
         now = self._wall()
+        if self._held_since is not None and now - self._held_since > self._gate.timeout:
+            self.get_logger().warning(
+                f"lockstep: the set-point due at t = {self._k * self._period_ns * 1e-9:.6f} s "
+                f"did not arrive within lockstep_timeout; going on without it")
+            self._setpoints_seen = self._schedule.setpoints_due(self._k)
+            self._release_sample()
+            return
+        if self._ended:
+            return
         if self._running:
             if self._gate.expired(now):
                 self._log_faults(FAULT_LOCKSTEP_TIMEOUT)
                 self._lockstep_advance(0.0)
             return
-        ready = (self.count_subscribers("encoder") > 0 and self.count_publishers("iq_command") > 0)
+        ready = (self.count_subscribers("encoder") >= self._settings.value.lockstep_subscribers
+                 and self.count_publishers("iq_command") > 0)
         if not ready:
             self._discovered_at = None
         elif self._discovered_at is None:
