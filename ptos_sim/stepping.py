@@ -85,10 +85,6 @@ class SimulatorSettings:
         if not (self.stop_time == math.inf or self.stop_time >= 0.0):  # NaN fails both
             raise ParameterError(f"stop_time = {self.stop_time!r}: allowed range is [0, inf]")
         check_range("setpoint_period", self.setpoint_period, 0.0, 1e6)
-        if self.setpoint_period and abs(self.setpoint_period / self.period
-                                        - round(self.setpoint_period / self.period)) > 1e-6:
-            raise ParameterError(f"setpoint_period = {self.setpoint_period!r}: must be a whole "
-                                 f"number of periods ({self.period} s)")
 
     @property
     def motor_state_every(self) -> int:
@@ -156,17 +152,19 @@ class LockstepSchedule:
     """Which lockstep samples end the run or wait for a set-point (sample k at t = k T)."""
 
     def __init__(self, settings: SimulatorSettings) -> None:
-        self._every = round(settings.setpoint_period / settings.period) if settings.setpoint_period else 0
-        self._last = (math.inf if settings.stop_time == math.inf
-                      else round(settings.stop_time / settings.period))
+        self._period_ns = round(settings.period * 1e9)
+        self._setpoint_ns = round(settings.setpoint_period * 1e9)
+        self._stop_ns = math.inf if settings.stop_time == math.inf else round(settings.stop_time * 1e9)
 
     def ends(self, k: int) -> bool:
         """Sample k is at or past ``stop_time``: publish its /clock, nothing more."""
-        return k >= self._last
+        return k * self._period_ns >= self._stop_ns
 
     def setpoints_due(self, k: int) -> int:
-        """How many set-points must have arrived before sample k is published (0: none)."""
-        return k // self._every + 1 if self._every else 0
+        """How many set-points must have arrived before sample k is published (0: none):
+        those due at i * setpoint_period <= k * period, i = 0, 1, ... (a driver on /clock
+        publishes set-point i as soon as the clock shows its instant)."""
+        return k * self._period_ns // self._setpoint_ns + 1 if self._setpoint_ns else 0
 
 
 class RuntimeLoad:

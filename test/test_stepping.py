@@ -69,3 +69,24 @@ def test_runtime_load_drives_the_double_integrator() -> None:
 def test_runtime_load_is_a_load_function() -> None:
     load = RuntimeLoad(0.24)
     assert load(0.0, 10.0) == 0.24
+
+
+def test_lockstep_schedule_barriers_and_end() -> None:
+    """Set-point i is due at the first sample whose instant k T reaches i P; the run ends at
+    the first sample at or past stop_time."""
+    import math
+
+    from ptos_sim.stepping import LockstepSchedule, SimulatorSettings
+
+    schedule = LockstepSchedule(SimulatorSettings(mode="lockstep", period=0.002,
+                                                  setpoint_period=0.3703, stop_time=0.7406))
+    due = [schedule.setpoints_due(k) for k in range(0, 372)]
+    assert due[0] == 1 and due[185] == 1 and due[186] == 2  # 0.370 < 0.3703 <= 0.372
+    assert due[370] == 2 and due[371] == 3
+    assert not schedule.ends(370) and schedule.ends(371)  # 0.742 >= 0.7406
+    free = LockstepSchedule(SimulatorSettings(mode="lockstep"))
+    assert free.setpoints_due(10**6) == 0 and not free.ends(10**9)
+    with pytest.raises(ParameterError, match="stop_time"):
+        SimulatorSettings(stop_time=math.nan)
+    with pytest.raises(ParameterError, match="lockstep_subscribers"):
+        SimulatorSettings(lockstep_subscribers=0)
