@@ -24,6 +24,8 @@ from ptos_servo.workspace import repository_root
 
 #: The paper's parameter files the scenario files are built from.
 BASE_CONFIGS = ("ptos_paper.yaml", "pmsm_60cb020c.yaml")
+#: Simulator settings of every demo run: motor state at every sample, for the dq figures.
+RECORDING = {"motor_state_rate": 500.0}
 
 
 class RunError(PtosError):
@@ -59,7 +61,8 @@ def scenario_parameters(scenario: Scenario, base_dir: Path | None = None) -> dic
     for name in BASE_CONFIGS:
         with open((base_dir or config_dir()) / name, encoding="utf-8") as stream:
             document.update(yaml.safe_load(stream))
-    for node, overrides in (("controller", scenario.controller), ("simulator", scenario.simulator)):
+    for node, overrides in (("controller", scenario.controller),
+                            ("simulator", {**RECORDING, **scenario.simulator})):
         params = document.setdefault(node, {}).setdefault("ros__parameters", {})
         for name, value in overrides.items():
             _set_dotted(params, name, float(value))

@@ -82,6 +82,7 @@ class ControllerNode(Node):
         self._supervisor = EncoderSupervisor(safety, params.T)
         self._edges = FaultEdges()
         self._target: float | None = None
+        self._last: ControlOutput = _ZERO  # the last published output
         self._sample: tuple[float, Time, int] | None = None
         self._command = CurrentCommand()
         self._state = ControllerState()
@@ -174,6 +175,7 @@ class ControllerNode(Node):
         self._edges.report(bits, self.get_logger(), consequence=": commanding 0 A")
 
     def _publish(self, stamp: Time, y: float, out: ControlOutput, bits: int) -> None:
+        self._last = out
         command = self._command
         command.header.stamp = stamp
         command.iq = out.u_applied
@@ -193,7 +195,9 @@ class ControllerNode(Node):
 
     def shutdown(self) -> None:
         """Last words: command 0 A and wait (bounded) until the subscribers have it."""
+        # 0 A; the estimates stay what they were (they did not become zero)
+        last = self._last._replace(u_applied=0.0, u_unsaturated=0.0, mode=Mode.IDLE)
         self._publish(self.get_clock().now().to_msg(),
-                      self._sample[0] if self._sample else math.nan, _ZERO, FAULT_NONE)
+                      self._sample[0] if self._sample else math.nan, last, FAULT_NONE)
         self._command_pub.wait_for_all_acked(Duration(seconds=0.5))
         self.get_logger().info("stopped: last command 0 A")
