@@ -63,7 +63,7 @@ test: setup
 	$(VPY) -m ptos_servo.workspace $(VPY) -m pytest $(PYTEST_ARGS)
 
 bench: setup
-	@for script in bench/*.py; do echo "== $$script"; $(VPY) $$script || exit 1; done
+	@for script in bench/*.py; do echo "== $$script"; $(VPY) -m ptos_servo.workspace $(VPY) $$script || exit 1; done
 
 clean:
 	rm -rf build install log
