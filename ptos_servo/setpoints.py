@@ -6,10 +6,10 @@ start -- and an end time [s] (when the last target has been held long enough).
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple, Sequence
 
 from ptos_servo.errors import ParameterError
+from ptos_servo.validation import check_range
 
 
 class Schedule(NamedTuple):
@@ -18,15 +18,11 @@ class Schedule(NamedTuple):
 
 
 def _finite(name: str, value: float) -> float:
-    if not math.isfinite(value):
-        raise ParameterError(f"{name} = {value!r} must be finite")
-    return float(value)
+    return float(check_range(name, value))
 
 
 def _positive(name: str, value: float) -> float:
-    if not (math.isfinite(value) and value > 0.0):
-        raise ParameterError(f"{name} = {value!r} is outside the allowed range (0, inf)")
-    return float(value)
+    return float(check_range(name, value, 0.0, low_open=True))
 
 
 def sequence(targets: Sequence[float], hold: float) -> Schedule:

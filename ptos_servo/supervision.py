@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 
 from ptos_servo.errors import ParameterError
+from ptos_servo.validation import check_range
 
 #: ControllerState.fault_bits constants.
 FAULT_NONE = 0
@@ -37,13 +38,6 @@ FAULT_NAMES = {
 #: Trigger modes: ``sample`` steps once per encoder sample (as a drive's encoder interrupt),
 #: ``timer`` steps on the node's own 1/T timer with the latest sample.
 TRIGGERS: tuple[str, ...] = ("sample", "timer")
-
-
-def _finite_in(name: str, value: float, low: float, high: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-        math.isfinite(value) and low < value <= high
-    ):
-        raise ParameterError(f"{name} = {value!r} is outside the allowed range ({low}, {high}]")
 
 
 @dataclass(frozen=True)
@@ -72,12 +66,12 @@ class SupervisionParams:
     def __post_init__(self) -> None:
         if self.trigger not in TRIGGERS:
             raise ParameterError(f"trigger = {self.trigger!r} is outside the allowed values {TRIGGERS}")
-        _finite_in("encoder_timeout", self.encoder_timeout, 0.0, 10.0)
-        _finite_in("max_speed", self.max_speed, 0.0, 1e5)
+        check_range("encoder_timeout", self.encoder_timeout, 0.0, 10.0, low_open=True)
+        check_range("max_speed", self.max_speed, 0.0, 1e5, low_open=True)
         if not isinstance(self.hold_on_start, bool):
             raise ParameterError(f"hold_on_start = {self.hold_on_start!r} must be true or false")
         for name in ("position_min", "position_max"):
-            _finite_in(name, getattr(self, name), -1e6, 1e6)
+            check_range(name, getattr(self, name), -1e6, 1e6, low_open=True)
         if not self.position_min < self.position_max:
             raise ParameterError(
                 f"position_min = {self.position_min!r} must be below position_max = {self.position_max!r}"

@@ -22,29 +22,10 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ptos_servo.errors import ParameterError
+from ptos_servo.validation import check_range
 
 #: The ROS node name whose ``ros__parameters`` section :meth:`PmsmConfig.from_yaml` reads.
 YAML_NODE = "simulator"
-
-
-def check_range(
-    name: str,
-    value: float,
-    low: float = -math.inf,
-    high: float = math.inf,
-    *,
-    low_open: bool = False,
-    integer: bool = False,
-) -> None:
-    """Raise :class:`ParameterError` unless ``value`` is finite and in [low, high]
-    (or (low, high] when ``low_open``), and an int when ``integer``."""
-    kinds = int if integer else (int, float)
-    if isinstance(value, bool) or not isinstance(value, kinds):
-        raise ParameterError(f"{name} = {value!r}: must be {'an integer' if integer else 'a number'}")
-    too_low = value <= low if low_open else value < low
-    if not math.isfinite(value) or too_low or value > high:
-        bracket = "(" if low_open else "["
-        raise ParameterError(f"{name} = {value!r}: allowed range is {bracket}{low}, {high}]")
 
 
 @dataclass(frozen=True)

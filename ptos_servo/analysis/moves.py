@@ -28,6 +28,7 @@ from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.metrics import BAND, move_metrics, peak_speed, speed_excess_percent
 from ptos_servo.core.params import PtosParams
 from ptos_servo.errors import ParameterError
+from ptos_servo.validation import check_range
 
 #: Paper's rig (Section 5, the controller's defaults): i_q limit [A], plant gain b = k_t / J
 #: [rad/(s^2 A)].
@@ -97,14 +98,6 @@ def split_moves(run: RunData, min_step: float = MIN_STEP) -> list[Segment]:
             if abs(r - float(run.y[k0])) > min_step]
 
 
-def _check(name: str, value: float, allow_inf: bool = False) -> float:
-    ok = value > 0.0 and (math.isfinite(value) or (allow_inf and value == math.inf))
-    if not ok:
-        allowed = "(0, inf]" if allow_inf else "(0, inf)"
-        raise ParameterError(f"{name} = {value!r} is outside the allowed range {allowed}")
-    return float(value)
-
-
 def measure(run: RunData, segment: Segment, u_max: float, b: float, v_max: float,
             band: float = BAND, tail: float = TAIL) -> Move:
     """The metrics of one move of ``run`` (module docstring)."""
@@ -140,8 +133,8 @@ def analyze(run: RunData, u_max: float = PAPER_U_MAX, b: float = PAPER_B,
         b: plant gain [rad/(s^2 A)] of the physical limit.
         v_max: speed limit [rad/s] of the limit and of the speed excess; inf: none.
     """
-    u_max, b = _check("u_max", u_max), _check("b", b)
-    v_max = _check("v_max", v_max, allow_inf=True)
+    u_max, b = (float(check_range(n, v, 0.0, low_open=True)) for n, v in (("u_max", u_max), ("b", b)))
+    v_max = float(check_range("v_max", v_max, 0.0, low_open=True, allow_inf=True))
     return [measure(run, s, u_max, b, v_max, band, tail) for s in split_moves(run, min_step)]
 
 

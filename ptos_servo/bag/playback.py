@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Iterable, Iterator
 
 from ptos_servo.bag.reader import BagReader, RawMessage
-from ptos_servo.errors import ParameterError
+from ptos_servo.validation import check_range
 
 
 @dataclass(frozen=True)
@@ -25,18 +25,13 @@ class PlaybackEvent:
     message: RawMessage | None = None
 
 
-def _check(name: str, value: float, low: float, strict: bool) -> None:
-    if not math.isfinite(value) or value < low or (strict and value == low):
-        raise ParameterError(f"{name}={value} must be {'>' if strict else '>='} {low}")
-
-
 def playback_schedule(reader: BagReader, *, rate: float = 1.0,
                       topics: Iterable[str] | None = None, start_offset: float = 0.0,
                       clock_hz: float = 0.0) -> Iterator[PlaybackEvent]:
     """Events of one pass over the bag, in wall-time order (see the module docstring)."""
-    _check("rate", rate, 0.0, strict=True)
-    _check("start_offset", start_offset, 0.0, strict=False)
-    _check("clock_hz", clock_hz, 0.0, strict=False)
+    check_range("rate", rate, 0.0, low_open=True)
+    check_range("start_offset", start_offset, 0.0)
+    check_range("clock_hz", clock_hz, 0.0)
     begin = reader.start_time + int(start_offset * 1e9)
     period = 1.0 / clock_hz if clock_hz else math.inf
     tick = 0
