@@ -30,6 +30,17 @@ def _check(name: str, value: float, low: float, strict: bool) -> None:
         raise ParameterError(f"{name}={value} must be {'>' if strict else '>='} {low}")
 
 
+def playback_begin(reader: BagReader, start_offset: float = 0.0) -> int:
+    """Bag time [ns] at which playback starts: first log_time + ``start_offset`` [s]."""
+    return reader.start_time + int(start_offset * 1e9)
+
+
+def playback_end(reader: BagReader, *, rate: float = 1.0, start_offset: float = 0.0) -> float:
+    """When the bag's last message (of any topic) is due [s after start]; 0 if before it."""
+    _check("rate", rate, 0.0, strict=True)
+    return max(0.0, (reader.end_time - playback_begin(reader, start_offset)) / rate * 1e-9)
+
+
 def playback_schedule(reader: BagReader, *, rate: float = 1.0,
                       topics: Iterable[str] | None = None, start_offset: float = 0.0,
                       clock_hz: float = 0.0) -> Iterator[PlaybackEvent]:
@@ -37,7 +48,7 @@ def playback_schedule(reader: BagReader, *, rate: float = 1.0,
     _check("rate", rate, 0.0, strict=True)
     _check("start_offset", start_offset, 0.0, strict=False)
     _check("clock_hz", clock_hz, 0.0, strict=False)
-    begin = reader.start_time + int(start_offset * 1e9)
+    begin = playback_begin(reader, start_offset)
     period = 1.0 / clock_hz if clock_hz else math.inf
     tick = 0
     for message in reader.messages(topics=topics, start=begin):

@@ -20,7 +20,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="publish /clock with the bag time at HZ (default 40, as ros2 bag)")
     parser.add_argument("--delay", type=float, default=0.5, metavar="S",
                         help="wait S seconds after creating publishers (discovery) [0.5]")
+    parser.add_argument("--wait-subscribers", nargs="+", type=topic_count, default=[],
+                        metavar="TOPIC=N",
+                        help="then start only once each TOPIC has N subscribers (matched by a "
+                             "replayed topic's publisher, else in the graph), e.g. setpoint=2")
+    parser.add_argument("--wait", type=float, default=30.0, metavar="S",
+                        help="longest wait for --wait-subscribers [s] (default 30)")
+    parser.add_argument("--to-end", action="store_true",
+                        help="last as long as the whole bag (its last message of any topic), "
+                             "not only until the last replayed message")
     parser.set_defaults(handler=run)
+
+
+def topic_count(word: str) -> tuple[str, int]:
+    """``TOPIC=N`` -> (TOPIC, N) with N >= 1."""
+    topic, _, count = word.rpartition("=")
+    if not topic or not count.isdigit() or int(count) < 1:
+        raise argparse.ArgumentTypeError(f"{word!r} is not TOPIC=N with N >= 1")
+    return topic, int(count)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -39,9 +56,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.delay > 0:
             stop.wait(args.delay)
+        node.wait_for_subscribers(dict(args.wait_subscribers), args.wait, stop)
         begin = time.monotonic()
         stats = node.play(rate=args.rate, start_offset=args.start_offset, loop=args.loop,
-                          clock_hz=args.clock, stop=stop)
+                          clock_hz=args.clock, to_end=args.to_end, stop=stop)
         threading.Event().wait(0.2)  # let reliable writers hand the last samples over
     finally:
         node.destroy_node()

@@ -3,6 +3,7 @@
     ptos run                                          realtime PMSM loop until Ctrl-C
     ptos run --mode lockstep --setpoints "--square 6.283 --period 1 --cycles 3"
     ptos run --plant double_integrator --duration 5 --record runs/square
+    ptos run --replay-setpoints runs/square --record runs/square_again
 
 Each node runs in its own session (:class:`~ptos_servo.processes.ProcessGroup`); Ctrl-C or
 SIGTERM stops every process started (SIGINT, then SIGTERM, then SIGKILL), as does the end
@@ -10,6 +11,11 @@ of the set-point schedule, ``--duration``, or any node exiting on its own.
 Start order: recorder, controller, set-point driver, simulator -- in lockstep the
 simulator starts the clock only once the controller is there, so the first set-point is
 in place before the first sample.
+
+``--replay-setpoints BAG`` drives the loop (realtime) with a recorded run's set-points (and
+``--replay-topics load_torque``) instead: ``ptos replay`` republishes them with their
+recorded timing from the first one on, once the controller, the simulator and the recorder
+are subscribed, and lasts as long as the recorded run; the run ends with it.
 """
 
 from __future__ import annotations
@@ -24,6 +30,10 @@ from ptos_servo.errors import UserError
 
 #: Topics a run records with ``--record``.
 RECORD_TOPICS = ("setpoint", "encoder", "iq_command", "controller_state", "motor_state")
+#: Topics ``--replay-topics`` can replay into the loop: inputs, not signals the loop makes.
+REPLAY_TOPICS = ("setpoint", "load_torque")
+#: Processes whose end (status 0) ends the run.
+DRIVERS = ("setpoint", "replay")
 
 DEFAULT_CONFIGS = ("ptos_paper.yaml", "pmsm_60cb020c.yaml")
 
@@ -53,6 +63,13 @@ def register(subparsers) -> None:
     parser.add_argument("--setpoints", metavar="ARGS",
                         help='arguments of "ptos setpoint", e.g. "--sequence 0 3.14 0 --hold 0.5"; '
                              "the run ends after the schedule")
+    parser.add_argument("--replay-setpoints", type=Path, metavar="BAG",
+                        help="realtime: replay BAG's set-points (and --replay-topics) into the "
+                             "loop with their recorded timing; the run ends with the replay")
+    parser.add_argument("--replay-topics", nargs="+", choices=REPLAY_TOPICS,
+                        default=["setpoint"], metavar="TOPIC",
+                        help="topics --replay-setpoints replays: setpoint, load_torque "
+                             "(default: setpoint)")
     parser.add_argument("--duration", type=float, help="stop after this many seconds of wall time")
     parser.add_argument("--record", type=Path, metavar="OUT",
                         help="record the run's topics with `ptos record OUT` (needs the record command)")
@@ -68,11 +85,17 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
         raise UserError(f"no such parameter file: {', '.join(missing)}")
     files = [word for path in configs for word in ("--config", str(path))]
     lockstep = args.mode == "lockstep"
+    replay = args.replay_setpoints is not None
+    if replay and (lockstep or args.setpoints):
+        raise UserError("--replay-setpoints: realtime only (recorded timing is wall time), "
+                        "and not with --setpoints")
     out: list[tuple[str, list[str]]] = []
     if args.record is not None:
         if args.record.exists():
             raise UserError(f"--record {args.record}: exists already (a bag is never overwritten)")
-        out.append(("recorder", ["record", str(args.record), "--topics", *RECORD_TOPICS]))
+        extra_topics = [t for t in args.replay_topics if replay and t not in RECORD_TOPICS]
+        out.append(("recorder", ["record", str(args.record), "--topics", *RECORD_TOPICS,
+                                 *extra_topics]))
     out.append(("controller", ["controller", *files, "--ros-args", "-p",
                                f"use_sim_time:={'true' if lockstep else 'false'}"]))
     recording = args.record is not None
@@ -80,7 +103,7 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
                  "-p", f"plant:={args.plant}"]
     if args.setpoints:
         words = shlex.split(args.setpoints)
-        extra = []
+        extra = ["--subscribers", str(1 + recording)]  # the controller and the recorder
         if lockstep:  # every set-point at its exact simulated instant, the run ends with them
             schedule = setpoint_schedule(words)
             extra = ["--use-sim-time", "--subscribers", str(2 + recording)]
@@ -90,7 +113,33 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
     if lockstep:
         simulator += ["-p", f"lockstep_subscribers:={1 + recording}"]
     out.append(("simulator", simulator))
+    if replay:
+        out.append(("replay", replay_command(args.replay_setpoints, args.replay_topics,
+                                             args.record is not None)))
     return out
+
+
+def replay_command(bag: Path, topics: list[str], recording: bool) -> list[str]:
+    """``ptos replay`` arguments that drive the live loop with ``topics`` of ``bag``.
+
+    Playback starts at the first replayed message (the recorded run's start-up is skipped),
+    once the controller (``setpoint``), the simulator (``load_torque``) and the recorder are
+    subscribed, and lasts until the bag's last message is due (``--to-end``).
+    """
+    import math
+
+    from ptos_servo.bag.reader import BagReader
+
+    reader = BagReader(bag)
+    names = [f"/{t}" for t in topics]
+    first = next(reader.messages(topics=names), None)
+    if first is None:
+        raise UserError(f"--replay-setpoints {bag}: no messages on {', '.join(names)}")
+    offset = math.floor((first.log_time - reader.start_time) / 1e6) / 1e3  # [s], to the ms below
+    subscribers = {t: 1 + (recording and t in topics) for t in REPLAY_TOPICS}
+    return ["replay", str(bag), "--topics", *names, "--start-offset", repr(offset),
+            "--delay", "0", "--to-end",
+            "--wait-subscribers", *(f"{t}={n}" for t, n in subscribers.items())]
 
 
 def setpoint_schedule(words: list[str]):
@@ -132,8 +181,8 @@ def run(args: argparse.Namespace) -> int:
             while deadline is None or time.monotonic() < deadline:
                 ended = [c for c in group.children if not c.running]
                 if ended:
-                    driver = children.get("setpoint")
-                    if ended == [driver] and driver.popen.returncode == 0:
+                    driver = next((children[n] for n in DRIVERS if n in children), None)
+                    if driver is not None and ended == [driver] and driver.popen.returncode == 0:
                         time.sleep(0.2)  # let the last samples reach the recorder
                     else:
                         status = 1

@@ -3,7 +3,8 @@
 One publisher a topic, with the QoS the bag recorded (first offered profile; rclpy defaults if
 none), publishing the raw CDR bytes (``Publisher.publish(bytes)``). Timing follows
 :func:`ptos_servo.bag.playback.playback_schedule`; ``/clock`` (rosgraph_msgs/Clock, best effort
-depth 1 as rclpy's time source subscribes) when ``clock_hz > 0``.
+depth 1 as rclpy's time source subscribes) when ``clock_hz > 0``. :meth:`ReplayerNode.wait_for_subscribers`
+holds playback back until the receivers are in the graph (a live loop replayed into, a recorder).
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ptos_servo.bag.decode import message_class
 from ptos_servo.bag.errors import UnknownTypeError
 from ptos_servo.bag.metadata import QosProfile
-from ptos_servo.bag.playback import playback_schedule
+from ptos_servo.bag.playback import playback_end, playback_schedule
 from ptos_servo.bag.reader import BagReader
+from ptos_servo.errors import PtosError
 from ptos_servo.nodes.qos import to_rclpy
 
 #: Publisher history depth at least: a bag's burst (many messages at one time) is not dropped.
@@ -71,9 +73,38 @@ class ReplayerNode(Node):
             self._clock_msg = Clock()
             self._clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
 
+    def wait_for_subscribers(self, counts: dict[str, int], timeout: float,
+                             stop: threading.Event, poll: float = 0.02) -> bool:
+        """Wait until each topic of ``counts`` has at least that many subscriptions: matched
+        by its publisher for a replayed topic, else in the graph (any topic: e.g. a node's
+        input, proving the node is up). Relative names resolve against the node's namespace.
+
+        Returns False if ``stop`` was set; raises PtosError after ``timeout`` [s].
+        """
+        wanted = {self.resolve_topic_name(t): n for t, n in counts.items()}
+        give_up = time.monotonic() + timeout
+        while True:
+            have = {t: self._subscriptions_of(t) for t in wanted}
+            short = [f"{t}: {have[t]} of {n}" for t, n in wanted.items() if have[t] < n]
+            if not short:
+                return True
+            if time.monotonic() > give_up:
+                raise PtosError(f"subscribers missing after {timeout} s ({', '.join(short)})")
+            if stop.wait(poll):
+                return False
+
+    def _subscriptions_of(self, topic: str) -> int:
+        publisher = self._topic_publishers.get(topic)
+        return publisher.get_subscription_count() if publisher else self.count_subscribers(topic)
+
     def play(self, *, rate: float = 1.0, start_offset: float = 0.0, loop: bool = False,
-             clock_hz: float = 40.0, stop: threading.Event | None = None) -> ReplayStats:
-        """Publish the bag (again and again with ``loop``) until done or ``stop`` is set."""
+             clock_hz: float = 40.0, to_end: bool = False,
+             stop: threading.Event | None = None) -> ReplayStats:
+        """Publish the bag (again and again with ``loop``) until done or ``stop`` is set.
+
+        ``to_end``: a pass lasts until the bag's last message of any topic is due, so a
+        replay of some topics lasts as long as the recorded run.
+        """
         stop = stop or threading.Event()
         stats = ReplayStats()
         hz = clock_hz if self._clock is not None else 0.0
@@ -91,6 +122,10 @@ class ReplayerNode(Node):
                 self._topic_publishers[event.message.topic].publish(event.message.data)
                 stats.lateness.append(time.monotonic() - start - event.at)
                 stats.published += 1
+            if to_end and not stop.is_set():
+                stop.wait(max(0.0, start + playback_end(self.reader, rate=rate,
+                                                        start_offset=start_offset)
+                              - time.monotonic()))
             if not loop or pass_published == stats.published:
                 break  # one pass, or a loop over nothing to publish
         return stats
