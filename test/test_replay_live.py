@@ -1,0 +1,132 @@
+"""Replay a recorded run's set-points into a fresh live loop (``ptos run --replay-setpoints``)
+and compare the new run with the recorded one through the analysis."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ptos_servo.analysis.moves import analyze
+from ptos_servo.analysis.run_data import RunData
+from ptos_servo.bag.decode import MessageDecoder
+from ptos_servo.bag.reader import BagReader
+from ptos_servo.cli import run as run_cli
+from ptos_servo.errors import UserError
+from ptos_servo.processes import ptos_argv
+
+SEQUENCE = "--sequence 0 3.1416 0 --hold 0.4"
+HOLD = 0.4  # [s]
+#: Settling-time tolerance of the replayed run against the recorded one: ±15 % or ±10 ms,
+#: whichever is larger. Both runs are realtime: the simulator integrates over wall-clock
+#: intervals with the command held, so a scheduler stall of a few ms on a loaded 2-core machine
+#: is an extra loop delay that shifts the last entry into the 2 % band; the sample phase at
+#: which a set-point arrives adds up to one period (2 ms). Measured spread here: about ±5 ms
+#: on ~107 ms (double integrator, pi moves).
+SETTLING_REL, SETTLING_ABS = 0.15, 0.010
+#: Set-point spacing in the replayed run against the recorded one [s]: each side's receive
+#: time carries a scheduling delay of up to ~10 ms under load.
+SPACING_TOL = 0.020
+#: Safety timeouts for both runs [s]: the default 10 ms encoder / command timeouts trip on a
+#: loaded machine's stalls and their FAULT (0 A, observer restart) would make the runs differ
+#: for reasons that are not the replay's. 0.1 s still catches a dead node.
+TIMEOUTS_YAML = """\
+controller:
+  ros__parameters:
+    encoder_timeout: 0.1
+simulator:
+  ros__parameters:
+    command_timeout: 0.1
+"""
+
+
+def _args(*words: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    run_cli.register(parser.add_subparsers())
+    return parser.parse_args(["run", *words])
+
+
+def _setpoint_bag(path: Path, times_s: list[float], values: list[float]) -> None:
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    from ptos_servo.bag.writer import BagWriter
+
+    t0 = 5 * 10**9
+    with BagWriter(path) as writer:
+        writer.add_topic("/encoder", "std_msgs/msg/Float64")
+        writer.add_topic("/setpoint", "std_msgs/msg/Float64")
+        writer.write("/encoder", serialize_message(Float64(data=0.0)), t0)
+        for t, r in zip(times_s, values):
+            writer.write("/setpoint", serialize_message(Float64(data=r)), t0 + round(t * 1e9))
+        writer.write("/encoder", serialize_message(Float64(data=0.0)), t0 + 3 * 10**9)
+
+
+def test_replay_plan_and_user_errors(tmp_path: Path) -> None:
+    """The plan: replay started last, from the first set-point (to the ms below), gated on the
+    controller, the simulator and the recorder; user errors before anything starts."""
+    bag = tmp_path / "recorded"
+    _setpoint_bag(bag, [1.2345678, 1.6345678], [0.0, 3.0])
+    plan = dict(run_cli.commands(_args("--replay-setpoints", str(bag), "--record",
+                                       str(tmp_path / "new"))))
+    assert list(plan) == ["recorder", "controller", "simulator", "replay"]
+    replay = plan["replay"]
+    assert replay[:4] == ["replay", str(bag), "--topics", "/setpoint"]
+    offset = float(replay[replay.index("--start-offset") + 1])
+    assert offset == pytest.approx(1.234, abs=1e-12)  # never past the first set-point
+    assert replay[replay.index("--wait-subscribers") + 1:] == ["setpoint=2", "load_torque=1"]
+    assert "--to-end" in replay and "load_torque" not in plan["recorder"]
+
+    with_load = dict(run_cli.commands(_args("--replay-setpoints", str(bag), "--replay-topics",
+                                            "setpoint", "load_torque",
+                                            "--record", str(tmp_path / "new2"))))
+    assert with_load["recorder"][-1] == "load_torque"
+    assert with_load["replay"][-2:] == ["setpoint=2", "load_torque=2"]
+    with pytest.raises(UserError, match="no messages on /load_torque"):
+        run_cli.commands(_args("--replay-setpoints", str(bag), "--replay-topics", "load_torque"))
+    with pytest.raises(UserError, match="realtime only"):
+        run_cli.commands(_args("--replay-setpoints", str(bag), "--mode", "lockstep"))
+
+
+def _setpoints(bag: Path) -> tuple[list[float], np.ndarray]:
+    reader = BagReader(bag)
+    decode = MessageDecoder(reader)
+    messages = list(reader.messages(topics=["/setpoint"]))
+    return [decode(m).data for m in messages], np.array([m.log_time for m in messages]) * 1e-9
+
+
+def _run(processes, name: str, *words: str) -> None:
+    child = processes.start(name, ptos_argv("run", "--plant", "double_integrator", *words))
+    status = child.popen.wait(timeout=60)
+    assert status == 0, child.log_path.read_text()
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(120)
+def test_replayed_setpoints_reproduce_the_recorded_run(tmp_path: Path, processes) -> None:
+    timeouts = tmp_path / "timeouts.yaml"
+    timeouts.write_text(TIMEOUTS_YAML)
+    configs = [w for path in (*run_cli.default_configs(), timeouts) for w in ("--config", str(path))]
+    recorded, replayed = tmp_path / "A", tmp_path / "B"
+    _run(processes, "run_A", "--mode", "realtime", *configs, "--setpoints", SEQUENCE,
+         "--record", str(recorded), "--log-dir", str(tmp_path / "logs_A"))
+    _run(processes, "run_B", *configs, "--replay-setpoints", str(recorded),
+         "--record", str(replayed), "--log-dir", str(tmp_path / "logs_B"))
+
+    values_a, times_a = _setpoints(recorded)
+    values_b, times_b = _setpoints(replayed)
+    assert values_a == values_b == [0.0, 3.1416, 0.0]  # every set-point, once, in order
+    np.testing.assert_allclose(np.diff(times_b), np.diff(times_a), atol=SPACING_TOL)
+
+    moves_a = analyze(RunData.from_bag(recorded))
+    moves_b = analyze(RunData.from_bag(replayed))
+    assert [m.target for m in moves_a] == [m.target for m in moves_b] == [3.1416, 0.0]
+    for a, b in zip(moves_a, moves_b):
+        assert math.isfinite(a.settling_time) and math.isfinite(b.settling_time)
+        tolerance = max(SETTLING_REL * a.settling_time, SETTLING_ABS)
+        assert abs(b.settling_time - a.settling_time) <= tolerance, (a, b)
+    # the replay lasts as long as the recorded run: the last move keeps its whole hold
+    assert moves_b[-1].end - moves_b[-1].start >= HOLD
