@@ -25,6 +25,18 @@ class PlaybackEvent:
     message: RawMessage | None = None
 
 
+def playback_begin(reader: BagReader, start_offset: float = 0.0) -> int:
+    """Bag time [ns] at which playback starts: first log_time + ``start_offset`` [s]."""
+    return reader.start_time + int(start_offset * 1e9)
+
+
+def playback_end(reader: BagReader, *, rate: float = 1.0, start_offset: float = 0.0) -> float:
+    """When the bag's last message (of any topic) is due [s after start]; 0 if before it."""
+    check_range("rate", rate, 0.0, low_open=True)
+    return max(0.0, (reader.end_time - playback_begin(reader, start_offset)) / rate * 1e-9)
+
+
+>>>>>>> replay
 def playback_schedule(reader: BagReader, *, rate: float = 1.0,
                       topics: Iterable[str] | None = None, start_offset: float = 0.0,
                       clock_hz: float = 0.0) -> Iterator[PlaybackEvent]:
@@ -32,7 +44,7 @@ def playback_schedule(reader: BagReader, *, rate: float = 1.0,
     check_range("rate", rate, 0.0, low_open=True)
     check_range("start_offset", start_offset, 0.0)
     check_range("clock_hz", clock_hz, 0.0)
-    begin = reader.start_time + int(start_offset * 1e9)
+    begin = playback_begin(reader, start_offset)
     period = 1.0 / clock_hz if clock_hz else math.inf
     tick = 0
     for message in reader.messages(topics=topics, start=begin):
