@@ -36,7 +36,6 @@ def playback_end(reader: BagReader, *, rate: float = 1.0, start_offset: float = 
     return max(0.0, (reader.end_time - playback_begin(reader, start_offset)) / rate * 1e-9)
 
 
->>>>>>> replay
 def playback_schedule(reader: BagReader, *, rate: float = 1.0,
                       topics: Iterable[str] | None = None, start_offset: float = 0.0,
                       clock_hz: float = 0.0) -> Iterator[PlaybackEvent]:
