@@ -165,7 +165,7 @@ def test_record_cli_errors_are_one_line(tmp_path: Path, processes: Processes) ->
     assert replay.returncode == 2 and "has no topic /nope" in err and "Traceback" not in err
     rate = processes.ptos("replay", str(peer_bags() / "talker"), "--rate", "0", "--delay", "0")
     _, err = rate.communicate(timeout=60)
-    assert rate.returncode == 2 and "rate=0.0" in err and "Traceback" not in err
+    assert rate.returncode == 2 and "rate = 0.0" in err and "Traceback" not in err
 
 
 def test_in_process_recorder(tmp_path: Path, processes: Processes,
