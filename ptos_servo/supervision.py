@@ -46,7 +46,8 @@ class SupervisionParams:
 
     Attributes:
         trigger: ``"sample"`` or ``"timer"`` (see :data:`TRIGGERS`).
-        encoder_timeout: longest gap between encoder samples before FAULT [s].
+        encoder_timeout: longest gap between encoder samples before FAULT [s]; 10
+            samples by default (a Python node on a busy machine stalls for several ms).
         position_min: lowest accepted set-point [rad].
         position_max: highest accepted set-point [rad].
         max_speed: largest speed the motor can reach [rad/s]; a sample implying more is a
@@ -57,7 +58,7 @@ class SupervisionParams:
     """
 
     trigger: str = "sample"
-    encoder_timeout: float = 0.01
+    encoder_timeout: float = 0.02
     position_min: float = -1000.0
     position_max: float = 1000.0
     max_speed: float = 1000.0

@@ -15,7 +15,7 @@ pytestmark = pytest.mark.ros
 
 PLANT = "pmsm"
 FAULT = 4
-TIMEOUT = 0.01  # the controller's default encoder_timeout [s]
+TIMEOUT = 0.02  # the controller's default encoder_timeout [s]
 
 
 @pytest.fixture

@@ -164,6 +164,24 @@ def schedule_spacing(schedule) -> float:
     return spacing
 
 
+def supervise(group, children: dict, duration: float | None) -> int:
+    """Wait until the set-point driver (or replay) has finished, ``duration`` [s] has passed,
+    or a node exited on its own; return the run's exit status."""
+    deadline = None if duration is None else time.monotonic() + duration
+    while deadline is None or time.monotonic() < deadline:
+        ended = [c for c in group.children if not c.running]
+        if ended:
+            driver = next((children[n] for n in DRIVERS if n in children), None)
+            if driver is not None and ended == [driver] and driver.popen.returncode == 0:
+                time.sleep(0.2)  # let the last samples reach the recorder
+                return 0
+            for child in ended:
+                print(f"ptos run: {child.name} exited with status {child.popen.returncode}")
+            return 1
+        time.sleep(0.05)
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     from ptos_servo.processes import ProcessGroup, ptos_argv
 
@@ -177,19 +195,14 @@ def run(args: argparse.Namespace) -> int:
     try:
         with ProcessGroup(log_dir=args.log_dir) as group:
             children = {name: group.start(name, ptos_argv(*argv)) for name, argv in plan}
-            deadline = None if args.duration is None else time.monotonic() + args.duration
-            while deadline is None or time.monotonic() < deadline:
-                ended = [c for c in group.children if not c.running]
-                if ended:
-                    driver = next((children[n] for n in DRIVERS if n in children), None)
-                    if driver is not None and ended == [driver] and driver.popen.returncode == 0:
-                        time.sleep(0.2)  # let the last samples reach the recorder
-                    else:
-                        status = 1
-                        for child in ended:
-                            print(f"ptos run: {child.name} exited with status {child.popen.returncode}")
-                    break
-                time.sleep(0.05)
+            try:
+                status = supervise(group, children, args.duration)
+            finally:
+                # inputs first, then the controller (its last command, 0 A, reaches the
+                # motor), then the simulator; the recorder last: it sees the whole shutdown
+                for name in (*DRIVERS, "controller", "simulator", "recorder"):
+                    if name in children:
+                        group.stop(children[name])
     except KeyboardInterrupt:
         status = 130
     finally:
