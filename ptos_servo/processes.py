@@ -42,6 +42,18 @@ def die_with_parent() -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
+def isolated_environment(environ: Mapping[str, str] | None = None) -> dict[str, str]:
+    """``environ`` (default: this process's) for a ROS 2 run that sees no other: its own
+    ``ROS_DOMAIN_ID`` (1..100, from the pid, so two runs at once differ) and localhost-only
+    discovery (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, no static peers)."""
+    env = dict(os.environ if environ is None else environ)
+    env["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_STATIC_PEERS"] = ""
+    env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above replaces it
+    return env
+
+
 def ptos_argv(*args: str) -> list[str]:
     """The argv that runs ``ptos ARGS...`` with this interpreter."""
     return [sys.executable, "-m", "ptos_servo.cli.main", *args]
@@ -71,28 +83,32 @@ class ProcessGroup:
     env: Mapping[str, str] | None = None
     children: list[Child] = field(default_factory=list)
 
-    def start(self, name: str, argv: Sequence[str], *, stdout: IO | int | None = None) -> Child:
+    def start(self, name: str, argv: Sequence[str], *, stdout: IO | int | None = None,
+              capture: bool = False) -> Child:
         """Start ``argv`` in a new session; its output goes to ``<log_dir>/<name>.log``
         when a log directory is set, else to ``stdout`` (default: inherited). A ``ptos``
-        child also ends when this process dies (:func:`die_with_parent`)."""
+        child also ends when this process dies (:func:`die_with_parent`). ``capture``: its
+        stdout and stderr are pipes (text), for ``child.popen.communicate()``."""
+        if capture:
+            return self._start(name, argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         log_path = None
         out: IO | int | None = stdout
         if self.log_dir is not None and stdout is None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
             log_path = self.log_dir / f"{name}.log"
             out = open(log_path, "wb")  # noqa: SIM115 - closed with the child
-        env = dict(self.env if self.env is not None else os.environ)
-        env[PARENT_VARIABLE] = str(os.getpid())
-        popen = subprocess.Popen(
-            list(argv),
-            stdin=subprocess.DEVNULL,
-            stdout=out,
-            stderr=subprocess.STDOUT if out is not None else None,
-            env=env,
-            start_new_session=True,
-        )
+        child = self._start(name, argv, stdout=out,
+                            stderr=subprocess.STDOUT if out is not None else None, log_path=log_path)
         if log_path is not None:
             out.close()  # the child holds its own descriptor
+        return child
+
+    def _start(self, name: str, argv: Sequence[str], *, log_path: Path | None = None,
+               **streams: object) -> Child:
+        env = dict(self.env if self.env is not None else os.environ)
+        env[PARENT_VARIABLE] = str(os.getpid())
+        popen = subprocess.Popen(list(argv), stdin=subprocess.DEVNULL, env=env,
+                                 start_new_session=True, **streams)  # type: ignore[call-overload]
         child = Child(name, popen, log_path)
         self.children.append(child)
         return child

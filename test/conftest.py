@@ -13,16 +13,16 @@ from pathlib import Path
 
 import pytest
 
-from ptos_servo.processes import ProcessGroup
+from ptos_servo.processes import ProcessGroup, isolated_environment
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SHARED = REPO_ROOT.parent / "shared"
 
-# 1..100, from the pid: two runs at once on one machine get different domains.
-os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ["ROS_STATIC_PEERS"] = ""
-os.environ.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above replaces it
+# before any test can initialise rclpy: this run's own domain, localhost discovery only;
+# every child inherits it
+_isolated = isolated_environment()
+os.environ.clear()
+os.environ.update(_isolated)
 
 
 @pytest.fixture

@@ -1,14 +1,13 @@
-"""ROS test isolation for the bag tests (to be merged into the lead's conftest.py).
+"""Helpers of the bag tests and benchmark: isolated ROS children with captured output.
 
-Each test session gets its own ROS_DOMAIN_ID (1..101 from the pid) and localhost-only
-discovery; child processes get the workspace environment with the source tree first on
-PYTHONPATH; every child started through :class:`Processes` is killed at teardown.
+Isolation and process management are :mod:`ptos_servo.processes`' (the same as
+``conftest.py``'s); this module only adapts them to the bag tests' use: children started
+as ``python -m MODULE ARGS`` whose output the test reads with ``communicate()``.
 """
 
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -16,64 +15,42 @@ from typing import Iterator
 
 import pytest
 
-from ptos_servo.workspace import (
-    GUARD_VARIABLE, install_base, repository_root, workspace_environment)
+from ptos_servo.processes import ProcessGroup, isolated_environment
+from ptos_servo.workspace import GUARD_VARIABLE, install_base, repository_root, workspace_environment
 
 REPO = repository_root()
 PEER_BAGS = REPO.parent / "shared" / "peer-bags"
 
 
 def isolated_ros_environment() -> dict[str, str]:
-    """This process's environment for ROS children: own domain, localhost, workspace paths."""
-    env = workspace_environment(install_base(), dict(os.environ))
+    """An isolated environment with the workspace paths, for children of a test or bench."""
+    env = isolated_environment(workspace_environment(install_base(), dict(os.environ)))
     env[GUARD_VARIABLE] = str(install_base())
-    env["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 101)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")])
     env["PYTHONUNBUFFERED"] = "1"
     return env
 
 
 @pytest.fixture(scope="session")
-def ros_env() -> Iterator[dict[str, str]]:
-    """Environment for children; also applied to this process (for an in-test rclpy)."""
-    env = isolated_ros_environment()
-    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
-    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    yield env
-    for key, value in saved.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value
+def ros_env() -> dict[str, str]:
+    """The children's environment: this (already isolated) process's, unbuffered."""
+    return isolated_ros_environment()
 
 
 class Processes:
-    """Start children (``python -m MODULE ARGS``); all are killed at teardown."""
+    """Children started as ``python -m MODULE ARGS`` with captured output; all stopped by
+    :meth:`kill_all` (a :class:`ProcessGroup`: SIGINT, SIGTERM, SIGKILL to each group)."""
 
     def __init__(self, env: dict[str, str]):
-        self.env = env
-        self.started: list[subprocess.Popen[str]] = []
+        self.group = ProcessGroup(env=env)
 
-    def python(self, module: str, *args: str, **kwargs: object) -> subprocess.Popen[str]:
-        process = subprocess.Popen([sys.executable, "-m", module, *args], env=self.env,
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                   **kwargs)  # type: ignore[call-overload]
-        self.started.append(process)
-        return process
+    def python(self, module: str, *args: str) -> subprocess.Popen[str]:
+        return self.group.start(module, [sys.executable, "-m", module, *args], capture=True).popen
 
     def ptos(self, *args: str) -> subprocess.Popen[str]:
         return self.python("ptos_servo.cli.main", *args)
 
     def kill_all(self) -> None:
-        for process in self.started:
-            if process.poll() is None:
-                process.send_signal(signal.SIGKILL)
-            try:
-                process.communicate(timeout=10)
-            except (subprocess.TimeoutExpired, ValueError):
-                pass
+        self.group.stop_all(timeout=3.0)
 
 
 @pytest.fixture

@@ -28,7 +28,7 @@ HOLD = 0.4  # [s]
 #: Set-point spacing in the replayed run against the recorded one [s]: each side's receive
 #: time carries a scheduling delay of up to ~10 ms under load.
 SPACING_TOL = 0.020
-#: Safety timeouts for both runs [s]: the default 10 ms encoder / command timeouts trip on a
+#: Safety timeouts for both runs [s]: the default 20 ms encoder / command timeouts can trip on a
 #: loaded machine's stalls and their FAULT (0 A, observer restart) would make the runs differ
 #: for reasons that are not the replay's. 0.1 s still catches a dead node.
 TIMEOUTS_YAML = """\
