@@ -1,4 +1,8 @@
-"""Offline closed loop: the PTOS controller sampling any :class:`ptos_sim.plant.Plant`.
+"""Offline closed loop: a sampled position controller on any :class:`ptos_sim.plant.Plant`.
+
+The controller is the PTOS controller by default, or any object with the
+:class:`SampledController` interface (e.g. the cascade baseline of
+:mod:`ptos_servo.core.baseline`).
 
 Sample timing: at t_k = k T the controller reads the encoder y_meas(t_k), computes u_k and
 the plant holds u_k over [t_k, t_k + T). No computation delay is modelled (the control is
@@ -10,16 +14,34 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Protocol
 
 import numpy as np
 
-from ptos_servo.core.controller import PtosController
+from ptos_servo.core.baseline import CascadeController, CascadeParams
+from ptos_servo.core.controller import ControlOutput, PtosController
 from ptos_servo.core.params import PtosParams
 from ptos_servo.errors import ParameterError
 from ptos_sim.plant import Plant
 
 Setpoint = float | Callable[[float], float]
+
+
+class SampledController(Protocol):
+    """What :func:`simulate` needs of a controller (PtosController, CascadeController)."""
+
+    def reset(self, y0: float) -> None:
+        """Start at rest at position y0 [rad]."""
+
+    def step(self, y: float, r: float) -> ControlOutput:
+        """One sample: measured position y [rad], set-point r [rad] -> control output."""
+
+
+def make_controller(params: PtosParams | CascadeParams) -> SampledController:
+    """The controller the parameters describe: CascadeController or PtosController."""
+    if isinstance(params, CascadeParams):
+        return CascadeController(params)
+    return PtosController(params)
 
 
 @dataclass(frozen=True)
@@ -45,17 +67,17 @@ class Trace:
 
 
 def simulate(
-    params: PtosParams,
+    params: PtosParams | CascadeParams,
     plant: Plant,
     setpoint: Setpoint,
     duration: float,
     *,
-    controller: PtosController | None = None,
+    controller: SampledController | None = None,
 ) -> Trace:
     """Run the closed loop for ``duration`` [s] from the plant's current state.
 
     Args:
-        params: controller parameters (sample period T).
+        params: controller parameters (sample period T); they choose the default controller.
         plant: any Plant; it is not reset, its current state is the initial state.
         setpoint: r [rad], constant or a function of the time since the start [s].
         duration: simulated time [s]; round(duration / T) samples are taken.
@@ -67,7 +89,7 @@ def simulate(
     T = params.T
     n = max(1, int(round(duration / T)))
     if controller is None:
-        controller = PtosController(params)
+        controller = make_controller(params)
         controller.reset(plant.encoder_position())
     r_of_t = setpoint if callable(setpoint) else (lambda _t, _r=float(setpoint): _r)
     cols = np.empty((11, n))
