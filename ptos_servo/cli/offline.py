@@ -5,9 +5,13 @@
   +-2 % limit.
 * ``ptos offline step --target R [--plant pmsm] [--load-torque T_L] [...]``: one move from
   rest at 0 on the double integrator (default) or the PMSM with its current loops, its metrics.
+* ``ptos offline compare [--plant pmsm] [--json] [...]``: PTOS against the cascaded P / PI
+  baseline with trapezoidal profile (:mod:`ptos_servo.core.baseline`) on the same plant,
+  targets pi..8pi, without and with the load d = -0.2 A (T_L = 0.2 k_t).
 
-The plant of ``step`` is built by :func:`build_plant` from the options that
-:func:`add_plant_arguments` adds; other plants extend those two functions.
+The plant of ``step`` and ``compare`` is built by :func:`build_plant` from the options that
+:func:`add_plant_arguments` adds; other plants extend those two functions. The PTOS design
+options of both are :func:`add_ptos_arguments`.
 """
 
 from __future__ import annotations
@@ -23,6 +27,12 @@ from ptos_servo.core.paper import TABLE2_V_MAX
 
 #: Targets of Table 2 [multiples of pi] (the paper gives no pi row; ours is shown).
 TABLE2_TARGETS: tuple[int, ...] = tuple(PAPER_PTOS)
+
+#: Targets of ``compare`` [multiples of pi] (Fig. 9's pi, 2pi, 4pi and Table 2's 8pi).
+COMPARE_TARGETS: tuple[int, ...] = (1, 2, 4, 8)
+
+#: Load case of ``compare``: d = -0.2 A opposing the move (Figs. 6-8), i.e. T_L = 0.2 k_t.
+COMPARE_LOAD_CURRENT = 0.2
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -40,17 +50,38 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     step = sub.add_parser("step", help="one move from rest; print its metrics")
     step.add_argument("--target", type=float, required=True, help="target position R [rad]")
-    step.add_argument("--v-max", type=float, default=math.inf, help="speed limit [rad/s] (default: none)")
-    step.add_argument("--zeta", type=float, default=None)
-    step.add_argument("--y-l", type=float, default=None, help="linear-zone half width [rad]")
-    step.add_argument("--alpha", type=float, default=None)
-    step.add_argument("--omega-o", type=float, default=None, help="observer pole radius [rad/s]")
-    step.add_argument("--b", type=float, default=None, help="the controller's b [rad/(s^2 A)] (plant: --b-plant)")
-    step.add_argument("--observer", choices=("zoh", "paper"), default=None)
+    add_ptos_arguments(step)
     step.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: automatic)")
     step.add_argument("--json", action="store_true")
     add_plant_arguments(step)
     step.set_defaults(handler=run_step)
+
+    compare = sub.add_parser(
+        "compare", help="PTOS against a cascaded P/PI with trapezoidal profile on the same plant",
+    )
+    add_ptos_arguments(compare)
+    compare.add_argument(
+        "--omega-c", type=float, default=None,
+        help="the cascade's velocity-loop crossover [rad/s] (default: omega_o, the tuning rule)",
+    )
+    compare.add_argument(
+        "--cascade-alpha", type=float, default=None,
+        help="the cascade's profile acceleration a_max = alpha b u_max (default: PTOS's alpha)",
+    )
+    compare.add_argument("--json", action="store_true", help="print one JSON object per case")
+    add_plant_arguments(compare)
+    compare.set_defaults(handler=run_compare)
+
+
+def add_ptos_arguments(parser: argparse.ArgumentParser) -> None:
+    """The PTOS design options (PtosParams fields; --b and --v-max also set the cascade's)."""
+    parser.add_argument("--v-max", type=float, default=math.inf, help="speed limit [rad/s] (default: none)")
+    parser.add_argument("--zeta", type=float, default=None)
+    parser.add_argument("--y-l", type=float, default=None, help="linear-zone half width [rad]")
+    parser.add_argument("--alpha", type=float, default=None)
+    parser.add_argument("--omega-o", type=float, default=None, help="observer pole radius [rad/s]")
+    parser.add_argument("--b", type=float, default=None, help="the controller's b [rad/(s^2 A)] (plant: --b-plant)")
+    parser.add_argument("--observer", choices=("zoh", "paper"), default=None)
 
 
 def add_plant_arguments(parser: argparse.ArgumentParser) -> None:
@@ -204,4 +235,69 @@ def run_table2(args: argparse.Namespace) -> int:
             v = row[c]
             cells.append(f"{'-' if v is None else f'{v:.4f}':>{max(10, len(c))}s}")
         print(f"{row['target'] / math.pi:6.0f}pi " + " ".join(cells))
+    return 0
+
+
+def compare_rows(args: argparse.Namespace) -> list[dict[str, float | None]]:
+    """PTOS and the cascade on the plant of ``args``, per target and load: one dict each.
+
+    Both controllers get the same b, u_max, alpha (unless --cascade-alpha), T and v_max (the
+    cascade's gains by :meth:`CascadeParams.tuned`); the load case adds T_L = 0.2 k_t (d = -0.2 A) to the plant.
+    Times in s, overshoot in %, errors in rad; ``limit`` is the +-2 % limit of the unloaded
+    plant (the loaded one accelerates at b (u_max - 0.2) and brakes at b (u_max + 0.2)).
+    """
+    from ptos_servo.core.baseline import CascadeParams
+    from ptos_servo.core.limits import band_entry_time
+    from ptos_sim.params import PmsmConfig
+
+    ptos = _params_from_args(args)
+    cascade = CascadeParams.tuned(
+        ptos.omega_o if args.omega_c is None else args.omega_c,
+        b=ptos.b, u_max=ptos.u_max, T=ptos.T, v_max=ptos.v_max,
+        alpha=ptos.alpha if args.cascade_alpha is None else args.cascade_alpha,
+    )
+    k_t = (PmsmConfig() if args.pmsm_config is None else PmsmConfig.from_yaml(args.pmsm_config)).motor.k_t
+    b_plant = type(ptos)().b if args.b_plant is None else args.b_plant  # as build_plant
+    rows = []
+    for load in (0.0, COMPARE_LOAD_CURRENT * k_t):
+        case = argparse.Namespace(**{**vars(args), "load_torque": args.load_torque + load})
+        for m in COMPARE_TARGETS:
+            theta = m * math.pi
+            duration = _auto_duration(ptos, theta)
+            row: dict[str, float | None] = {"target": theta, "load_torque": case.load_torque}
+            for name, params in (("ptos", ptos), ("cascade", cascade)):
+                metrics = simulate_move(params, build_plant(case, ptos), theta, duration)
+                row[f"{name}_settling_time"] = _finite(metrics.settling_time)
+                row[f"{name}_overshoot_percent"] = metrics.overshoot_percent
+                row[f"{name}_steady_state_error"] = metrics.steady_state_error
+            row["limit"] = band_entry_time(theta, b_plant, ptos.u_max, ptos.v_max)
+            row["ratio_cascade_ptos"] = _ratio(row["cascade_settling_time"], row["ptos_settling_time"])
+            rows.append(row)
+    return rows
+
+
+def _finite(value: float) -> float | None:
+    return None if math.isnan(value) else value
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    rows = compare_rows(args)
+    if args.json:
+        for row in rows:
+            print(json.dumps({"plant": args.plant, **row}))
+        return 0
+    print(f"PTOS vs cascaded P/PI with trapezoidal profile on the {args.plant}: settling time [s] into"
+          " +-2 %, overshoot [%], steady-state error [rad] (max |e| over the last 50 ms)")
+    header = ("target", "T_L[Nm]", "ptos_ts", "ptos_os%", "ptos_ess", "casc_ts", "casc_os%", "casc_ess",
+              "limit", "casc/ptos")
+    print(" ".join(f"{h:>9s}" for h in header))
+    for row in rows:
+        cells = [f"{row['target'] / math.pi:7.0f}pi", f"{row['load_torque']:9.4f}"]
+        for name in ("ptos", "cascade"):
+            ts = row[f"{name}_settling_time"]
+            cells += [f"{'-' if ts is None else f'{ts:.4f}':>9s}", f"{row[f'{name}_overshoot_percent']:9.2f}",
+                      f"{row[f'{name}_steady_state_error']:9.2e}"]
+        ratio = row["ratio_cascade_ptos"]
+        cells += [f"{row['limit']:9.4f}", f"{'-' if ratio is None else f'{ratio:.3f}':>9s}"]
+        print(" ".join(cells))
     return 0
