@@ -95,3 +95,14 @@ def test_step_on_pmsm_text_and_config_errors(tmp_path: Path) -> None:
     proc = _ptos("offline", "step", "--target", "3", "--plant", "pmsm", "--pmsm-config",
                  str(bad), check=False)
     assert proc.returncode == 2 and "R_s" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_compare_json_and_text():
+    rows = [json.loads(line) for line in _ptos("offline", "compare", "--json").stdout.splitlines()]
+    assert [round(r["target"] / math.pi) for r in rows] == [1, 2, 4, 8] * 2
+    assert [r["load_torque"] for r in rows] == [0.0] * 4 + [pytest.approx(0.2 * 0.712)] * 4
+    for r in rows:
+        assert r["plant"] == "double-integrator"
+        assert r["ratio_cascade_ptos"] == pytest.approx(r["cascade_settling_time"] / r["ptos_settling_time"])
+    out = _ptos("offline", "compare", "--plant", "pmsm", "--cascade-alpha", "0.8").stdout
+    assert "on the pmsm" in out and "casc/ptos" in out and len(out.splitlines()) == 10

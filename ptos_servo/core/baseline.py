@@ -12,7 +12,13 @@ encoder position y [rad] and the set-point r [rad]:
 * velocity from the encoder, as a drive computes it: backward difference
   v_raw = (y_k - y_{k-1}) / T, then a first-order low-pass of cut-off omega_f [rad/s]
   discretised exactly: v_hat += (1 - exp(-omega_f T)) (v_raw - v_hat).
-* position loop (P): v_cmd = v_ref + k_pos (x_ref - y).
+* position loop (P): v_cmd = v_ref_hat + k_pos (x_ref - y), where v_ref_hat is the reference
+  speed seen through the same difference and filter as the axis's,
+  v_ref_hat += (1 - exp(-omega_f T)) ((x_ref(t_k) - x_ref(t_{k-1})) / T - v_ref_hat): the
+  backward difference lags the true speed by T/2 (and the filter by 1/omega_f), and comparing it
+  with v_ref(t_k) would turn that lag into a speed error of a_max (T/2 + 1/omega_f) during the
+  ramps (the loop would push the axis 0.05 rad ahead of the profile at the defaults); matched,
+  the nominal double integrator follows the profile exactly on feed-forward alone.
 * velocity loop (PI) with current feed-forward:
   u = k_vel (v_cmd - v_hat) + I + a_ff / b,   I += k_vel (T / T_i) (v_cmd - v_hat),
   anti-windup by conditional integration (I is not updated on a sample whose u saturates in
@@ -27,10 +33,7 @@ Tuning rule (the defaults, :meth:`CascadeParams.tuned`): a_max = alpha b u_max, 
 acceleration PTOS assumes (4), so the profile needs alpha u_max of feed-forward and leaves
 (1 - alpha) u_max to the loops; velocity-loop crossover omega_c = b k_vel; PI zero
 1/T_i = omega_c / 4; position gain k_pos = omega_c / 4 (position loop four times slower than the
-velocity loop); no velocity filter (omega_f = inf). See :meth:`CascadeParams.tuned` for omega_c
-and why no filter: a first-order filter's lag a_max / omega_f during the ramps is a speed error
-the loops answer with current the profile has not left them (only (1 - alpha) u_max), so they
-saturate, the integrator stops, and the move overshoots (3 % at pi with omega_f = 4 omega_c).
+velocity loop); no velocity filter (omega_f = inf), see :meth:`CascadeParams.tuned`.
 """
 
 from __future__ import annotations
@@ -121,11 +124,15 @@ class CascadeParams:
 
         k_vel = omega_c / b, T_i = 4 / omega_c, k_pos = omega_c / 4, omega_f = inf (raw
         backward difference), a_max = alpha b u_max. The default omega_c = omega_o = 110 rad/s
-        puts the velocity loop at the PTOS observer's bandwidth (the same noise budget on the
-        encoder); k_pos = 27.5 1/s is then close to the PTOS linear zone's k1/k2 = 25.8 1/s.
-        With the PI zero (14 degrees) and the sample and difference delays (T: 13 degrees) the
-        velocity loop's phase margin is about 63 degrees at T = 2 ms. On the double
-        integrator the rule gives no overshoot above 0.5 % for omega_c in [80, 150] rad/s.
+        puts the velocity loop at the PTOS observer's bandwidth; k_pos = 27.5 1/s is then
+        close to the PTOS linear zone's k1/k2 = 25.8 1/s. With the PI zero (14 degrees) and
+        the hold and difference delays (T in all: 13 degrees) the velocity loop's phase margin
+        is about 63 degrees at T = 2 ms. On the nominal double integrator the gains do not
+        matter (the feed-forward follows the profile exactly); they were chosen on the
+        robustness cases (b +-25 %, d = +-0.2 A, the PMSM): omega_c = 60 rad/s rejects
+        d = +0.2 A too slowly (pi: 0.18 s, 10.6 % overshoot), 150 rad/s overshoots more under
+        b +25 % and on the PMSM; a filter omega_f = 4 omega_c adds 1-3 points of overshoot on
+        the PMSM, so the cascade gets none (10 000 counts/rev: 0.03 A of quantisation jitter).
         """
         if not (math.isfinite(omega_c) and omega_c > 0.0):
             raise ParameterError(f"omega_c = {omega_c!r} is outside the allowed range (0, inf)")
@@ -175,6 +182,8 @@ class CascadeController:
         y0 = float(y0)
         self._y_prev = y0
         self._v_hat = 0.0
+        self._x_prev = y0
+        self._v_ref = 0.0
         self._integral = 0.0
         self._r = y0
         self._profile = TrapezoidProfile.plan(y0, y0, self.params.a_max, self.params.v_max)
@@ -200,7 +209,10 @@ class CascadeController:
         ref = profile.at(t)
         a_ff = (profile.at(t + p.T).speed - ref.speed) / p.T
         self._t = t + p.T
-        e_v = ref.speed + p.k_pos * (ref.position - y) - self._v_hat
+        # the reference speed seen through the same difference and filter as the axis's
+        self._v_ref += self._beta * ((ref.position - self._x_prev) / p.T - self._v_ref)
+        self._x_prev = ref.position
+        e_v = self._v_ref + p.k_pos * (ref.position - y) - self._v_hat
         u = p.k_vel * e_v + self._integral + a_ff * self._ff
         u_sat = max(-p.u_max, min(p.u_max, u))
         step_i = self._k_int * e_v
