@@ -165,7 +165,6 @@ class CascadeController:
         self._k_int = 0.0 if math.isinf(p.T_i) else p.k_vel * p.T / p.T_i
         self._ff = 1.0 / p.b if p.feedforward else 0.0
         self.reset(0.0)
-        self._mode = Mode.IDLE
 
     @property
     def mode(self) -> Mode:
