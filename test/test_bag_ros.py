@@ -136,8 +136,11 @@ def test_replay_of_rosbag2_bags_recorded_again(tmp_path: Path, processes: Proces
     with RecordProcess(tmp_path / "again", env=ros_env) as recorder:
         recorder.wait_ready()
         for name, topics in replayed.items():
-            replay = processes.ptos("replay", str(bags / name), "--rate", "5", "--delay", "1.0",
-                                    "--topics", *topics)
+            # the recorder subscribes to what it discovers: start once it has (bounded)
+            graph_names = [t if t.startswith("/") else f"/{t}" for t in topics]
+            replay = processes.ptos("replay", str(bags / name), "--rate", "5", "--delay", "0.2",
+                                    "--topics", *topics, "--wait-subscribers",
+                                    *[f"{t}=1" for t in graph_names])
             out, err = replay.communicate(timeout=60)
             assert replay.returncode == 0, out + err
     again = BagReader(tmp_path / "again")

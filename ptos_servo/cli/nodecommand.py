@@ -1,6 +1,6 @@
 """What ``ptos controller`` and ``ptos simulator`` share: one parser shape, one runner.
 
-``ptos NODE [--config FILE ...] [--executor single|events] [--ros-args ...]`` runs the node
+``ptos NODE [--config FILE ...] [--executor events|single] [--ros-args ...]`` runs the node
 until Ctrl-C/SIGTERM. ``--config`` files are passed to rclpy as ``--params-file`` (each
 node reads its own ``<node>: ros__parameters:`` section); everything after ``--ros-args``
 goes to rclpy as is, so ``ros2 run ptos_servo controller --ros-args -p zeta:=0.7`` works.
@@ -34,9 +34,9 @@ def register_node(subparsers: argparse._SubParsersAction, name: str, help_text: 
         name, help=help_text, description=f"{help_text}. Arguments after --ros-args go to rclpy.")
     parser.add_argument("--config", action="append", type=Path, metavar="FILE",
                         help="ROS 2 parameter file (repeatable)")
-    parser.add_argument("--executor", choices=("single", "events"), default="single",
-                        help="rclpy executor: SingleThreadedExecutor (default) or the "
-                             "experimental EventsExecutor")
+    parser.add_argument("--executor", choices=("single", "events"), default="events",
+                        help="rclpy executor: the EventsExecutor (default; events in arrival "
+                             "order, about half the CPU and latency) or SingleThreadedExecutor")
     parser.set_defaults(handler=lambda args: _run(node_class, args))
 
 
