@@ -30,11 +30,14 @@ def publish_load(processes: Processes, *args: str) -> dict[str, int]:
 
 def test_recorder_loses_nothing_at_500hz_with_bursts(tmp_path: Path, processes: Processes,
                                                      ros_env: dict[str, str]) -> None:
+    """5 topics at 500 Hz with 300-message bursts, published with the loop's history depth."""
+    from ptos_servo.nodes.qos import LOOP_DEPTH
+
     out = tmp_path / "run"
     with RecordProcess(out, env=ros_env) as recorder:  # every topic, discovered as they appear
         recorder.wait_ready()
         published = publish_load(processes, "--topics", "5", "--rate", "500", "--duration",
-                                 "3", "--burst", "300", "--depth", "10")
+                                 "3", "--burst", "300", "--depth", str(LOOP_DEPTH))
         status = recorder.stop()
     assert status == 0, "\n".join(recorder.lines)
     assert published == {t: 1800 for t in LOAD_TOPICS}

@@ -34,6 +34,7 @@ from std_msgs.msg import Float64
 from ptos_servo.core.controller import ControlOutput, Mode, PtosController
 from ptos_servo.core.params import PtosParams
 from ptos_servo.nodes.parameters import DataclassParameters, Spec
+from ptos_servo.nodes.qos import LOOP_DEPTH
 from ptos_servo.supervision import (FAULT_ENCODER_TIMEOUT, FAULT_NONE, EncoderSupervisor,
                                     FaultEdges, SupervisionParams, setpoint_rejection)
 
@@ -86,8 +87,8 @@ class ControllerNode(Node):
         self._sample: tuple[float, Time, int] | None = None
         self._command = CurrentCommand()
         self._state = ControllerState()
-        self._command_pub = self.create_publisher(CurrentCommand, "iq_command", 10)
-        self._state_pub = self.create_publisher(ControllerState, "controller_state", 100)
+        self._command_pub = self.create_publisher(CurrentCommand, "iq_command", LOOP_DEPTH)
+        self._state_pub = self.create_publisher(ControllerState, "controller_state", LOOP_DEPTH)
         # the set-point first: when both are ready in one wait, the executor takes them in
         # creation order, so a set-point due at a sample is in place when the sample arrives
         self.create_subscription(Float64, "setpoint", self._on_setpoint, 10)

@@ -62,3 +62,10 @@ def request_for_offers(offers: Iterable[QosProfile], depth: int) -> QoSProfile:
         history=HistoryPolicy.KEEP_LAST, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+#: History depth of the loop's publishers (encoder, iq_command, controller_state,
+#: motor_state): a second at 500 Hz, so that a recorder that stalls for a while (a busy
+#: machine) still receives every sample once it catches up, instead of the publisher
+#: overwriting what was not yet acknowledged.
+LOOP_DEPTH = 500

@@ -38,6 +38,7 @@ from std_msgs.msg import Float64
 
 from ptos_servo.errors import ParameterError
 from ptos_servo.nodes.parameters import DataclassParameters, Spec
+from ptos_servo.nodes.qos import LOOP_DEPTH
 from ptos_servo.supervision import FaultEdges
 from ptos_sim.params import PmsmConfig
 from ptos_sim.stepping import (FAULT_COMMAND_TIMEOUT, FAULT_LOCKSTEP_TIMEOUT, FAULT_NAMES,
@@ -114,8 +115,8 @@ class SimulatorNode(Node):
         self._k = 0
         self._edges = FaultEdges()
         self._encoder = JointState(name=["rotor"], position=[0.0])
-        self._encoder_pub = self.create_publisher(JointState, "encoder", 100)
-        self._state_pub = self.create_publisher(MotorState, "motor_state", 100)
+        self._encoder_pub = self.create_publisher(JointState, "encoder", LOOP_DEPTH)
+        self._state_pub = self.create_publisher(MotorState, "motor_state", LOOP_DEPTH)
         self.create_subscription(Float64, "load_torque", self._on_load_torque, 10)
         self._lockstep = s.mode == "lockstep"
         if self._lockstep:
