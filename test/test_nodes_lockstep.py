@@ -139,11 +139,12 @@ def test_loaded_axis_before_the_first_setpoint(processes, ros_context, hold_on_s
         processes.stop_all(timeout=3.0)
     count = 2 * math.pi / 10_000
     late = run["t"] >= 0.2
+    start = 0.0  # the simulated motor starts at rest at 0 rad (the probe may join later)
     if hold_on_start:
         assert set(run["mode"][late]) <= {3}  # MODE_HOLD
-        assert np.all(run["r"] == run["y"][0])
-        assert np.max(np.abs(run["y"] - run["y"][0])) < 0.2
-        assert np.max(np.abs(run["y"][late] - run["y"][0])) <= 2 * count
+        assert np.all(run["r"] == start)
+        assert np.max(np.abs(run["y"] - start)) < 0.2
+        assert np.max(np.abs(run["y"][late] - start)) <= 2 * count
     else:
         assert set(run["mode"]) == {0} and np.all(run["u"] == 0.0)  # MODE_IDLE, 0 A
         assert run["y"][-1] < -1.0  # 0.24 N m on 6.4e-4 kg m^2: ~ -24 rad in 0.3 s
