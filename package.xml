@@ -19,8 +19,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- MCAP bags: the mcap and mcap-ros2-support Python libraries (pip: see requirements.txt) -->
-  <exec_depend>python3-mcap</exec_depend>
+  <!-- MCAP bags use the Python libraries mcap and mcap-ros2-support, which have no rosdep
+       key: `pip install -r requirements.txt` (make setup does it) -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>test_msgs</test_depend>
