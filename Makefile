@@ -57,7 +57,7 @@ $(STAMP_BUILD): $(STAMP_DEPS) $(MSG_FILES) $(PKG_FILES)
 	touch $@
 
 demo: setup
-	$(VENV)/bin/ptos offline table2
+	$(VENV)/bin/ptos demo
 
 test: setup
 	$(VPY) -m ptos_servo.workspace $(VPY) -m pytest $(PYTEST_ARGS)
