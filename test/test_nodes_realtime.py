@@ -159,3 +159,15 @@ def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
     # command_timeout 20 ms, and up to one more sample until the simulator notices
     after = [m.iq for t, m in probe.motor if t > killed + 0.03]
     assert len(after) > 20 and set(after) == {0.0}, after[:5]
+
+
+def test_rotor_is_held_until_the_first_command(processes, probe) -> None:
+    """Realtime, T_L = 0.24 N m and no controller: the holding brake keeps the rotor at 0;
+    the encoder still publishes every period and no command-timeout fault is raised."""
+    simulator = processes.start("simulator", ptos_node_argv(
+        "simulator", "plant:=pmsm", "load_torque:=0.24", "motor_state_rate:=500.0"))
+    probe.spin_until(lambda: len(probe.encoders) > 150, 30.0, "0.3 s of encoder samples")
+    assert {m.position[0] for _, m in probe.encoders} == {0.0}
+    assert {m.speed for _, m in probe.motor} == {0.0}
+    processes.stop(simulator)
+    assert "FAULT" not in simulator.log_path.read_text()

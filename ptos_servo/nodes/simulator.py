@@ -9,7 +9,8 @@ publishes ``/clock`` (run the controller with ``use_sim_time:=true``).
 * realtime: a wall-clock timer publishes a sample every period; the plant is integrated up
   to each command's arrival time with the previous command, then with the new one (a drive
   applies a reference when it receives it); a command older than ``command_timeout`` gives
-  i_q* = 0.
+  i_q* = 0. Until the first command arrives the rotor is held, as by a drive's holding
+  brake before servo-on: a load torque does not turn an axis nobody controls yet.
 * lockstep: sample k is stamped k * period on /clock; the plant advances one period, with
   the command whose stamp equals sample k's, only once that command has arrived
   (:class:`~ptos_sim.stepping.LockstepGate`); no answer within ``lockstep_timeout`` of wall
@@ -136,6 +137,7 @@ class SimulatorNode(Node):
             self._hold = CommandHold(s.command_timeout)
             self._iq = 0.0
             self._t_plant = self._wall()
+            self._released = False  # see _advance_to
             self.create_subscription(CurrentCommand, "iq_command", self._on_realtime_command, 10)
             self.create_timer(s.period, self._on_realtime_tick)
         self.get_logger().info(f"simulator: plant = {s.plant}, mode = {s.mode}, period = {s.period} s")
@@ -181,7 +183,9 @@ class SimulatorNode(Node):
 
     # --- real time ----------------------------------------------------------------------
     def _advance_to(self, now: float) -> None:
-        if now > self._t_plant:
+        if not self._released:  # the holding brake: the rotor stays where it is
+            self._t_plant = now
+        elif now > self._t_plant:
             self._plant.advance(self._iq, now - self._t_plant)
             self._t_plant = now
 
@@ -189,13 +193,16 @@ class SimulatorNode(Node):
         now = self._wall()
         self._advance_to(now)
         if self._hold.receive(msg.iq, now):
+            if not self._released:
+                self._released = True
+                self.get_logger().info("first i_q command: holding brake released")
             self._iq = self._hold.current(now)
 
     def _on_realtime_tick(self) -> None:
         self._apply_pending()
         now = self._wall()
         self._advance_to(now)
-        stale = self._hold.stale(now)
+        stale = self._released and self._hold.stale(now)
         self._log_faults(FAULT_COMMAND_TIMEOUT if stale else 0)
         self._iq = self._hold.current(now)
         self._publish_sample(self.get_clock().now().to_msg())
