@@ -55,3 +55,19 @@ def test_updates_validated_by_the_dataclass_and_applied_only_when_taken(node) ->
     assert node.ptos.take_pending() is None
     [load] = node.set_parameters([Parameter("load_torque", value=0.24)])
     assert load.successful and node.pmsm.take_pending().load_torque == 0.24
+
+
+@pytest.mark.parametrize("node,override,names", [
+    ("controller", "alpha:=1.5", "alpha"),        # outside the descriptor's range
+    ("controller", "omega_o:=1000.0", "omega_o"),  # the dataclass's own check (T-dependent)
+    ("simulator", "plant:=foo", "plant"),
+])
+def test_invalid_start_up_parameter_is_a_one_line_error(node, override, names) -> None:
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", node, "--ros-args",
+                             "-p", override], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ptos: error:") and names in lines[0]

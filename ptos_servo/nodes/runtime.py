@@ -9,6 +9,7 @@ is set, and then the node's ``shutdown()`` runs while the context is still alive
 from __future__ import annotations
 
 import signal
+import sys
 from typing import Callable, Protocol, Sequence
 
 from ptos_servo.errors import PtosError
@@ -42,10 +43,13 @@ def spin_node(make_node: Callable[[], StoppableNode], ros_args: Sequence[str] = 
     rclpy.init(args=["ptos", "--ros-args", *ros_args] if ros_args else None,
                signal_handler_options=SignalHandlerOptions.NO)
     try:
+        from rclpy.exceptions import InvalidParameterValueException, ParameterException
+
         try:
             node = make_node()
-        except PtosError as exc:
-            print(f"ptos: error: {exc}")
+        except (PtosError, InvalidParameterValueException, ParameterException) as exc:
+            # a start-up parameter outside its descriptor's range, or the dataclass's
+            print(f"ptos: error: {exc}", file=sys.stderr)
             return 2
         if executor_kind == "events":
             from rclpy.experimental import EventsExecutor
