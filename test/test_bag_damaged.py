@@ -15,7 +15,6 @@ from ptos_servo.bag.decode import MessageDecoder
 from ptos_servo.bag.errors import BagFormatError, BagNotFoundError, UnknownTypeError
 from ptos_servo.bag.metadata import read_metadata
 from ptos_servo.bag.reader import BagReader, BagWarning
-from ptos_servo.bag.reindex import reindex
 from ptos_servo.bag.writer import BagWriter
 from ros_helpers import isolated_ros_environment
 

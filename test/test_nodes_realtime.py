@@ -7,7 +7,6 @@ import os
 import signal
 import time
 
-import numpy as np
 import pytest
 from ros_probe import PMSM_CONFIG, PTOS_CONFIG, Probe, ptos_node_argv
 
