@@ -78,8 +78,12 @@ class Move:
         """JSON-ready: the :data:`JSON_KEYS` first, then the rest; NaN as None."""
         raw = asdict(self)
         ordered = {k: raw[k] for k in JSON_KEYS} | {k: v for k, v in raw.items() if k not in JSON_KEYS}
-        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                for k, v in ordered.items()}
+        return {k: finite_or_none(v) for k, v in ordered.items()}
+
+
+def finite_or_none(value: Any) -> Any:
+    """JSON-ready value: a NaN or infinite float (not settled, no limit) as None."""
+    return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
 def split_moves(run: RunData, min_step: float = MIN_STEP) -> list[Segment]:

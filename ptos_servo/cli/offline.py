@@ -246,6 +246,7 @@ def compare_rows(args: argparse.Namespace) -> list[dict[str, float | None]]:
     Times in s, overshoot in %, errors in rad; ``limit`` is the +-2 % limit of the unloaded
     plant (the loaded one accelerates at b (u_max - 0.2) and brakes at b (u_max + 0.2)).
     """
+    from ptos_servo.analysis.moves import finite_or_none
     from ptos_servo.core.baseline import CascadeParams
     from ptos_servo.core.limits import band_entry_time
     from ptos_sim.params import PmsmConfig
@@ -267,17 +268,13 @@ def compare_rows(args: argparse.Namespace) -> list[dict[str, float | None]]:
             row: dict[str, float | None] = {"target": theta, "load_torque": case.load_torque}
             for name, params in (("ptos", ptos), ("cascade", cascade)):
                 metrics = simulate_move(params, build_plant(case, ptos), theta, duration)
-                row[f"{name}_settling_time"] = _finite(metrics.settling_time)
+                row[f"{name}_settling_time"] = finite_or_none(metrics.settling_time)
                 row[f"{name}_overshoot_percent"] = metrics.overshoot_percent
                 row[f"{name}_steady_state_error"] = metrics.steady_state_error
             row["limit"] = band_entry_time(theta, b_plant, ptos.u_max, ptos.v_max)
             row["ratio_cascade_ptos"] = _ratio(row["cascade_settling_time"], row["ptos_settling_time"])
             rows.append(row)
     return rows
-
-
-def _finite(value: float) -> float | None:
-    return None if math.isnan(value) else value
 
 
 def run_compare(args: argparse.Namespace) -> int:

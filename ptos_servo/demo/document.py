@@ -4,14 +4,13 @@ the index ``<out>/report.md`` with the main table (Table 2 and Fig. 9 beside the
 from __future__ import annotations
 
 import json
-import math
 import time
 from pathlib import Path
 from typing import Any, Sequence
 
 from ptos_servo.demo.campaigns import Campaign
 from ptos_servo.demo.checks import Check
-from ptos_servo.demo.report import (ScenarioResult, markdown_table, summary_entry,
+from ptos_servo.demo.report import (ScenarioResult, format_cell, markdown_table, summary_entry,
                                     write_campaign_figures)
 
 ASSUMPTIONS = """\
@@ -58,10 +57,6 @@ def _by_name(summaries: dict[str, Any], campaign: str) -> dict[str, dict[str, An
     return {run["name"]: run for run in summaries.get(campaign, {}).get("runs", [])}
 
 
-def _cell(value: float | None, digits: int = 4) -> str:
-    return "–" if value is None or not math.isfinite(value) else f"{value:.{digits}f}"
-
-
 def _first(run: dict[str, Any] | None, key: str) -> float | None:
     if not run or not run["moves"]:
         return None
@@ -80,8 +75,8 @@ def main_table(summaries: dict[str, Any]) -> list[str]:
             free, vm = table2.get(f"table2_{multiple}pi"), table2.get(f"table2_{multiple}pi_vm100")
             cells = []
             for run in (free, vm):
-                cells += [_cell(run and run["paper_settling_time"], 3), _cell(_first(run, "settling_time")),
-                          _cell(_first(run, "limit")), _cell(_first(run, "ratio"), 3)]
+                cells += [format_cell(run and run["paper_settling_time"], 3), format_cell(_first(run, "settling_time")),
+                          format_cell(_first(run, "limit")), format_cell(_first(run, "ratio"), 3)]
             lines.append(f"| {multiple}π | " + " | ".join(cells) + " |")
         lines.append("")
     fig9 = summaries.get("fig9", {}).get("runs", [])
@@ -91,9 +86,9 @@ def main_table(summaries: dict[str, Any]) -> list[str]:
                   "|---|---|---|---|---|---|---|"]
         for run in fig9:
             back = run["moves"][1]["settling_time"] if len(run["moves"]) > 1 else None
-            lines.append(f"| {run['label']} | {_cell(run['paper_settling_time'], 3)} | "
-                         f"{_cell(_first(run, 'settling_time'))} | {_cell(_first(run, 'overshoot'), 2)} | "
-                         f"{_cell(_first(run, 'limit'))} | {_cell(_first(run, 'ratio'), 3)} | {_cell(back)} |")
+            lines.append(f"| {run['label']} | {format_cell(run['paper_settling_time'], 3)} | "
+                         f"{format_cell(_first(run, 'settling_time'))} | {format_cell(_first(run, 'overshoot'), 2)} | "
+                         f"{format_cell(_first(run, 'limit'))} | {format_cell(_first(run, 'ratio'), 3)} | {format_cell(back)} |")
         lines.append("")
     return lines
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-from ptos_servo.analysis.moves import Move, analyze
+from ptos_servo.analysis.moves import Move, analyze, finite_or_none
 from ptos_servo.analysis.run_data import RunData
 from ptos_servo.core.params import PtosParams
 from ptos_servo.demo.campaigns import Campaign, Scenario
@@ -60,10 +60,10 @@ def write_campaign_figures(campaign: Campaign, results: Sequence[ScenarioResult]
     return [Path(p) for p in written]
 
 
-def _fmt(value: float | None, digits: int = 4, unit: str = "") -> str:
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return "–"
-    return f"{value:.{digits}f}{unit}"
+def format_cell(value: float | None, digits: int = 4) -> str:
+    """A table cell: the value with ``digits`` decimals, "–" where it is not defined."""
+    value = finite_or_none(value)
+    return "–" if value is None else f"{value:.{digits}f}"
 
 
 def markdown_table(results: Sequence[ScenarioResult]) -> list[str]:
@@ -76,18 +76,13 @@ def markdown_table(results: Sequence[ScenarioResult]) -> list[str]:
             paper = result.scenario.paper if index == 0 else None
             delta = result.deviation if index == 0 else None
             lines.append(
-                f"| {result.scenario.label} | {move.y0:.3f} → {move.target:.3f} rad | {_fmt(paper, 3)} | "
-                f"{_fmt(move.settling_time)} | {_fmt(None if delta is None else 1e3 * delta, 1)} | "
-                f"{_fmt(move.overshoot, 2)} | {move.steady_state_error:.2e} | {_fmt(move.peak_speed, 1)} | "
-                f"{_fmt(move.limit)} | {_fmt(move.ratio, 3)} |")
+                f"| {result.scenario.label} | {move.y0:.3f} → {move.target:.3f} rad | {format_cell(paper, 3)} | "
+                f"{format_cell(move.settling_time)} | {format_cell(None if delta is None else 1e3 * delta, 1)} | "
+                f"{format_cell(move.overshoot, 2)} | {move.steady_state_error:.2e} | {format_cell(move.peak_speed, 1)} | "
+                f"{format_cell(move.limit)} | {format_cell(move.ratio, 3)} |")
         if not result.moves:
             lines.append(f"| {result.scenario.label} | no move recorded | | | | | | | | |")
     return lines
-
-
-def finite_or_none(value: float | None) -> float | None:
-    """JSON-ready float: NaN and infinities (e.g. v_max = inf, no limit) as None."""
-    return value if value is not None and math.isfinite(value) else None
 
 
 def summary_entry(result: ScenarioResult, root: Path) -> dict[str, Any]:
