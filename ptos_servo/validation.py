@@ -8,6 +8,7 @@ so a user sees the parameter, what was given and what is allowed.
 from __future__ import annotations
 
 import math
+import numbers
 
 from ptos_servo.errors import ParameterError
 
@@ -30,7 +31,7 @@ def check_range(
         integer: the value must be an int (bool is never a number here).
         allow_inf: +inf is allowed where ``high`` is inf (e.g. v_max = inf: no limit).
     """
-    kinds = int if integer else (int, float)
+    kinds = numbers.Integral if integer else numbers.Real  # numpy scalars too
     if isinstance(value, bool) or not isinstance(value, kinds):
         raise ParameterError(f"{name} = {value!r}: must be {'an integer' if integer else 'a number'}")
     finite = math.isfinite(value) or (allow_inf and value == math.inf == high)

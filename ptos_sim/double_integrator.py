@@ -18,6 +18,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from ptos_servo.errors import ParameterError
+from ptos_servo.validation import check_range
 
 Disturbance = float | Callable[[float], float]
 
@@ -41,10 +42,9 @@ class DoubleIntegrator:
         u_max: float | None = None,
         counts_per_rev: int | None = None,
     ) -> None:
-        if not (math.isfinite(b) and b > 0.0):
-            raise ParameterError(f"b = {b!r} is outside the allowed range (0, inf)")
-        if u_max is not None and not (math.isfinite(u_max) and u_max > 0.0):
-            raise ParameterError(f"u_max = {u_max!r} is outside the allowed range (0, inf) or None")
+        check_range("b", b, 0.0, low_open=True)
+        if u_max is not None:
+            check_range("u_max", u_max, 0.0, low_open=True)
         if counts_per_rev is not None and (isinstance(counts_per_rev, bool) or int(counts_per_rev) != counts_per_rev or counts_per_rev < 1):
             raise ParameterError(f"counts_per_rev = {counts_per_rev!r} must be a positive integer or None")
         if not callable(disturbance) and not math.isfinite(disturbance):

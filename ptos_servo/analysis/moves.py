@@ -27,7 +27,6 @@ from ptos_servo.analysis.run_data import RunData
 from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.metrics import BAND, move_metrics, peak_speed, speed_excess_percent
 from ptos_servo.core.params import PtosParams
-from ptos_servo.errors import ParameterError
 from ptos_servo.validation import check_range
 
 #: Paper's rig (Section 5, the controller's defaults): i_q limit [A], plant gain b = k_t / J
@@ -88,8 +87,7 @@ def finite_or_none(value: Any) -> Any:
 
 def split_moves(run: RunData, min_step: float = MIN_STEP) -> list[Segment]:
     """The moves of ``run`` at its set-point changes (module docstring); [] if there are none."""
-    if not (math.isfinite(min_step) and min_step > 0.0):
-        raise ParameterError(f"min_step = {min_step!r} is outside the allowed range (0, inf)")
+    check_range("min_step", min_step, 0.0, low_open=True)
     changes: list[tuple[int, float]] = []  # every set-point change: it ends the move before
     target = math.nan
     for k in np.flatnonzero(np.isfinite(run.r)):

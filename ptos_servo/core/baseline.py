@@ -45,6 +45,7 @@ from typing import Any
 from ptos_servo.core.controller import ControlOutput, Mode
 from ptos_servo.core.trapezoid import TrapezoidProfile
 from ptos_servo.errors import ParameterError
+from ptos_servo.validation import check_range
 
 #: Velocity-loop crossover of the defaults [rad/s]: the PTOS observer's bandwidth omega_o (23),
 #: the same noise budget on the encoder; see :meth:`CascadeParams.tuned`.
@@ -134,10 +135,8 @@ class CascadeParams:
         b +25 % and on the PMSM; a filter omega_f = 4 omega_c adds 1-3 points of overshoot on
         the PMSM, so the cascade gets none (10 000 counts/rev: 0.03 A of quantisation jitter).
         """
-        if not (math.isfinite(omega_c) and omega_c > 0.0):
-            raise ParameterError(f"omega_c = {omega_c!r} is outside the allowed range (0, inf)")
-        if not 0.0 < alpha <= 1.0:
-            raise ParameterError(f"alpha = {alpha!r} is outside the allowed range (0, 1]")
+        check_range("omega_c", omega_c, 0.0, low_open=True)
+        check_range("alpha", alpha, 0.0, 1.0, low_open=True)
         values: dict[str, Any] = dict(
             b=b, u_max=u_max, T=T, k_pos=omega_c / 4.0, k_vel=omega_c / b, T_i=4.0 / omega_c,
             omega_f=math.inf, a_max=alpha * b * u_max, v_max=v_max,

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 from ptos_servo.errors import ParameterError
+from ptos_servo.validation import check_range
 
 
 def _acceleration(b: float, u_max: float) -> float:
@@ -39,10 +40,8 @@ def band_entry_time(
 ) -> float:
     """Minimum time [s] to enter and stay within +-band*|theta| of theta from rest."""
     a = _acceleration(b, u_max)
-    if not v_max > 0.0:
-        raise ParameterError(f"v_max = {v_max!r} is outside the allowed range (0, inf]")
-    if not 0.0 < band < 1.0:
-        raise ParameterError(f"band = {band!r} is outside the allowed range (0, 1)")
+    check_range("v_max", v_max, 0.0, low_open=True, allow_inf=True)
+    check_range("band", band, 0.0, 1.0, low_open=True, high_open=True)
     theta = abs(theta)
     delta = band * theta
     p = theta - delta

@@ -12,7 +12,6 @@ reproduced this way.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
@@ -21,7 +20,7 @@ import numpy as np
 from ptos_servo.core.baseline import CascadeController, CascadeParams
 from ptos_servo.core.controller import ControlOutput, PtosController
 from ptos_servo.core.params import PtosParams
-from ptos_servo.errors import ParameterError
+from ptos_servo.validation import check_range
 from ptos_sim.plant import Plant
 
 Setpoint = float | Callable[[float], float]
@@ -84,8 +83,7 @@ def simulate(
         controller: an existing controller to continue with; default: a new one reset at the
             plant's encoder position.
     """
-    if not (math.isfinite(duration) and duration > 0.0):
-        raise ParameterError(f"duration = {duration!r} is outside the allowed range (0, inf)")
+    check_range("duration", duration, 0.0, low_open=True)
     T = params.T
     n = max(1, int(round(duration / T)))
     if controller is None:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ptos_servo.errors import ParameterError
+from ptos_servo.validation import check_range
 
 
 @dataclass(frozen=True)
@@ -55,13 +55,10 @@ class TrapezoidProfile:
     @classmethod
     def plan(cls, x0: float, x1: float, a_max: float, v_max: float = math.inf, v0: float = 0.0) -> "TrapezoidProfile":
         """Plan the time-shortest move x0 -> x1 under |a| <= a_max, |v| <= v_max, from speed v0."""
-        if not (math.isfinite(a_max) and a_max > 0.0):
-            raise ParameterError(f"a_max = {a_max!r} is outside the allowed range (0, inf)")
-        if not v_max > 0.0:
-            raise ParameterError(f"v_max = {v_max!r} is outside the allowed range (0, inf]")
+        check_range("a_max", a_max, 0.0, low_open=True)
+        check_range("v_max", v_max, 0.0, low_open=True, allow_inf=True)
         for name, value in (("x0", x0), ("x1", x1), ("v0", v0)):
-            if not math.isfinite(value):
-                raise ParameterError(f"{name} = {value!r} must be finite")
+            check_range(name, value)
         dx = x1 - x0
         stop = v0 * abs(v0) / (2.0 * a_max)  # signed distance to come to rest from v0
         s = 1.0 if dx - stop >= 0.0 else -1.0
