@@ -26,8 +26,9 @@ HOLD = 0.4  # [s]
 #: (seen: one recorded pi move at 0.249 s with 8 % overshoot against ~0.107 s normally).
 #: Bit-identical reproduction is lockstep's job (test_cli_run: identical bags).
 #: Set-point spacing in the replayed run against the recorded one [s]: each side's receive
-#: time carries a scheduling delay of up to ~10 ms under load.
-SPACING_TOL = 0.020
+#: time carries a scheduling delay of up to ~10 ms under load, and the first message on a
+#: freshly matched topic was seen arriving 22 ms late (spacing 0.379 s for 0.401 s).
+SPACING_TOL = 0.050
 #: Safety timeouts for both runs [s]: the default 20 ms encoder / command timeouts can trip on a
 #: loaded machine's stalls and their FAULT (0 A, observer restart) would make the runs differ
 #: for reasons that are not the replay's. 0.1 s still catches a dead node.
