@@ -25,6 +25,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ptos_servo.errors import ParameterError
+from ptos_servo.validation import FieldSpec, field_specs
 
 D = TypeVar("D")
 
@@ -70,17 +71,22 @@ def build(cls: type[D], flat: Mapping[str, Any], prefix: str = "") -> D:
         raise ParameterError(str(exc)) from exc
 
 
-def _descriptor(name: str, value: Any, spec: Spec) -> ParameterDescriptor:
+def _descriptor(name: str, value: Any, spec: Spec | FieldSpec) -> ParameterDescriptor:
     unit = f" [{spec.unit}]" if spec.unit else ""
     descriptor = ParameterDescriptor(name=name, description=spec.description + unit,
                                      read_only=spec.read_only)
-    bounded = spec.low is not None and spec.high is not None
+    if isinstance(spec, FieldSpec):
+        bounded = spec.bounded
+        low, high = spec.low, spec.high
+    else:
+        bounded = spec.low is not None and spec.high is not None
+        low, high = spec.low, spec.high  # type: ignore[assignment]
     if bounded and isinstance(value, float) and math.isfinite(value):
         descriptor.floating_point_range = [
-            FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+            FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
     elif bounded and isinstance(value, int) and not isinstance(value, bool):
         descriptor.integer_range = [
-            IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+            IntegerRange(from_value=int(low), to_value=int(high), step=1)]
     return descriptor
 
 
@@ -90,15 +96,20 @@ class DataclassParameters(Generic[D]):
     Args:
         node: the node to declare on.
         cls: a frozen dataclass whose ``__post_init__`` validates (all fields defaulted).
-        specs: description/unit/range/read-only of each dotted field name.
+        specs: description/unit/range/read-only of each dotted field name; default (and
+            the way forward): the :class:`~ptos_servo.validation.FieldSpec` of each field,
+            declared once with :func:`~ptos_servo.validation.spec_field`.
         prefix: a name prefix for all parameters ("" for none).
 
     Raises:
         ParameterError: the start-up values (defaults + overrides) are invalid.
     """
 
-    def __init__(self, node: Node, cls: type[D], specs: Mapping[str, Spec], prefix: str = "") -> None:
+    def __init__(self, node: Node, cls: type[D], specs: Mapping[str, Spec | FieldSpec] | None = None,
+                 prefix: str = "") -> None:
         self._cls = cls
+        if specs is None:  # the one definition: the dataclass fields' own FieldSpecs
+            specs = field_specs(cls)
         self._prefix = prefix
         defaults = leaves(cls())
         missing = sorted(set(defaults) - set(specs))

@@ -4,12 +4,18 @@ rclpy's own signal handler shuts the context down at the first Ctrl-C, after whi
 can be published; a controller must still send a final 0 A command. So rclpy is initialised
 without signal handlers, SIGINT/SIGTERM only set a flag, the executor spins until the flag
 is set, and then the node's ``shutdown()`` runs while the context is still alive.
+
+A node that must stop under control first (the controller's quick stop: brake to rest,
+then 0 A) has ``request_stop()`` returning the longest time it may take [s] and
+``stop_done()``; the executor keeps spinning until it is done or that time has passed,
+and only then is ``shutdown()`` called.
 """
 
 from __future__ import annotations
 
 import signal
 import sys
+import time
 from typing import Callable, Protocol, Sequence
 
 from ptos_servo.errors import PtosError
@@ -20,6 +26,16 @@ class StoppableNode(Protocol):
         """Publish final messages (e.g. 0 A) and wait until they are delivered."""
 
     def destroy_node(self) -> None: ...
+
+
+def _controlled_stop(node: StoppableNode, executor, ok: Callable[[], bool]) -> None:
+    """Let a node with ``request_stop``/``stop_done`` finish its controlled stop (bounded)."""
+    request = getattr(node, "request_stop", None)
+    if request is None or not ok():
+        return
+    deadline = time.monotonic() + float(request())
+    while ok() and not node.stop_done() and time.monotonic() < deadline:  # type: ignore[attr-defined]
+        executor.spin_once(timeout_sec=0.01)
 
 
 def spin_node(make_node: Callable[[], StoppableNode], ros_args: Sequence[str] = (),
@@ -60,6 +76,7 @@ def spin_node(make_node: Callable[[], StoppableNode], ros_args: Sequence[str] = 
         try:
             while not stop and rclpy.ok():
                 executor.spin_once(timeout_sec=0.1)
+            _controlled_stop(node, executor, rclpy.ok)
             node.shutdown()
         finally:
             executor.shutdown(timeout_sec=1.0)
