@@ -42,12 +42,46 @@ def die_with_parent() -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
+#: Lock files that reserve a ROS domain for this process, see :func:`reserved_domain`.
+DOMAIN_LOCK_DIR = Path(os.environ.get("PTOS_DOMAIN_LOCK_DIR", "/tmp"))
+_DOMAINS = range(1, 101)
+_reserved: tuple[int, IO[str]] | None = None
+
+
+def reserved_domain() -> int:
+    """A ROS domain id in 1..100 that no other process on this machine holds.
+
+    The first call takes an exclusive ``flock`` on ``DOMAIN_LOCK_DIR/ptos-ros-domain-<id>.lock``
+    (trying ids from the pid onwards) and keeps it open for the life of the process, so two
+    test runs at once never share a domain (a pid-derived id alone collided); the kernel
+    releases the lock when the process ends, however it ends. Later calls return the same id.
+    """
+    global _reserved
+    if _reserved is not None:
+        return _reserved[0]
+    import fcntl
+
+    start = os.getpid() % len(_DOMAINS)
+    for i in range(len(_DOMAINS)):
+        domain = _DOMAINS[(start + i) % len(_DOMAINS)]
+        handle = open(DOMAIN_LOCK_DIR / f"ptos-ros-domain-{domain}.lock", "a")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _reserved = (domain, handle)
+        return domain
+    raise RuntimeError(f"every ROS domain {_DOMAINS.start}..{_DOMAINS.stop - 1} is held by another run")
+
+
 def isolated_environment(environ: Mapping[str, str] | None = None) -> dict[str, str]:
     """``environ`` (default: this process's) for a ROS 2 run that sees no other: its own
-    ``ROS_DOMAIN_ID`` (1..100, from the pid, so two runs at once differ) and localhost-only
-    discovery (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, no static peers)."""
+    ``ROS_DOMAIN_ID`` (1..100, reserved for this process by :func:`reserved_domain`, so two
+    runs at once differ) and localhost-only discovery (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``,
+    no static peers)."""
     env = dict(os.environ if environ is None else environ)
-    env["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+    env["ROS_DOMAIN_ID"] = str(reserved_domain())
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_STATIC_PEERS"] = ""
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above replaces it
