@@ -183,10 +183,13 @@ class RuntimeLoad:
         return self.torque
 
 
-def make_plant(settings: SimulatorSettings, config: PmsmConfig) -> tuple[Plant, RuntimeLoad]:
+def make_plant(settings: SimulatorSettings, config: PmsmConfig, *,
+               exact_position: bool = False) -> tuple[Plant, RuntimeLoad]:
     """The plant named by ``settings.plant`` built from ``config`` and its run-time load.
 
-    The double integrator (1) sees the load as the input disturbance d = -T_L / k_t [A].
+    The double integrator (1) sees the load as the input disturbance d = -T_L / k_t [A];
+    its encoder counts ``config.encoder.counts_per_rev``, or with ``exact_position`` it
+    reports the exact position (the paper's simulation study, ``ptos offline``).
     """
     load = RuntimeLoad(config.load_torque)
     if settings.plant == "pmsm":
@@ -197,5 +200,5 @@ def make_plant(settings: SimulatorSettings, config: PmsmConfig) -> tuple[Plant, 
 
     k_t = config.motor.k_t
     plant = DoubleIntegrator(b=config.motor.b, disturbance=lambda _t: -load.torque / k_t,
-                             counts_per_rev=config.encoder.counts_per_rev)
+                             counts_per_rev=None if exact_position else config.encoder.counts_per_rev)
     return plant, load

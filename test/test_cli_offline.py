@@ -1,15 +1,23 @@
-"""`ptos offline table2|step` (double integrator and PMSM plants) through the installed command."""
+"""`ptos offline table2|step|compare` through the installed command: options parsed into the
+experiments' dataclasses, results printed (the experiments' values: test_core_experiments.py,
+test_core_table2.py, test_core_baseline.py)."""
 
 import json
 import math
 import subprocess
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
+from ptos_servo.core.experiments import PlantSetup, single_move
+from ptos_servo.core.params import PtosParams
+from ptos_sim.params import PmsmConfig
+
 ROOT = Path(__file__).resolve().parent.parent
 PTOS = ROOT / ".venv" / "bin" / "ptos"
-KEYS = {"target", "paper_ptos", "paper_ptos_vm100", "ptos", "ptos_vm100", "toc", "limit", "limit_vm100"}
+KEYS = {"target", "paper_ptos", "paper_ptos_vm100", "ptos", "ptos_vm100", "toc", "limit", "limit_vm100",
+        "ratio_ptos_limit", "ratio_ptos_vm100_limit"}
 
 
 def _ptos(*args, check=True):
@@ -26,12 +34,12 @@ def test_table2_json():
     rows = [json.loads(line) for line in lines]
     assert [round(r["target"] / math.pi) for r in rows] == [1, 2, 4, 8, 16]
     for r in rows:
-        assert KEYS <= set(r)
-        assert r["ptos_other_observer"] > r["ptos"]
+        assert set(r) == KEYS | {"observer", "ptos_other_observer", "ptos_vm100_other_observer"}
+        assert r["observer"] == "zoh"
     assert rows[0]["paper_ptos"] is None and rows[0]["paper_ptos_vm100"] is None
-    for r in rows[1:]:
-        assert abs(r["ptos"] - r["paper_ptos"]) <= 0.003
-        assert abs(r["ptos_vm100"] - r["paper_ptos_vm100"]) <= 0.003
+    plain = json.loads(_ptos("offline", "table2", "--json", "--observer", "paper").stdout.splitlines()[1])
+    assert set(plain) == KEYS | {"observer"} and plain["observer"] == "paper"
+    assert plain["ptos"] == rows[1]["ptos_other_observer"]
 
 
 def test_table2_text():
@@ -39,26 +47,24 @@ def test_table2_text():
     assert "16pi" in out and "0.3250" in out and "limit_vm100" in out
 
 
-def test_step_json_with_options():
+def test_step_json_with_options_is_the_library_move():
     out = _ptos(
         "offline", "step", "--target", "12.566", "--v-max", "100", "--disturbance", "0.2",
         "--b-plant", "1120", "--zeta", "0.8", "--y-l", "1.2", "--alpha", "0.95",
         "--omega-o", "110", "--observer", "zoh", "--duration", "0.8", "--json",
     ).stdout
-    m = json.loads(out)
-    assert m["target"] == 12.566 and m["speed_excess_percent"] <= 2.0
-    assert 0.15 < m["settling_time"] < 0.2 and m["steady_state_error"] <= 1e-6
+    params = PtosParams(v_max=100.0, zeta=0.8, y_l=1.2, alpha=0.95, omega_o=110.0, observer="zoh")
+    assert json.loads(out) == single_move(params, PlantSetup(disturbance=0.2), 12.566, 0.8).as_dict()
 
 
-def test_controller_b_error_leaves_the_plant_nominal():
-    # --b changes only the controller (Fig. 14): slower than nominal, settles, small overshoot
-    nominal = json.loads(_ptos("offline", "step", "--target", "3.14159", "--json").stdout)
+def test_controller_b_and_plant_b_options():
+    # --b is the controller's, --b-plant the plant's
     low = json.loads(_ptos("offline", "step", "--target", "3.14159", "--b", "840", "--json").stdout)
     matched = json.loads(_ptos("offline", "step", "--target", "3.14159", "--b", "840",
                                "--b-plant", "840", "--json").stdout)
-    assert nominal["settling_time"] < low["settling_time"] <= 2 * nominal["settling_time"]
-    assert low["overshoot_percent"] <= 6.0
-    assert matched["settling_time"] != low["settling_time"]
+    config = replace(PmsmConfig(), motor=replace(PmsmConfig().motor, b=840.0))
+    assert low == single_move(PtosParams(b=840.0), PlantSetup(), 3.14159).as_dict()
+    assert matched == single_move(PtosParams(b=840.0), PlantSetup(config=config), 3.14159).as_dict()
 
 
 def test_step_text_and_errors():
@@ -67,24 +73,20 @@ def test_step_text_and_errors():
     bad = _ptos("offline", "step", "--target", "3", "--alpha", "1.5", check=False)
     assert bad.returncode == 2 and "alpha" in bad.stderr and "Traceback" not in bad.stderr
     zero = _ptos("offline", "step", "--target", "0", check=False)
-    assert zero.returncode == 2 and "target" in zero.stderr
+    assert zero.returncode == 2 and "target" in zero.stderr and "Traceback" not in zero.stderr
+    plant = _ptos("offline", "step", "--target", "3", "--plant", "stepper", check=False)
+    assert plant.returncode == 2 and "double_integrator" in plant.stderr
 
 
 # --- the PMSM plant (issue 4): --plant pmsm, --load-torque, --pmsm-config ---
 
 
 def test_step_on_pmsm_with_load_prints_json_metrics() -> None:
-    target = str(2 * math.pi)
-    pmsm = json.loads(_ptos("offline", "step", "--target", target, "--plant", "pmsm",
+    target = 2 * math.pi
+    pmsm = json.loads(_ptos("offline", "step", "--target", repr(target), "--plant", "pmsm",
                             "--load-torque", "0.24", "--json").stdout)
-    assert pmsm["settling_time"] == pytest.approx(0.142, abs=0.01)
-    assert pmsm["overshoot_percent"] <= 2.0
-    assert pmsm["steady_state_error"] <= 2 * 2 * math.pi / 10000
-    # the same load on the double integrator is d = -T_L/k_t: close, not identical
-    di = json.loads(_ptos("offline", "step", "--target", target, "--load-torque", "0.24",
-                          "--json").stdout)
-    assert di["settling_time"] == pytest.approx(pmsm["settling_time"], abs=0.01)
-    assert di["settling_time"] != pmsm["settling_time"]
+    expected = single_move(PtosParams(), PlantSetup(kind="pmsm", load_torque=0.24), target)
+    assert pmsm == expected.as_dict()
 
 
 def test_step_on_pmsm_text_and_config_errors(tmp_path: Path) -> None:
@@ -102,7 +104,13 @@ def test_compare_json_and_text():
     assert [round(r["target"] / math.pi) for r in rows] == [1, 2, 4, 8] * 2
     assert [r["load_torque"] for r in rows] == [0.0] * 4 + [pytest.approx(0.2 * 0.712)] * 4
     for r in rows:
-        assert r["plant"] == "double-integrator"
+        assert r["plant"] == "double_integrator"
         assert r["ratio_cascade_ptos"] == pytest.approx(r["cascade_settling_time"] / r["ptos_settling_time"])
     out = _ptos("offline", "compare", "--plant", "pmsm", "--cascade-alpha", "0.8").stdout
     assert "on the pmsm" in out and "casc/ptos" in out and len(out.splitlines()) == 10
+
+
+def test_plant_spelling_with_hyphen_is_accepted_and_canonical():
+    rows = [json.loads(line) for line in
+            _ptos("offline", "compare", "--plant", "double-integrator", "--json").stdout.splitlines()]
+    assert {r["plant"] for r in rows} == {"double_integrator"}

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from ptos_servo.cli.main import build_parser
-from ptos_servo.cli.offline import compare_rows
+from ptos_servo.core.experiments import PlantSetup, compare_rows, matched_cascade
+from ptos_servo.core.params import PtosParams
 from ptos_servo.core.baseline import CascadeController, CascadeParams
 from ptos_servo.core.controller import Mode
 from ptos_servo.core.metrics import move_metrics
@@ -151,9 +151,10 @@ def test_simulate_takes_any_controller():
     assert trace.mode[0] == Mode.PTOS and abs(trace.y[-1] - 1.0 - PI) <= 1e-5
 
 
-def _compare(*argv):
-    args = build_parser().parse_args(["offline", "compare", *argv])
-    return compare_rows(args)
+def _compare(ptos: PtosParams = PtosParams(), plant: PlantSetup = PlantSetup(),
+             cascade_alpha: float | None = None) -> list[dict]:
+    rows = compare_rows(ptos, matched_cascade(ptos, alpha=cascade_alpha), plant)
+    return [r.as_dict() for r in rows]
 
 
 def test_compare_double_integrator():
@@ -167,7 +168,7 @@ def test_compare_double_integrator():
         assert r["ratio_cascade_ptos"] < 0.99
         assert r["cascade_overshoot_percent"] <= 2.0 and r["ptos_overshoot_percent"] <= 1.3
         assert r["cascade_steady_state_error"] <= 1e-5 and r["ptos_steady_state_error"] <= 1e-6
-    for r in _compare("--b", "1400")[:4] + _compare("--disturbance", "0.2")[:4]:
+    for r in _compare(PtosParams(b=1400))[:4] + _compare(plant=PlantSetup(disturbance=0.2))[:4]:
         assert r["cascade_overshoot_percent"] >= 3.5
         assert r["cascade_overshoot_percent"] >= 1.5 * r["ptos_overshoot_percent"]
         assert r["ratio_cascade_ptos"] > 1.1
@@ -178,11 +179,11 @@ def test_compare_pmsm_same_alpha():
     a_max = alpha b u_max overshoots 4.5-16 % and settles 1.17-1.52x slower than PTOS on 2pi-8pi
     (pi: 1.22x, loaded 0.80x); derated to alpha = 0.8 it is on par (0.81-1.01x), overshoot
     <= 1.95 %."""
-    rows = _compare("--plant", "pmsm")
+    rows = _compare(plant=PlantSetup(kind="pmsm"))
     for r in rows:
         assert r["ptos_overshoot_percent"] <= 1.0
         if r["target"] > 1.5 * PI:
             assert r["cascade_overshoot_percent"] >= 3.0 and r["ratio_cascade_ptos"] >= 1.1
-    derated = _compare("--plant", "pmsm", "--cascade-alpha", "0.8")
+    derated = _compare(plant=PlantSetup(kind="pmsm"), cascade_alpha=0.8)
     for r in derated:
         assert r["cascade_overshoot_percent"] <= 2.5 and 0.7 <= r["ratio_cascade_ptos"] <= 1.1
