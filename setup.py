@@ -24,7 +24,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "ptos = ptos_servo.cli.main:main",
+            "ptos = ptos_servo.cli.main:program",
             "controller = ptos_servo.cli.controller:main",
             "simulator = ptos_servo.cli.simulator:main",
         ],

@@ -1,7 +1,8 @@
 """Start child processes as a group and make sure every one of them ends.
 
-Used by ``ptos run`` / ``ptos demo`` (simulator, controller, recorder as separate nodes)
-and by the tests. Each child gets its own session (process group), so stopping it also
+Used for every child: ``ptos run`` (simulator, controller, set-point driver, recorder as
+separate nodes), ``ptos demo`` (one ``ptos run`` per scenario), ``ptos record`` as a child
+(:class:`~ptos_servo.cli.record.RecordProcess`), the tests and the benchmarks. Each child gets its own session (process group), so stopping it also
 stops anything it started; :meth:`ProcessGroup.stop` sends SIGINT (a node's clean
 shutdown: last command 0 A, bag closed), then SIGTERM, then SIGKILL after timeouts.
 No rclpy here.
@@ -13,7 +14,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Mapping, Sequence
@@ -88,9 +88,40 @@ def isolated_environment(environ: Mapping[str, str] | None = None) -> dict[str, 
     return env
 
 
+def ros_environment(environ: Mapping[str, str] | None = None) -> dict[str, str]:
+    """``environ`` (default: this process's) with the workspace's paths
+    (:func:`~ptos_servo.workspace.workspace_environment`), so that a child finds ``ptos_msgs``
+    without re-executing itself."""
+    from ptos_servo.workspace import GUARD_VARIABLE, install_base, workspace_environment
+
+    env = workspace_environment(install_base(), dict(os.environ if environ is None else environ))
+    env[GUARD_VARIABLE] = str(install_base())
+    return env
+
+
+def isolated_ros_environment(environ: Mapping[str, str] | None = None) -> dict[str, str]:
+    """The environment of a test's or benchmark's ROS children: the workspace's paths
+    (:func:`ros_environment`), this process's own domain and localhost discovery
+    (:func:`isolated_environment`), unbuffered Python output."""
+    env = isolated_environment(ros_environment(environ))
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
 def ptos_argv(*args: str) -> list[str]:
     """The argv that runs ``ptos ARGS...`` with this interpreter."""
     return [sys.executable, "-m", "ptos_servo.cli.main", *args]
+
+
+def ptos_node_argv(name: str, *params: str, configs: Sequence[Path] | None = None) -> list[str]:
+    """The argv of ``ptos NAME --config FILE... --ros-args -p P...`` (node ``name`` with the
+    parameter files ``configs``, default the paper's, and the overrides ``params``,
+    ``"name:=value"`` each)."""
+    from ptos_servo.workspace import default_configs
+
+    files = [w for path in (default_configs() if configs is None else configs)
+             for w in ("--config", str(path))]
+    return ptos_argv(name, *files, "--ros-args", *(w for p in params for w in ("-p", p)))
 
 
 @dataclass
@@ -168,14 +199,6 @@ class ProcessGroup:
         """Stop every child, the last started first."""
         for child in reversed(self.children):
             self.stop(child, timeout)
-
-    def wait_any(self, poll: float = 0.05) -> Child:
-        """Block until some child exits; return it."""
-        while True:
-            for child in self.children:
-                if not child.running:
-                    return child
-            time.sleep(poll)
 
     def __enter__(self) -> "ProcessGroup":
         return self

@@ -3,7 +3,7 @@
 On a machine with ROS 2 Jazzy installed, ``source install/setup.bash`` puts ``ptos_msgs``
 on the Python path, its libraries on ``LD_LIBRARY_PATH`` and its prefix on
 ``AMENT_PREFIX_PATH``. In this project's ``.venv`` (ROS from PyPI wheels) nobody sources
-anything, so ``ptos`` calls :func:`ensure_environment` first: when ``ptos_msgs`` cannot be
+anything, so the ``ptos`` program calls :func:`ensure_environment` first: when ``ptos_msgs`` cannot be
 found it re-executes the same command once with the workspace's paths added. Library
 paths must be in the environment before the dynamic loader starts, hence the re-exec.
 """
@@ -29,6 +29,25 @@ def repository_root() -> Path:
 def install_base(root: Path | None = None) -> Path:
     """The colcon install base of the workspace (``<root>/install``)."""
     return (root or repository_root()) / "install"
+
+
+#: The paper's parameter files (controller, simulator) every run starts from.
+DEFAULT_CONFIGS = ("ptos_paper.yaml", "pmsm_60cb020c.yaml")
+
+
+def config_dir() -> Path:
+    """The checkout's ``config/`` (the paper's parameter files)."""
+    return repository_root() / "config"
+
+
+def default_configs() -> list[Path]:
+    """The paper's parameter files: the checkout's ``config/``, else the installed
+    ``share/ptos_servo/config``; [] when neither has them."""
+    for base in (config_dir(), Path(sys.prefix) / "share" / "ptos_servo" / "config"):
+        found = [base / name for name in DEFAULT_CONFIGS if (base / name).is_file()]
+        if found:
+            return found
+    return []
 
 
 def _python_dir() -> str:
@@ -65,8 +84,10 @@ def workspace_environment(
     return env
 
 
-def ensure_environment(argv: list[str] | None = None) -> None:
-    """Re-execute the running command with the workspace paths if ``ptos_msgs`` is missing.
+def ensure_environment() -> None:
+    """Re-execute the running command (``sys.orig_argv``) with the workspace paths if
+    ``ptos_msgs`` is missing. Only for a program's entry point
+    (:func:`ptos_servo.cli.main.program`): it replaces the process.
 
     Does nothing when ``ptos_msgs`` is importable (a sourced workspace, a system install),
     or after one re-exec (``PTOS_WORKSPACE_ENV`` is set), or when no workspace is built;
@@ -79,10 +100,9 @@ def ensure_environment(argv: list[str] | None = None) -> None:
         return
     env = workspace_environment(base, dict(os.environ))
     env[GUARD_VARIABLE] = str(base)
-    args = sys.orig_argv if argv is None else [sys.executable, *argv]
     sys.stdout.flush()
     sys.stderr.flush()
-    os.execve(sys.executable, args, env)
+    os.execve(sys.executable, sys.orig_argv, env)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ptos_servo.cli.nodecommand import entry, register_node
+from ptos_servo.cli.nodecommand import register_node
 
 
 def register(subparsers) -> None:
@@ -11,4 +11,7 @@ def register(subparsers) -> None:
 
 
 def main() -> int:
-    return entry("controller")
+    """Console-script entry point ``controller`` (``ros2 run ptos_servo controller``): ``ptos controller ARGS...``."""
+    from ptos_servo.cli.main import program
+
+    return program(["controller"])

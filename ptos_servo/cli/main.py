@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from typing import Sequence
 
 from ptos_servo import __version__
 from ptos_servo.errors import PtosError
@@ -36,10 +37,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run ``ptos`` with ``argv`` (default: the process's arguments); return the exit status."""
-    die_with_parent()
-    ensure_environment(None if argv is None else ["-m", "ptos_servo.cli.main", *argv])
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``ptos ARGV`` (default: the process's arguments) in this process; return the exit
+    status. Called as a function it changes nothing about the process: no re-execution, no
+    parent-death signal (that is :func:`program`'s, the console-script entry point)."""
     parser = build_parser()
     words = sys.argv[1:] if argv is None else list(argv)
     # ROS arguments (``--ros-args -p name:=value ...``) go to rclpy untouched
@@ -59,5 +60,20 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def program(command: Sequence[str] = ()) -> int:
+    """The console-script entry point (``ptos``; ``controller`` / ``simulator`` with
+    ``command`` = their subcommand) and ``python -m ptos_servo.cli.main``: ``ptos COMMAND
+    ARGS...`` with the process's arguments.
+
+    First a child of a :class:`~ptos_servo.processes.ProcessGroup` arms its parent-death
+    signal (:func:`~ptos_servo.processes.die_with_parent`), and the process re-executes
+    itself once with the workspace's paths when ``ptos_msgs`` is not importable
+    (:func:`~ptos_servo.workspace.ensure_environment`).
+    """
+    die_with_parent()
+    ensure_environment()
+    return main([*command, *sys.argv[1:]])
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(program())

@@ -14,6 +14,8 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from ptos_servo.nodes.runtime import DEFAULT_EXECUTOR, EXECUTORS
+
 
 def node_ros_args(config: Sequence[Path] | None, ros_args: Sequence[str]) -> list[str]:
     """rclpy arguments (after ``--ros-args``) for the parameter files and extra ROS args."""
@@ -34,7 +36,7 @@ def register_node(subparsers: argparse._SubParsersAction, name: str, help_text: 
         name, help=help_text, description=f"{help_text}. Arguments after --ros-args go to rclpy.")
     parser.add_argument("--config", action="append", type=Path, metavar="FILE",
                         help="ROS 2 parameter file (repeatable)")
-    parser.add_argument("--executor", choices=("single", "events"), default="events",
+    parser.add_argument("--executor", choices=EXECUTORS, default=DEFAULT_EXECUTOR,
                         help="rclpy executor: the EventsExecutor (default; events in arrival "
                              "order, about half the CPU and latency) or SingleThreadedExecutor")
     parser.set_defaults(handler=lambda args: _run(node_class, args))

@@ -1,20 +1,20 @@
 """``ptos record OUT [--topics ...]``: record topics to a rosbag2-compatible MCAP bag.
 
 SIGINT or SIGTERM closes the bag (summary, index, metadata.yaml) and exits 0. From Python, a
-recording beside a run is :class:`RecordProcess` (a subprocess) or, in-process,
+recording beside a run is :class:`RecordProcess` (a child of a ProcessGroup) or, in-process,
 :class:`ptos_servo.nodes.recorder.RecorderNode` added to the caller's executor.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import signal
 import subprocess
-import sys
 import threading
 from pathlib import Path
-from typing import Iterable
+from typing import TYPE_CHECKING, Iterable, Mapping
+
+if TYPE_CHECKING:
+    from ptos_servo.processes import ProcessGroup
 
 READY_LINE = "ptos record: recording to"
 
@@ -36,32 +36,32 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ptos_servo.nodes.signals import init_without_signals, stop_event_on_signals
+    from ptos_servo.nodes.runtime import init_ros, make_executor, spin_until, stop_requested
 
-    stop = stop_event_on_signals()  # first: a SIGINT from now on closes the bag cleanly
-    from ptos_servo.bag.writer import BagWriter
+    with stop_requested() as stop:  # first: a SIGINT from now on closes the bag cleanly
+        from ptos_servo.bag.writer import BagWriter
 
-    writer = BagWriter(args.out, compression=args.compression, max_bag_size=args.max_bag_size,
-                       max_bag_duration=args.max_bag_duration)
-    rclpy = init_without_signals()
-    from rclpy.executors import SingleThreadedExecutor
+        writer = BagWriter(args.out, compression=args.compression, max_bag_size=args.max_bag_size,
+                           max_bag_duration=args.max_bag_duration)
+        rclpy = init_ros()
+        from ptos_servo.nodes.recorder import RecorderNode
 
-    from ptos_servo.nodes.recorder import RecorderNode
-
-    node = RecorderNode(writer, args.topics)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    print(f"{READY_LINE} {args.out}", flush=True)
-    if args.duration > 0:
-        threading.Timer(args.duration, stop.set).start()
-    try:
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.1)
-    finally:
-        metadata = node.close()
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        node = RecorderNode(writer, args.topics)
+        # the SingleThreadedExecutor: the recorder's generic (serialised) subscriptions and
+        # its close are what the bag tests exercise; the experimental EventsExecutor is the
+        # loop nodes' default
+        executor = make_executor("single")
+        executor.add_node(node)
+        print(f"{READY_LINE} {args.out}", flush=True)
+        if args.duration > 0:
+            threading.Timer(args.duration, stop.set).start()
+        try:
+            spin_until(executor, stop.is_set)
+        finally:
+            metadata = node.close()
+            executor.remove_node(node)
+            node.destroy_node()
+            rclpy.try_shutdown()
     counts = ", ".join(f"{t.name}: {t.message_count}" for t in metadata.topics) or "no topics"
     print(f"ptos record: wrote {metadata.message_count} messages to {args.out} ({counts})",
           flush=True)
@@ -69,34 +69,37 @@ def run(args: argparse.Namespace) -> int:
 
 
 class RecordProcess:
-    """``ptos record`` as a subprocess: start, :meth:`wait_ready`, :meth:`stop` (SIGINT).
+    """``ptos record`` as a child of a :class:`~ptos_servo.processes.ProcessGroup`: start,
+    :meth:`wait_ready`, :meth:`stop` (SIGINT: the bag is closed).
 
-    The child runs ``python -m ptos_servo.cli.main record`` with the workspace environment
-    (ROS_DOMAIN_ID etc. from ``env``, default this process's). Use as a context manager: the
-    child is stopped on exit, and killed if it does not exit within the timeout.
+    The child runs ``ptos record OUT [--topics ...] EXTRA_ARGS`` with the workspace paths
+    and ``env`` (default: this process's; ROS_DOMAIN_ID etc.), in ``group`` (default: its
+    own). Its output (stdout and stderr) is collected line by line in :attr:`lines`. Use as
+    a context manager: the child is stopped on exit (SIGINT, then SIGTERM, then SIGKILL).
     """
 
     def __init__(self, out: str | Path, topics: Iterable[str] | None = None, *,
-                 extra_args: Iterable[str] = (), env: dict[str, str] | None = None):
-        from ptos_servo.workspace import GUARD_VARIABLE, install_base, workspace_environment
+                 extra_args: Iterable[str] = (), env: Mapping[str, str] | None = None,
+                 group: ProcessGroup | None = None):
+        from ptos_servo.processes import ProcessGroup, ptos_argv, ros_environment
 
-        command = [sys.executable, "-m", "ptos_servo.cli.main", "record", str(out), *extra_args]
+        args = ["record", str(out), *extra_args]
         if topics is not None:
-            command += ["--topics", *topics]
-        child_env = workspace_environment(install_base(), dict(os.environ if env is None else env))
-        child_env[GUARD_VARIABLE] = str(install_base())
+            args += ["--topics", *topics]
+        self.group = group if group is not None else ProcessGroup(env=ros_environment(env))
         self.out = Path(out)
         self.lines: list[str] = []
         self._ready = threading.Event()
-        self.process = subprocess.Popen(command, env=child_env, stdout=subprocess.PIPE,
-                                        stderr=subprocess.STDOUT, text=True)
+        self.child = self.group.start("recorder", ptos_argv(*args), stdout=subprocess.PIPE)
+        self.process = self.child.popen
         self._reader = threading.Thread(target=self._read_output, daemon=True)
         self._reader.start()
 
     def _read_output(self) -> None:
         assert self.process.stdout is not None
-        for line in self.process.stdout:
-            self.lines.append(line.rstrip("\n"))
+        for raw in self.process.stdout:
+            line = raw.decode(errors="replace").rstrip("\n")
+            self.lines.append(line)
             if line.startswith(READY_LINE):
                 self._ready.set()
         self._ready.set()  # exited: do not make wait_ready wait for nothing
@@ -107,17 +110,13 @@ class RecordProcess:
             raise RuntimeError("ptos record did not start:\n" + "\n".join(self.lines))
 
     def stop(self, timeout: float = 30.0) -> int:
-        """SIGINT, wait for the bag to be closed; returns the exit status (0 = clean)."""
+        """SIGINT (once its handler is in place), wait for the bag to be closed; returns the
+        exit status (0 = clean)."""
         if self.process.poll() is None:
             self._ready.wait(timeout)
-            self.process.send_signal(signal.SIGINT)
-        try:
-            status = self.process.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            status = self.process.wait()
+        status = self.group.stop(self.child, timeout)
         self._reader.join(timeout)
-        return status
+        return status if status is not None else -1
 
     def __enter__(self) -> RecordProcess:
         return self

@@ -41,29 +41,29 @@ def topic_count(word: str) -> tuple[str, int]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ptos_servo.nodes.signals import init_without_signals, stop_event_on_signals
+    from ptos_servo.nodes.runtime import init_ros, stop_requested
 
-    stop = stop_event_on_signals()
-    from ptos_servo.bag.reader import BagReader
+    with stop_requested() as stop:  # first: a SIGINT from now on ends the replay cleanly
+        from ptos_servo.bag.reader import BagReader
 
-    reader = BagReader(args.bag)
-    for problem in reader.warnings:
-        print(f"ptos replay: warning: {problem}", flush=True)
-    rclpy = init_without_signals()
-    from ptos_servo.nodes.replayer import ReplayerNode
+        reader = BagReader(args.bag)
+        for problem in reader.warnings:
+            print(f"ptos replay: warning: {problem}", flush=True)
+        rclpy = init_ros()
+        from ptos_servo.nodes.replayer import ReplayerNode
 
-    node = ReplayerNode(reader, args.topics, clock=args.clock > 0)
-    try:
-        if args.delay > 0:
-            stop.wait(args.delay)
-        node.wait_for_subscribers(dict(args.wait_subscribers), args.wait, stop)
-        begin = time.monotonic()
-        stats = node.play(rate=args.rate, start_offset=args.start_offset, loop=args.loop,
-                          clock_hz=args.clock, to_end=args.to_end, stop=stop)
-        threading.Event().wait(0.2)  # let reliable writers hand the last samples over
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        node = ReplayerNode(reader, args.topics, clock=args.clock > 0)
+        try:
+            if args.delay > 0:
+                stop.wait(args.delay)
+            node.wait_for_subscribers(dict(args.wait_subscribers), args.wait, stop)
+            begin = time.monotonic()
+            stats = node.play(rate=args.rate, start_offset=args.start_offset, loop=args.loop,
+                              clock_hz=args.clock, to_end=args.to_end, stop=stop)
+            threading.Event().wait(0.2)  # let reliable writers hand the last samples over
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
     import numpy as np
 
     late = np.percentile(stats.lateness, [50, 99]) * 1e3 if stats.lateness else [0.0, 0.0]

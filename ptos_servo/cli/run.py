@@ -26,7 +26,9 @@ import signal
 import time
 from pathlib import Path
 
+from ptos_servo.cli.arguments import PLANT_CHOICES, plant_argument
 from ptos_servo.errors import UserError
+from ptos_servo.workspace import default_configs
 
 #: Topics a run records with ``--record``.
 RECORD_TOPICS = ("setpoint", "encoder", "iq_command", "controller_state", "motor_state")
@@ -34,22 +36,6 @@ RECORD_TOPICS = ("setpoint", "encoder", "iq_command", "controller_state", "motor
 REPLAY_TOPICS = ("setpoint", "load_torque")
 #: Processes whose end (status 0) ends the run.
 DRIVERS = ("setpoint", "replay")
-
-DEFAULT_CONFIGS = ("ptos_paper.yaml", "pmsm_60cb020c.yaml")
-
-
-def default_configs() -> list[Path]:
-    """The paper's parameter files: the checkout's config/, else the installed share/."""
-    import sys
-
-    from ptos_servo.workspace import repository_root
-
-    for base in (repository_root() / "config", Path(sys.prefix) / "share" / "ptos_servo" / "config"):
-        found = [base / name for name in DEFAULT_CONFIGS if (base / name).is_file()]
-        if found:
-            return found
-    return []
-
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("run", help="run simulator + controller (+ set-points) together",
@@ -59,7 +45,8 @@ def register(subparsers) -> None:
                         help="ROS 2 parameter file for both nodes (repeatable; "
                              "default: config/ptos_paper.yaml and config/pmsm_60cb020c.yaml)")
     parser.add_argument("--mode", choices=("realtime", "lockstep"), default="realtime")
-    parser.add_argument("--plant", choices=("pmsm", "double_integrator"), default="pmsm")
+    parser.add_argument("--plant", type=plant_argument, choices=PLANT_CHOICES, default="pmsm",
+                        help="simulated plant (double-integrator is accepted too)")
     parser.add_argument("--setpoints", metavar="ARGS",
                         help='arguments of "ptos setpoint", e.g. "--sequence 0 3.14 0 --hold 0.5"; '
                              "the run ends after the schedule")
@@ -164,7 +151,7 @@ def schedule_spacing(schedule) -> float:
     return spacing
 
 
-def supervise(group, children: dict, duration: float | None) -> int:
+def wait_for_end(group, children: dict, duration: float | None) -> int:
     """Wait until the set-point driver (or replay) has finished, ``duration`` [s] has passed,
     or a node exited on its own; return the run's exit status."""
     deadline = None if duration is None else time.monotonic() + duration
@@ -196,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
         with ProcessGroup(log_dir=args.log_dir) as group:
             children = {name: group.start(name, ptos_argv(*argv)) for name, argv in plan}
             try:
-                status = supervise(group, children, args.duration)
+                status = wait_for_end(group, children, args.duration)
             finally:
                 # inputs first, then the controller (its last command, 0 A, reaches the
                 # motor), then the simulator; the recorder last: it sees the whole shutdown

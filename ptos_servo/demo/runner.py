@@ -1,6 +1,6 @@
 """Run one :class:`~ptos_servo.demo.campaigns.Scenario` over ROS and return its bag.
 
-Each run is ``ptos run`` in a child process: simulator, controller, set-point driver and
+Each run is ``ptos run`` in a child process (a :class:`~ptos_servo.processes.ProcessGroup`): simulator, controller, set-point driver and
 recorder as separate nodes (lockstep by default, so runs are deterministic). The
 scenario's parameter overrides go into one ROS 2 parameter file beside the bag
 (``<out>/config/<name>.yaml``, sections ``controller`` and ``simulator``), built from the
@@ -18,18 +18,11 @@ from typing import Any
 import yaml
 
 from ptos_servo.demo.campaigns import Scenario
-from ptos_servo.errors import PtosError
-from ptos_servo.processes import ptos_argv
-from ptos_servo.workspace import repository_root
-
-#: The paper's parameter files the scenario files are built from.
-BASE_CONFIGS = ("ptos_paper.yaml", "pmsm_60cb020c.yaml")
+from ptos_servo.errors import RunError
+from ptos_servo.processes import ProcessGroup, ptos_argv
+from ptos_servo.workspace import DEFAULT_CONFIGS, config_dir
 #: Simulator settings of every demo run: motor state at every sample, for the dq figures.
 RECORDING = {"motor_state_rate": 500.0}
-
-
-class RunError(PtosError):
-    """A demo run failed (a node exited, the run timed out, or no bag was written)."""
 
 
 @dataclass(frozen=True)
@@ -40,11 +33,6 @@ class RunResult:
     bag: Path
     log_dir: Path
     wall_time: float
-
-
-def config_dir() -> Path:
-    """The checkout's ``config/`` (the paper's values)."""
-    return repository_root() / "config"
 
 
 def _set_dotted(section: dict[str, Any], name: str, value: Any) -> None:
@@ -58,7 +46,7 @@ def _set_dotted(section: dict[str, Any], name: str, value: Any) -> None:
 def scenario_parameters(scenario: Scenario, base_dir: Path | None = None) -> dict[str, Any]:
     """The ROS parameter-file content for ``scenario``: base values plus its overrides."""
     document: dict[str, Any] = {}
-    for name in BASE_CONFIGS:
+    for name in DEFAULT_CONFIGS:
         with open((base_dir or config_dir()) / name, encoding="utf-8") as stream:
             document.update(yaml.safe_load(stream))
     for node, overrides in (("controller", scenario.controller),
@@ -99,15 +87,16 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, mode: str = "lockstep",
     argv = run_command(scenario, params_file, bag, log_dir, mode)
     limit = timeout if timeout is not None else 60.0 + 20.0 * scenario.duration
     started = time.monotonic()
-    try:
-        result = subprocess.run(argv, stdin=subprocess.DEVNULL, capture_output=True, text=True,
-                                timeout=limit)
-    except subprocess.TimeoutExpired as exc:
-        raise RunError(f"{scenario.name}: no result after {limit:.0f} s (logs: {log_dir})") from exc
+    with ProcessGroup() as group:  # on a timeout or an error: ptos run is stopped, its nodes too
+        child = group.start(scenario.name, argv, capture=True)
+        try:
+            stdout, stderr = child.popen.communicate(timeout=limit)
+        except subprocess.TimeoutExpired as exc:
+            raise RunError(f"{scenario.name}: no result after {limit:.0f} s (logs: {log_dir})") from exc
     wall = time.monotonic() - started
-    if result.returncode != 0:
-        detail = (result.stderr or result.stdout).strip().splitlines()[-1:] or [""]
-        raise RunError(f"{scenario.name}: ptos run exited with {result.returncode}: {detail[0]} "
+    if child.popen.returncode != 0:
+        detail = (stderr or stdout).strip().splitlines()[-1:] or [""]
+        raise RunError(f"{scenario.name}: ptos run exited with {child.popen.returncode}: {detail[0]} "
                        f"(logs: {log_dir})")
     if not any(bag.glob("*.mcap")):
         raise RunError(f"{scenario.name}: no bag was written (logs: {log_dir})")

@@ -1,24 +1,34 @@
-"""Run one node until SIGINT/SIGTERM, then let it send its last words and exit cleanly.
+"""How every ``ptos`` process runs its rclpy node(s): one signal path, one executor default.
 
 rclpy's own signal handler shuts the context down at the first Ctrl-C, after which nothing
-can be published; a controller must still send a final 0 A command. So rclpy is initialised
-without signal handlers, SIGINT/SIGTERM only set a flag, the executor spins until the flag
-is set, and then the node's ``shutdown()`` runs while the context is still alive.
+can be published; a controller must still send a final 0 A command, the recorder must
+still write its bag. So rclpy is initialised without signal handlers (:func:`init_ros`),
+SIGINT/SIGTERM only set an event (:func:`stop_requested`), the executor spins until it is
+set, and then the node's last words run while the context is still alive.
 
-A node that must stop under control first (the controller's quick stop: brake to rest,
-then 0 A) has ``request_stop()`` returning the longest time it may take [s] and
-``stop_done()``; the executor keeps spinning until it is done or that time has passed,
-and only then is ``shutdown()`` called.
+:func:`spin_node` is that for a node with ``shutdown()`` (controller, simulator): a node
+that must stop under control first (the controller's quick stop: brake to rest, then 0 A)
+has ``request_stop()`` returning the longest time it may take [s] and ``stop_done()``;
+the executor keeps spinning until it is done or that time has passed, and only then is
+``shutdown()`` called. ``ptos record`` and ``ptos replay`` use the same pieces.
 """
 
 from __future__ import annotations
 
 import signal
 import sys
+import threading
 import time
-from typing import Callable, Protocol, Sequence
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator, Protocol, Sequence
 
 from ptos_servo.errors import PtosError
+
+#: The rclpy executors a node can spin in: rclpy.experimental.EventsExecutor (events in
+#: arrival order, about half the CPU and latency) and SingleThreadedExecutor.
+EXECUTORS: tuple[str, ...] = ("events", "single")
+#: The executor of every node unless asked otherwise (``--executor``).
+DEFAULT_EXECUTOR = "events"
 
 
 class StoppableNode(Protocol):
@@ -28,62 +38,91 @@ class StoppableNode(Protocol):
     def destroy_node(self) -> None: ...
 
 
-def _controlled_stop(node: StoppableNode, executor, ok: Callable[[], bool]) -> None:
+@contextmanager
+def stop_requested() -> Iterator[threading.Event]:
+    """An Event that SIGINT or SIGTERM sets (handlers installed now, in the main thread,
+    and the previous ones restored on leaving the block)."""
+    stop = threading.Event()
+
+    def handler(_signum: int, _frame: object) -> None:
+        stop.set()
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def init_ros(ros_args: Sequence[str] = ()) -> Any:
+    """``rclpy.init`` (with ``--ros-args ROS_ARGS``) without rclpy's signal handlers; returns
+    the rclpy module."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=["ptos", "--ros-args", *ros_args] if ros_args else None,
+               signal_handler_options=SignalHandlerOptions.NO)
+    return rclpy
+
+
+def make_executor(kind: str = DEFAULT_EXECUTOR) -> Any:
+    """The rclpy executor named ``kind`` (one of :data:`EXECUTORS`)."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    if kind == "single":
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+    raise ValueError(f"executor {kind!r}: choose from {EXECUTORS}")
+
+
+def spin_until(executor: Any, done: Callable[[], bool], period: float = 0.1) -> None:
+    """Spin ``executor`` until ``done()`` (checked at least every ``period`` [s])."""
+    while not done():
+        executor.spin_once(timeout_sec=period)
+
+
+def _controlled_stop(node: StoppableNode, executor: Any, ok: Callable[[], bool]) -> None:
     """Let a node with ``request_stop``/``stop_done`` finish its controlled stop (bounded)."""
     request = getattr(node, "request_stop", None)
     if request is None or not ok():
         return
     deadline = time.monotonic() + float(request())
-    while ok() and not node.stop_done() and time.monotonic() < deadline:  # type: ignore[attr-defined]
-        executor.spin_once(timeout_sec=0.01)
+    spin_until(executor, lambda: not ok() or node.stop_done() or time.monotonic() >= deadline,  # type: ignore[attr-defined]
+               period=0.01)
 
 
 def spin_node(make_node: Callable[[], StoppableNode], ros_args: Sequence[str] = (),
-              executor_kind: str = "single") -> int:
+              executor_kind: str = DEFAULT_EXECUTOR) -> int:
     """Create the node with ``make_node`` (after rclpy.init with ``--ros-args ROS_ARGS``)
-    and spin it until SIGINT/SIGTERM.
+    and spin it in the ``executor_kind`` executor (:data:`EXECUTORS`) until SIGINT/SIGTERM;
+    then its controlled stop, if it has one, and its ``shutdown()``.
 
-    ``executor_kind``: ``single`` (SingleThreadedExecutor) or ``events``
-    (rclpy.experimental.EventsExecutor). Returns the exit status (0 after a signal).
+    Returns the exit status: 0 after a signal, 2 when a start-up parameter is refused.
     """
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    stop: list[int] = []
-
-    def request_stop(signum: int, _frame: object) -> None:
-        stop.append(signum)
-
-    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=["ptos", "--ros-args", *ros_args] if ros_args else None,
-               signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        from rclpy.exceptions import InvalidParameterValueException, ParameterException
-
+    with stop_requested() as stop:
+        rclpy = init_ros(ros_args)
         try:
-            node = make_node()
-        except (PtosError, InvalidParameterValueException, ParameterException) as exc:
-            # a start-up parameter outside its descriptor's range, or the dataclass's
-            print(f"ptos: error: {exc}", file=sys.stderr)
-            return 2
-        if executor_kind == "events":
-            from rclpy.experimental import EventsExecutor
-            executor = EventsExecutor()
-        else:
-            executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        try:
-            while not stop and rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
-            _controlled_stop(node, executor, rclpy.ok)
-            node.shutdown()
+            from rclpy.exceptions import InvalidParameterValueException, ParameterException
+
+            try:
+                node = make_node()
+            except (PtosError, InvalidParameterValueException, ParameterException) as exc:
+                # a start-up parameter outside its descriptor's range, or the dataclass's
+                print(f"ptos: error: {exc}", file=sys.stderr)
+                return 2
+            executor = make_executor(executor_kind)
+            executor.add_node(node)
+            try:
+                spin_until(executor, lambda: stop.is_set() or not rclpy.ok())
+                _controlled_stop(node, executor, rclpy.ok)
+                node.shutdown()
+            finally:
+                executor.shutdown(timeout_sec=1.0)
+                node.destroy_node()
+            return 0
         finally:
-            executor.shutdown(timeout_sec=1.0)
-            node.destroy_node()
-        return 0
-    finally:
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
+            rclpy.try_shutdown()
