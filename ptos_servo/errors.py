@@ -26,6 +26,26 @@ class TopicNotFoundError(BagError):
     """A bag lacks a topic the caller needs (the message lists the topics it has)."""
 
 
+class BagNotFoundError(BagError):
+    """The bag path, or a file its metadata.yaml lists, does not exist."""
+
+
+class BagFormatError(BagError):
+    """A file is not a readable MCAP / metadata.yaml (truncated, corrupt, wrong version)."""
+
+
+class UnknownTypeError(BagError):
+    """A message type has no installed ``.msg`` definition and no schema in the bag."""
+
+
+class BagWriteError(BagError):
+    """The bag cannot be written (output exists, topic not registered, writer closed)."""
+
+
+class RunError(PtosError):
+    """A run of ``ptos demo`` failed (a node exited, the run timed out, or no bag was written)."""
+
+
 class UserError(PtosError):
     """An error in what the user asked for on the command line; printed as one line, exit 2.
 

@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from ptos_servo.demo.campaigns import all_campaigns
     from ptos_servo.demo.checks import check
     from ptos_servo.demo.document import write_campaign, write_index
-    from ptos_servo.demo.report import analyse
+    from ptos_servo.demo.report import scenario_result
     from ptos_servo.demo.runner import run_scenario
 
     campaigns = [c for name, c in all_campaigns().items() if not args.only or name in args.only]
@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
             done += 1
             print(f"[{done:2d}/{total}] {campaign.name:<8} {scenario.label:<22} ", end="", flush=True)
             ran = run_scenario(scenario, out / campaign.name, mode=mode)
-            result = analyse(scenario, ran.bag, ran.wall_time)
+            result = scenario_result(scenario, ran.bag, ran.wall_time)
             first = result.first
             settled = "no move" if first is None else f"settled {first.settling_time:.4f} s"
             paper = "" if scenario.paper is None else f" (paper {scenario.paper:.3f})"

@@ -86,7 +86,6 @@ class PtosController:
     def __init__(self, params: PtosParams) -> None:
         #: The extended state observer (read its estimates; do not step or replace it).
         self.observer = ExtendedStateObserver(params)
-        self._observer = self.observer
         self._load(params)
         self._u_prev = 0.0
         self._sigma = 0.0
@@ -121,7 +120,7 @@ class PtosController:
         continues without a jump. The last applied u is kept (it was applied). An active
         speed-regulation stage is kept if the new v_max is finite and dropped otherwise.
         """
-        self._observer.configure(params)
+        self.observer.configure(params)
         self._load(params)
         if not self._limited:
             self._sigma = 0.0
@@ -133,7 +132,7 @@ class PtosController:
 
     def reset(self, y0: float) -> None:
         """Start at rest at position y0 [rad]: estimates zeroed, set-point r = y0, u = 0."""
-        self._observer.reset(y0)
+        self.observer.reset(y0)
         self._u_prev = 0.0
         self._sigma = 0.0
         self._r = float(y0)
@@ -144,7 +143,7 @@ class PtosController:
 
         The first call after construction starts the observer at y (as :meth:`reset`).
         """
-        obs = self._observer
+        obs = self.observer
         if self._mode is _IDLE:
             obs.reset(y)
             self._u_prev = 0.0
@@ -191,7 +190,7 @@ class PtosController:
         0 A actually applied. Any speed-regulation stage is dropped; the next :meth:`step`
         resumes normally from the observer's state.
         """
-        obs = self._observer
+        obs = self.observer
         if self._mode is _IDLE and y is not None:
             obs.reset(y)
             self._u_prev = 0.0

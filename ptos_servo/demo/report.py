@@ -14,11 +14,8 @@ from typing import Any, Sequence
 
 from ptos_servo.analysis.moves import Move, analyze, finite_or_none
 from ptos_servo.analysis.run_data import RunData
-from ptos_servo.core.params import PtosParams
 from ptos_servo.demo.campaigns import Campaign, Scenario
-
-#: Plant values of the limit (the motor is the paper's whatever the controller believes).
-PLANT = PtosParams()
+from ptos_servo.demo.runner import scenario_parameters
 
 
 @dataclass(frozen=True)
@@ -44,11 +41,22 @@ class ScenarioResult:
         return move.settling_time - self.scenario.paper
 
 
-def analyse(scenario: Scenario, bag: Path, wall_time: float) -> ScenarioResult:
-    """Read ``bag`` and measure its moves with the scenario's speed limit."""
+def limit_parameters(scenario: Scenario) -> tuple[float, float, float]:
+    """(u_max [A], b [rad/(s^2 A)], v_max [rad/s]) of the physical limit of a scenario's
+    run, from the parameter file the run used: the controller's current limit u_max and
+    speed limit v_max, the simulated motor's b (whatever b the controller assumes, Fig. 14)."""
+    document = scenario_parameters(scenario)
+    controller = document["controller"]["ros__parameters"]
+    motor = document["simulator"]["ros__parameters"]["motor"]
+    return float(controller["u_max"]), float(motor["b"]), float(controller.get("v_max", math.inf))
+
+
+def scenario_result(scenario: Scenario, bag: Path, wall_time: float) -> ScenarioResult:
+    """Read the scenario's ``bag`` and measure its moves against the physical limit
+    (:func:`limit_parameters`)."""
     run = RunData.from_bag(bag, label=scenario.label)
-    v_max = float(scenario.controller.get("v_max", math.inf))
-    moves = analyze(run, u_max=PLANT.u_max, b=PLANT.b, v_max=v_max)
+    u_max, b, v_max = limit_parameters(scenario)
+    moves = analyze(run, u_max=u_max, b=b, v_max=v_max)
     return ScenarioResult(scenario, bag, run, tuple(moves), wall_time)
 
 
