@@ -20,13 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "test"))
-
-from ros_helpers import Processes, isolated_ros_environment  # noqa: E402
-
-from ptos_servo.bag.reader import BagReader  # noqa: E402
-from ptos_servo.bag.writer import BagWriter  # noqa: E402
-from ptos_servo.cli.record import RecordProcess  # noqa: E402
+from ptos_servo.bag.reader import BagReader
+from ptos_servo.bag.writer import BagWriter
+from ptos_servo.cli.record import RecordProcess
+from ptos_servo.processes import ProcessGroup, isolated_ros_environment, ptos_argv
 
 
 def bench_writer(tmp: Path) -> None:
@@ -42,15 +39,16 @@ def bench_writer(tmp: Path) -> None:
         print(f"writer {size:5d} B: {n / elapsed:9.0f} msg/s {n * size / elapsed / 1e6:6.1f} MB/s")
 
 
-def bench_recorder(tmp: Path, processes: Processes) -> None:
+def bench_recorder(tmp: Path, group: ProcessGroup) -> None:
     for topics, rate, payload, burst in ((5, 500, 0, 200), (5, 1000, 0, 200), (5, 500, 1000, 200),
                                          (5, 500, 10000, 0), (5, 500, 10000, 200)):
         out = tmp / f"rec_{topics}_{rate}_{payload}_{burst}"
-        with RecordProcess(out, env=processes.env) as recorder:
+        with RecordProcess(out, group=group) as recorder:
             recorder.wait_ready()
-            publisher = processes.python(
-                "ptos_servo.nodes.load_publisher", "--topics", str(topics), "--rate", str(rate),
-                "--duration", "4", "--payload", str(payload), "--burst", str(burst))
+            publisher = group.start("load_publisher", [
+                sys.executable, "-m", "ptos_servo.nodes.load_publisher", "--topics", str(topics),
+                "--rate", str(rate), "--duration", "4", "--payload", str(payload),
+                "--burst", str(burst)], capture=True).popen
             stdout, _ = publisher.communicate(timeout=120)
             result = json.loads(stdout.strip().splitlines()[-1])
         reader = BagReader(out)
@@ -64,7 +62,7 @@ def bench_recorder(tmp: Path, processes: Processes) -> None:
               f" msg/s {mbytes / span:6.2f} MB/s, lost {lost} of {sum(got.values()) + lost}")
 
 
-def bench_replay(tmp: Path, processes: Processes) -> None:
+def bench_replay(tmp: Path, group: ProcessGroup) -> None:
     source = tmp / "schedule"
     t0 = 10**12
     with BagWriter(source) as writer:
@@ -75,9 +73,10 @@ def bench_replay(tmp: Path, processes: Processes) -> None:
                 writer.write(topic, bytes(4) + np.float64(i).tobytes(), t0 + i * 2_000_000 + k)
     for rate in (1.0, 2.0):
         out = tmp / f"replayed_{rate}"
-        with RecordProcess(out, ["/a", "/b"], env=processes.env) as recorder:
+        with RecordProcess(out, ["/a", "/b"], group=group) as recorder:
             recorder.wait_ready()
-            replay = processes.ptos("replay", str(source), "--rate", str(rate), "--delay", "1.5")
+            replay = group.start("replay", ptos_argv("replay", str(source), "--rate", str(rate),
+                                                     "--delay", "1.5"), capture=True).popen
             stdout, _ = replay.communicate(timeout=120)
         got = list(BagReader(out).messages())
         arrival = np.array([m.log_time for m in got], dtype=np.int64)
@@ -93,15 +92,11 @@ def bench_replay(tmp: Path, processes: Processes) -> None:
 def main() -> int:
     env = isolated_ros_environment()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    processes = Processes(env)
-    with tempfile.TemporaryDirectory() as name:
+    with tempfile.TemporaryDirectory() as name, ProcessGroup(env=env) as group:
         tmp = Path(name)
-        try:
-            bench_writer(tmp)
-            bench_recorder(tmp, processes)
-            bench_replay(tmp, processes)
-        finally:
-            processes.kill_all()
+        bench_writer(tmp)
+        bench_recorder(tmp, group)
+        bench_replay(tmp, group)
     return 0
 
 

@@ -18,20 +18,14 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "test"))
-os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-
-from ros_probe import Probe, ptos_node_argv  # noqa: E402
-
-from ptos_servo.processes import ProcessGroup  # noqa: E402
-from ptos_msgs.msg import CurrentCommand  # noqa: E402
+from ptos_servo.nodes.probe import LoopProbe
+from ptos_servo.nodes.runtime import DEFAULT_EXECUTOR, EXECUTORS
+from ptos_servo.processes import ProcessGroup, isolated_environment, ptos_node_argv
 
 
 def cpu_seconds(pid: int) -> float:
@@ -51,13 +45,15 @@ def stats_us(values: np.ndarray) -> str:
 
 
 def measure(ctx, mode: str, plant: str, executor: str, seconds: float) -> None:
+    from ptos_msgs.msg import CurrentCommand
+
     lockstep = mode == "lockstep"
     with ProcessGroup(log_dir=Path("/tmp") / f"bench_loop_{os.getpid()}") as group:
         controller = group.start("controller", node_argv(
             "controller", executor, f"use_sim_time:={'true' if lockstep else 'false'}"))
         simulator = group.start("simulator", node_argv(
             "simulator", executor, f"mode:={mode}", f"plant:={plant}", "lockstep_start_delay:=0.2"))
-        probe = Probe(ctx)
+        probe = LoopProbe(ctx)
         clock = probe.node.get_clock()
         arrivals: dict[tuple[int, int], float] = {}
         probe.commands_cb = probe.node.create_subscription(
@@ -98,9 +94,10 @@ def measure(ctx, mode: str, plant: str, executor: str, seconds: float) -> None:
 
 
 def main() -> int:
+    os.environ.update(isolated_environment())  # this run's own ROS domain, localhost only
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0)
-    parser.add_argument("--executor", choices=("single", "events"), default="single")
+    parser.add_argument("--executor", choices=EXECUTORS, default=DEFAULT_EXECUTOR)
     parser.add_argument("--plant", choices=("pmsm", "double_integrator"), default="pmsm")
     args = parser.parse_args()
     import rclpy

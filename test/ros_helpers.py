@@ -7,7 +7,6 @@ as ``python -m MODULE ARGS`` whose output the test reads with ``communicate()``.
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -15,19 +14,11 @@ from typing import Iterator
 
 import pytest
 
-from ptos_servo.processes import ProcessGroup, isolated_environment
-from ptos_servo.workspace import GUARD_VARIABLE, install_base, repository_root, workspace_environment
+from ptos_servo.processes import ProcessGroup, isolated_ros_environment
+from ptos_servo.workspace import repository_root
 
 REPO = repository_root()
 PEER_BAGS = REPO.parent / "shared" / "peer-bags"
-
-
-def isolated_ros_environment() -> dict[str, str]:
-    """An isolated environment with the workspace paths, for children of a test or bench."""
-    env = isolated_environment(workspace_environment(install_base(), dict(os.environ)))
-    env[GUARD_VARIABLE] = str(install_base())
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
 
 
 @pytest.fixture(scope="session")

@@ -1,99 +1,15 @@
-"""A test-side node that watches the loop's topics and talks to the nodes (helper, not a test).
+"""The loop probe and node command lines of the node tests (helpers, not tests).
 
-Every wait is bounded: :meth:`Probe.spin_until` raises AssertionError at its deadline.
+Both are the package's: :class:`ptos_servo.nodes.probe.LoopProbe` and
+:func:`ptos_servo.processes.ptos_node_argv` (the paper's parameter files).
 """
 
 from __future__ import annotations
 
-import sys
-import time
-from pathlib import Path
-from typing import Callable
+from ptos_servo.nodes.probe import LoopProbe as Probe
+from ptos_servo.processes import ptos_node_argv
+from ptos_servo.workspace import default_configs
 
-import numpy as np
+PTOS_CONFIG, PMSM_CONFIG = default_configs()
 
-REPO = Path(__file__).resolve().parent.parent
-PTOS_CONFIG = REPO / "config" / "ptos_paper.yaml"
-PMSM_CONFIG = REPO / "config" / "pmsm_60cb020c.yaml"
-CONFIG_ARGS = ["--config", str(PTOS_CONFIG), "--config", str(PMSM_CONFIG)]
-
-
-def ptos_node_argv(name: str, *params: str) -> list[str]:
-    """argv of ``ptos NAME --config ... --ros-args -p P ...``."""
-    ros = [w for p in params for w in ("-p", p)]
-    return [sys.executable, "-m", "ptos_servo.cli.main", name, *CONFIG_ARGS, "--ros-args", *ros]
-
-
-class Probe:
-    """Subscribes controller_state, iq_command, encoder, motor_state; publishes set-points."""
-
-    def __init__(self, context) -> None:
-        import rclpy
-        from ptos_msgs.msg import ControllerState, CurrentCommand, MotorState
-        from rclpy.executors import SingleThreadedExecutor
-        from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64
-
-        self.node = rclpy.create_node("probe", context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        self.states: list = []
-        self.commands: list = []
-        self.encoders: list = []
-        self.motor: list = []
-        for kind, topic, store in ((ControllerState, "controller_state", self.states),
-                                   (CurrentCommand, "iq_command", self.commands),
-                                   (JointState, "encoder", self.encoders),
-                                   (MotorState, "motor_state", self.motor)):
-            self.node.create_subscription(
-                kind, topic, lambda msg, s=store: s.append((time.monotonic(), msg)), 1000)
-        self.setpoint_pub = self.node.create_publisher(Float64, "setpoint", 10)
-        self.encoder_pub = self.node.create_publisher(JointState, "encoder", 10)
-        self._float = Float64
-
-    def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.005)
-
-    def spin_for(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.005)
-
-    def publish_setpoint(self, r: float) -> None:
-        self.spin_until(lambda: self.setpoint_pub.get_subscription_count() > 0, 20.0,
-                        "the controller's setpoint subscription")
-        self.setpoint_pub.publish(self._float(data=float(r)))
-
-    def set_parameters(self, node_name: str, **values):
-        """Call /<node>/set_parameters; return the list of SetParametersResult."""
-        from rcl_interfaces.srv import SetParameters
-        from rclpy.parameter import Parameter
-
-        client = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
-        self.spin_until(client.service_is_ready, 20.0, f"/{node_name}/set_parameters")
-        request = SetParameters.Request(
-            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-        future = client.call_async(request)
-        self.spin_until(future.done, 10.0, "the set_parameters response")
-        self.node.destroy_client(client)
-        return future.result().results
-
-    def state_arrays(self, since: int = 0) -> dict[str, np.ndarray]:
-        """controller_state received (from index ``since``) as arrays; t from the stamps."""
-        msgs = [m for _, m in self.states[since:]]
-        return {
-            "t": np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs]),
-            "r": np.array([m.setpoint for m in msgs]),
-            "y": np.array([m.position for m in msgs]),
-            "u": np.array([m.u_applied for m in msgs]),
-            "mode": np.array([m.mode for m in msgs]),
-            "bits": np.array([m.fault_bits for m in msgs]),
-        }
-
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
+__all__ = ["PMSM_CONFIG", "PTOS_CONFIG", "Probe", "ptos_node_argv"]

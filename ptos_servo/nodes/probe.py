@@ -1,0 +1,93 @@
+"""A node that watches the loop's topics and talks to the nodes: for tests and benchmarks.
+
+:class:`LoopProbe` records what the controller and the simulator publish and publishes
+set-points, in a caller's rclpy context. Every wait is bounded:
+:meth:`LoopProbe.spin_until` raises TimeoutError at its deadline.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+
+class LoopProbe:
+    """Subscribes controller_state, iq_command, encoder, motor_state (kept with their
+    arrival time, ``time.monotonic()`` [s]); publishes set-points; sets node parameters."""
+
+    def __init__(self, context) -> None:
+        import rclpy
+        from ptos_msgs.msg import ControllerState, CurrentCommand, MotorState
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64
+
+        self.node = rclpy.create_node("probe", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.states: list = []
+        self.commands: list = []
+        self.encoders: list = []
+        self.motor: list = []
+        for kind, topic, store in ((ControllerState, "controller_state", self.states),
+                                   (CurrentCommand, "iq_command", self.commands),
+                                   (JointState, "encoder", self.encoders),
+                                   (MotorState, "motor_state", self.motor)):
+            self.node.create_subscription(
+                kind, topic, lambda msg, s=store: s.append((time.monotonic(), msg)), 1000)
+        self.setpoint_pub = self.node.create_publisher(Float64, "setpoint", 10)
+        self.encoder_pub = self.node.create_publisher(JointState, "encoder", 10)
+        self._float = Float64
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
+        """Spin until ``condition()``; TimeoutError naming ``what`` after ``timeout`` [s]."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.005)
+
+    def spin_for(self, seconds: float) -> None:
+        """Spin for ``seconds`` of wall time (a measurement window, not a wait for an event)."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.005)
+
+    def publish_setpoint(self, r: float) -> None:
+        """Publish the set-point r [rad] once the controller subscribes (bounded wait)."""
+        self.spin_until(lambda: self.setpoint_pub.get_subscription_count() > 0, 20.0,
+                        "the controller's setpoint subscription")
+        self.setpoint_pub.publish(self._float(data=float(r)))
+
+    def set_parameters(self, node_name: str, **values):
+        """Call /<node>/set_parameters; return the list of SetParametersResult."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        client = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
+        self.spin_until(client.service_is_ready, 20.0, f"/{node_name}/set_parameters")
+        request = SetParameters.Request(
+            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        future = client.call_async(request)
+        self.spin_until(future.done, 10.0, "the set_parameters response")
+        self.node.destroy_client(client)
+        return future.result().results
+
+    def state_arrays(self, since: int = 0) -> dict[str, np.ndarray]:
+        """controller_state received (from index ``since``) as arrays; t from the stamps."""
+        msgs = [m for _, m in self.states[since:]]
+        return {
+            "t": np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs]),
+            "r": np.array([m.setpoint for m in msgs]),
+            "y": np.array([m.position for m in msgs]),
+            "u": np.array([m.u_applied for m in msgs]),
+            "mode": np.array([m.mode for m in msgs]),
+            "bits": np.array([m.fault_bits for m in msgs]),
+        }
+
+    def close(self) -> None:
+        """Shut the executor down and destroy the node."""
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
