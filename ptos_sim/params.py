@@ -22,10 +22,17 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ptos_servo.errors import ParameterError
-from ptos_servo.validation import check_range
+from ptos_servo.paramfile import node_section
+from ptos_servo.validation import check_range, spec_field, validate_fields
+
+__all__ = ["CurrentLoopParams", "EncoderParams", "MotorParams", "PmsmConfig", "YAML_NODE",
+           "check_range"]  # check_range: imported from here by pmsm, load, stepping
 
 #: The ROS node name whose ``ros__parameters`` section :meth:`PmsmConfig.from_yaml` reads.
 YAML_NODE = "simulator"
+
+#: Every plant constant needs a restart of the simulator (only the load is changeable).
+_RO = True
 
 
 @dataclass(frozen=True)
@@ -35,35 +42,31 @@ class MotorParams:
     θ̇_r = ω_r,  ω̇_r = (k_t i_q − k_b ω_r − T_f − T_L)/J,
     i̇_q = (U_q − R_s i_q − ω L_d i_d − ω ψ)/L_q,  i̇_d = (U_d − R_s i_d + ω L_q i_q)/L_d,
     ω = p ω_r. The torque k_t i_q (no reluctance term) is exact for L_d = L_q (default).
+    Units: k_t [N·m/A], b [rad/s² per A], R_s [Ω], L_d, L_q [H], k_b [N·m·s/rad],
+    coulomb [N·m], v_dc [V]; R_s, L_d, L_q and v_dc are ASSUMED (not given in the paper).
     """
 
-    pole_pairs: int = 4
-    #: torque constant k_t [N·m/A]
-    k_t: float = 0.712
-    #: plant gain b = k_t / J of (1) [rad/s² per A], identified as 1120 on the rig
-    b: float = 1120.0
-    #: stator resistance per phase R_s [Ω] (assumed; not given in the paper)
-    R_s: float = 5.8
-    #: d- and q-axis inductances [H] (assumed; not given in the paper)
-    L_d: float = 0.011
-    L_q: float = 0.011
-    #: viscous friction k_b [N·m·s/rad] (the paper takes 0)
-    k_b: float = 0.0
-    #: Coulomb friction magnitude T_c [N·m] (default 0)
-    coulomb: float = 0.0
-    #: DC-bus voltage V_dc [V] (assumed: rectified 220 V mains)
-    v_dc: float = 311.0
+    pole_pairs: int = spec_field(4, "pole pairs p of (22)", "", low=1, high=100, read_only=_RO)
+    k_t: float = spec_field(0.712, "torque constant k_t of (22)", "N m/A",
+                            low=0.0, high=100.0, low_open=True, read_only=_RO)
+    b: float = spec_field(1120.0, "plant gain b = k_t / J of (1), identified on the rig "
+                          "(sets the inertia J)", "rad/(s^2 A)",
+                          low=0.0, high=1e6, low_open=True, read_only=_RO)
+    R_s: float = spec_field(5.8, "stator resistance per phase R_s of (22) (ASSUMED)", "ohm",
+                            low=0.0, high=1e3, low_open=True, read_only=_RO)
+    L_d: float = spec_field(0.011, "d-axis inductance L_d of (22) (ASSUMED)", "H",
+                            low=0.0, high=10.0, low_open=True, read_only=_RO)
+    L_q: float = spec_field(0.011, "q-axis inductance L_q of (22) (ASSUMED)", "H",
+                            low=0.0, high=10.0, low_open=True, read_only=_RO)
+    k_b: float = spec_field(0.0, "viscous friction k_b of (22) (the paper takes 0)", "N m s/rad",
+                            low=0.0, high=100.0, read_only=_RO)
+    coulomb: float = spec_field(0.0, "Coulomb friction magnitude T_c", "N m",
+                                low=0.0, high=100.0, read_only=_RO)
+    v_dc: float = spec_field(311.0, "DC-bus voltage V_dc (ASSUMED: rectified 220 V mains)", "V",
+                             low=0.0, high=1e5, low_open=True, read_only=_RO)
 
     def __post_init__(self) -> None:
-        check_range("pole_pairs", self.pole_pairs, 1, 100, integer=True)
-        check_range("k_t", self.k_t, 0.0, 100.0, low_open=True)
-        check_range("b", self.b, 0.0, 1e7, low_open=True)
-        check_range("R_s", self.R_s, 0.0, 1e3, low_open=True)
-        check_range("L_d", self.L_d, 0.0, 10.0, low_open=True)
-        check_range("L_q", self.L_q, 0.0, 10.0, low_open=True)
-        check_range("k_b", self.k_b, 0.0, 100.0)
-        check_range("coulomb", self.coulomb, 0.0, 100.0)
-        check_range("v_dc", self.v_dc, 0.0, 1e5, low_open=True)
+        validate_fields(self)
 
     @property
     def psi(self) -> float:
@@ -81,6 +84,10 @@ class MotorParams:
         return self.v_dc / math.sqrt(3.0)
 
 
+def _gain(default: float, what: str) -> Any:
+    return spec_field(default, f"{what} (Table 1)", "V/A", low=0.0, high=1e4, read_only=_RO)
+
+
 @dataclass(frozen=True)
 class CurrentLoopParams:
     """Discrete PID current loops at f_s (Table 1), in V/A per sample.
@@ -89,26 +96,21 @@ class CurrentLoopParams:
     :mod:`ptos_sim.current_loop` for why Table 1's k_i, k_d are per-sample gains).
     """
 
-    kp_q: float = 19.053
-    ki_q: float = 0.1905
-    kd_q: float = 18.1
-    kp_d: float = 43.301
-    ki_d: float = 0.1443
-    kd_d: float = 0.0
-    #: sampling and PWM frequency [Hz]
-    f_s: float = 20000.0
-    #: conditional integration while the inverter limits the voltage vector
-    anti_windup: bool = True
-    #: feed-forward dq decoupling (off in the paper)
-    decoupling: bool = False
+    kp_q: float = _gain(19.053, "i_q PID proportional gain")
+    ki_q: float = _gain(0.1905, "i_q PID integral gain per sample")
+    kd_q: float = _gain(18.1, "i_q PID derivative gain per sample")
+    kp_d: float = _gain(43.301, "i_d PID proportional gain")
+    ki_d: float = _gain(0.1443, "i_d PID integral gain per sample")
+    kd_d: float = _gain(0.0, "i_d PID derivative gain per sample")
+    f_s: float = spec_field(20000.0, "current-loop sampling and PWM frequency f_s", "Hz",
+                            low=100.0, high=1e6, read_only=_RO)
+    anti_windup: bool = spec_field(True, "conditional integration while the inverter limits "
+                                   "the voltage vector", read_only=_RO)
+    decoupling: bool = spec_field(False, "dq feed-forward decoupling (off in the paper)",
+                                  read_only=_RO)
 
     def __post_init__(self) -> None:
-        for name in ("kp_q", "ki_q", "kd_q", "kp_d", "ki_d", "kd_d"):
-            check_range(name, getattr(self, name), 0.0, 1e4)
-        check_range("f_s", self.f_s, 100.0, 1e6)
-        for name in ("anti_windup", "decoupling"):
-            if not isinstance(getattr(self, name), bool):
-                raise ParameterError(f"{name} = {getattr(self, name)!r}: must be true or false")
+        validate_fields(self)
 
     @property
     def period(self) -> float:
@@ -120,15 +122,15 @@ class CurrentLoopParams:
 class EncoderParams:
     """Incremental encoder: 2500 lines × 4 (quadrature) = 10 000 counts/rev by default."""
 
-    counts_per_rev: int = 10000
-    #: standard deviation of additive Gaussian angle noise before quantisation [rad]
-    noise_std: float = 0.0
-    seed: int = 0
+    counts_per_rev: int = spec_field(10000, "encoder counts per revolution (2500 lines x 4)", "",
+                                     low=1, high=2**31, read_only=_RO)
+    noise_std: float = spec_field(0.0, "standard deviation of Gaussian angle noise before "
+                                  "quantisation", "rad", low=0.0, high=1.0, read_only=_RO)
+    seed: int = spec_field(0, "seed of the encoder noise", "", low=0, high=2**32 - 1,
+                           read_only=_RO)
 
     def __post_init__(self) -> None:
-        check_range("counts_per_rev", self.counts_per_rev, 1, 2**31, integer=True)
-        check_range("noise_std", self.noise_std, 0.0, 1.0)
-        check_range("seed", self.seed, 0, 2**63, integer=True)
+        validate_fields(self)
 
     @property
     def resolution(self) -> float:
@@ -143,11 +145,11 @@ class PmsmConfig:
     motor: MotorParams = field(default_factory=MotorParams)
     current_loop: CurrentLoopParams = field(default_factory=CurrentLoopParams)
     encoder: EncoderParams = field(default_factory=EncoderParams)
-    #: constant load torque T_L [N·m]
-    load_torque: float = 0.0
+    load_torque: float = spec_field(0.0, "constant load torque T_L of (22) (also settable on "
+                                    "topic load_torque)", "N m", low=-1e3, high=1e3)
 
     def __post_init__(self) -> None:
-        check_range("load_torque", self.load_torque, -1e3, 1e3)
+        validate_fields(self)
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> "PmsmConfig":
@@ -172,16 +174,4 @@ class PmsmConfig:
     @classmethod
     def from_yaml(cls, path: str | Path) -> "PmsmConfig":
         """Read the ``simulator: ros__parameters:`` section of a ROS 2 parameter file."""
-        import yaml
-
-        try:
-            data = yaml.safe_load(Path(path).read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise ParameterError(f"cannot read simulator parameters from {path}: {exc}") from exc
-        try:
-            section = data[YAML_NODE]["ros__parameters"]
-        except (TypeError, KeyError) as exc:
-            raise ParameterError(
-                f"{path}: no '{YAML_NODE}: ros__parameters:' section"
-            ) from exc
-        return cls.from_mapping(section)
+        return cls.from_mapping(node_section(path, YAML_NODE))

@@ -4,6 +4,12 @@
 until Ctrl-C/SIGTERM. ``--config`` files are passed to rclpy as ``--params-file`` (each
 node reads its own ``<node>: ros__parameters:`` section); everything after ``--ros-args``
 goes to rclpy as is, so ``ros2 run ptos_servo controller --ros-args -p zeta:=0.7`` works.
+
+Each ``--config`` file is parsed with PyYAML first (:func:`check_parameter_files`): a
+malformed file is a one-line ``ptos: error: ...`` (exit 2) naming the file, line and
+column, where rclpy would end in a traceback. A name in the node's section (or a ``-p``)
+that the node does not declare is refused by the node itself
+(:func:`~ptos_servo.nodes.parameters.reject_undeclared`).
 """
 
 from __future__ import annotations
@@ -15,14 +21,24 @@ from pathlib import Path
 from typing import Sequence
 
 
+def check_parameter_files(paths: Sequence[Path]) -> None:
+    """Raise :class:`~ptos_servo.errors.ParameterError` (one line) for the first parameter
+    file that is missing, unreadable, malformed YAML or not ``<node>: ros__parameters:``."""
+    from ptos_servo.errors import ParameterError
+    from ptos_servo.paramfile import load_parameter_file
+
+    for path in paths:
+        if not Path(path).is_file():
+            raise ParameterError(f"parameter file not found: {path}")
+        load_parameter_file(path)
+
+
 def node_ros_args(config: Sequence[Path] | None, ros_args: Sequence[str]) -> list[str]:
-    """rclpy arguments (after ``--ros-args``) for the parameter files and extra ROS args."""
+    """rclpy arguments (after ``--ros-args``) for the parameter files and extra ROS args;
+    the files are checked first (:func:`check_parameter_files`)."""
+    check_parameter_files(config or ())
     out: list[str] = []
     for path in config or ():
-        if not Path(path).is_file():
-            from ptos_servo.errors import ParameterError
-
-            raise ParameterError(f"parameter file not found: {path}")
         out += ["--params-file", str(path)]
     return out + list(ros_args)
 

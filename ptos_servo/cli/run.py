@@ -83,6 +83,9 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
     missing = [str(path) for path in configs if not Path(path).is_file()]
     if missing:
         raise UserError(f"no such parameter file: {', '.join(missing)}")
+    from ptos_servo.cli.nodecommand import check_parameter_files
+
+    check_parameter_files(configs)  # malformed YAML: one line before any process starts
     files = [word for path in configs for word in ("--config", str(path))]
     lockstep = args.mode == "lockstep"
     replay = args.replay_setpoints is not None

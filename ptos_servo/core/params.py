@@ -12,6 +12,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ptos_servo.errors import ParameterError
+from ptos_servo.paramfile import node_section
+from ptos_servo.validation import check_range, spec_field, validate_fields
 
 #: Observer variants: ``"zoh"`` is designed on the exact zero-order-hold model of the sampled
 #: plant; ``"paper"`` is the continuous reduced-order observer (10)/(23) discretised.
@@ -22,22 +24,31 @@ OBSERVER_VARIANTS: tuple[str, ...] = ("zoh", "paper")
 #: design to behave like its continuous counterpart (at T = 2 ms: omega_o <= 314 rad/s).
 OMEGA_O_SAMPLING_FRACTION = 0.1
 
-#: Section of the ROS-style parameter file that holds the controller's parameters.
-YAML_SECTION: tuple[str, str] = ("controller", "ros__parameters")
+#: Shortest controller sample period [s] (100 kHz, far beyond what a Python node can run).
+T_MIN = 1e-5
 
+#: Static upper bound of omega_o [rad/s]: the derived bound 2*pi/(10 T) at T = T_MIN
+#: (about 6.28e4); the bound at the actual T is checked in ``__post_init__``.
+OMEGA_O_HIGH = OMEGA_O_SAMPLING_FRACTION * 2.0 * math.pi / T_MIN
 
-def _require(name: str, value: float, ok: bool, allowed: str) -> None:
-    if not ok:
-        raise ParameterError(f"{name} = {value!r} is outside the allowed range {allowed}")
+#: Largest drive current limit accepted [A] (and so the largest u_max).
+CURRENT_LIMIT_HIGH = 100.0
+
+#: Node name of the controller's section in a ROS-style parameter file.
+YAML_NODE = "controller"
 
 
 @dataclass(frozen=True)
 class PtosParams:
     """Robust PTOS design (Section 5 of the paper: the rig's values are the defaults).
 
+    Each field is defined once (description with its equation, unit, range) with
+    :func:`~ptos_servo.validation.spec_field`; ``__post_init__`` checks those ranges, then
+    the derived bounds: omega_o <= 2 pi / (10 T) and u_max <= current_limit.
+
     Attributes:
         b: plant gain of (1), rad/(s^2 A) (b = k_t / J).
-        u_max: actuator saturation of (2), A.
+        u_max: actuator saturation of (2), A; at most ``current_limit``.
         zeta: damping of the PTOS linear zone, (6).
         y_l: half width of the linear zone, rad, (4).
         alpha: acceleration discount factor in (0, 1), (4).
@@ -46,46 +57,53 @@ class PtosParams:
         v_max: speed constraint v_m, rad/s; ``math.inf`` disables speed regulation, (19)-(21).
         k_p: speed-regulation gain of (21), A s/rad.
         observer: ``"zoh"`` or ``"paper"``, see :mod:`ptos_servo.core.observer`.
+        current_limit: the drive's current limit, A (read-only). It lives here because it
+            bounds the law's saturation u_max of (2): a u_max the drive cannot deliver would
+            make the controller's model of its own output wrong. The default is the paper
+            motor's peak current, ASSUMED 3 x rated (0.64 N m / 0.712 N m/A = 0.9 A) = 2.7 A.
     """
 
-    b: float = 1120.0
-    u_max: float = 1.5
-    zeta: float = 0.8
-    y_l: float = 1.2
-    alpha: float = 0.95
-    T: float = 0.002
-    omega_o: float = 110.0
-    v_max: float = math.inf
-    k_p: float = 0.1
-    observer: str = "zoh"
+    b: float = spec_field(1120.0, "plant gain b = k_t / J of (1)", "rad/(s^2 A)",
+                          low=0.0, high=1e6, low_open=True)
+    u_max: float = spec_field(1.5, "actuator limit u_max of (2): i_q saturation; "
+                              "at most current_limit", "A",
+                              low=0.0, high=CURRENT_LIMIT_HIGH, low_open=True)
+    zeta: float = spec_field(0.8, "damping zeta of the PTOS linear zone, (6)", "",
+                             low=0.0, high=10.0, low_open=True)
+    y_l: float = spec_field(1.2, "half width y_l of the PTOS linear zone, (4)", "rad",
+                            low=0.0, high=100.0, low_open=True)
+    alpha: float = spec_field(0.95, "acceleration discount factor alpha of (4)", "",
+                              low=0.0, high=1.0, low_open=True, high_open=True)
+    T: float = spec_field(0.002, "controller sample period T", "s",
+                          low=T_MIN, high=1.0, read_only=True)
+    omega_o: float = spec_field(110.0, "observer pole radius omega_o (Butterworth pair) of "
+                                "(23); at most 2 pi / (10 T)", "rad/s",
+                                low=0.0, high=OMEGA_O_HIGH, low_open=True)
+    v_max: float = spec_field(math.inf, "speed constraint v_m of (19)-(21); "
+                              ".inf disables speed regulation", "rad/s",
+                              low=0.0, high=math.inf, low_open=True, allow_inf=True)
+    k_p: float = spec_field(0.1, "speed-regulation gain k_p of (21)", "A s/rad",
+                            low=0.0, high=100.0, low_open=True)
+    observer: str = spec_field("zoh", "observer discretisation: zoh (exact ZOH model of the "
+                               "sampled plant) or paper ((10)/(23) discretised)",
+                               choices=OBSERVER_VARIANTS)
+    current_limit: float = spec_field(2.7, "drive current limit (the motor's peak current, "
+                                      "ASSUMED 3 x rated 0.9 A); bounds u_max", "A",
+                                      low=0.0, high=CURRENT_LIMIT_HIGH, low_open=True,
+                                      read_only=True)
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            if f.name == "observer":
-                continue
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(f"{f.name} = {value!r} must be a number")
-            object.__setattr__(self, f.name, float(value))
-            if math.isnan(value) or (math.isinf(value) and f.name != "v_max"):
-                allowed = "(0, inf]" if f.name == "v_max" else "finite"
-                raise ParameterError(f"{f.name} = {value!r} is outside the allowed range {allowed}")
-        for name in ("b", "u_max", "zeta", "y_l", "T", "k_p"):
-            value = getattr(self, name)
-            _require(name, value, value > 0.0, "(0, inf)")
-        _require("alpha", self.alpha, 0.0 < self.alpha < 1.0, "(0, 1)")
-        _require("v_max", self.v_max, self.v_max > 0.0, "(0, inf] (inf disables the limit)")
+        validate_fields(self)
         omega_o_max = OMEGA_O_SAMPLING_FRACTION * 2.0 * math.pi / self.T
-        _require(
-            "omega_o",
-            self.omega_o,
-            0.0 < self.omega_o <= omega_o_max,
-            f"(0, {omega_o_max:.6g}] (at most a tenth of the sampling rate 2*pi/T for T = {self.T})",
-        )
-        if self.observer not in OBSERVER_VARIANTS:
+        try:
+            check_range("omega_o", self.omega_o, 0.0, omega_o_max, low_open=True)
+        except ParameterError as exc:
+            raise ParameterError(f"{exc} (at most a tenth of the sampling rate: "
+                                 f"2 pi / (10 T) for T = {self.T} s)") from None
+        if self.u_max > self.current_limit:
             raise ParameterError(
-                f"observer = {self.observer!r} is outside the allowed values {OBSERVER_VARIANTS}"
-            )
+                f"u_max = {self.u_max!r}: allowed range is (0, current_limit = "
+                f"{self.current_limit!r}] (the drive's current limit)")
 
     # --- derived gains (5)-(6), (8) -------------------------------------------------------
     @property
@@ -148,20 +166,7 @@ class PtosParams:
     @classmethod
     def from_yaml(cls, path: str | Path) -> "PtosParams":
         """Read the ``controller: ros__parameters:`` section of a ROS-style parameter file."""
-        import yaml
-
-        try:
-            document = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-        except (OSError, yaml.YAMLError) as exc:
-            raise ParameterError(f"cannot read parameter file {path}: {exc}") from exc
-        section: Any = document
-        for key in YAML_SECTION:
-            if not isinstance(section, Mapping) or key not in section:
-                raise ParameterError(f"{path}: missing section {'.'.join(YAML_SECTION)}")
-            section = section[key]
-        if not isinstance(section, Mapping):
-            raise ParameterError(f"{path}: {'.'.join(YAML_SECTION)} is not a mapping")
-        return cls.from_mapping(section)
+        return cls.from_mapping(node_section(path, YAML_NODE))
 
     def replace(self, **changes: Any) -> "PtosParams":
         """A validated copy with some fields changed."""

@@ -3,8 +3,8 @@
 Topics (relative names): subscribes ``encoder`` (sensor_msgs/JointState, position[0] [rad])
 and ``setpoint`` (std_msgs/Float64 [rad]); publishes ``iq_command`` (ptos_msgs/CurrentCommand,
 stamped with the encoder sample it answers) and ``controller_state`` (ptos_msgs/ControllerState)
-every cycle. Parameters: the fields of :class:`~ptos_servo.core.params.PtosParams` and of
-:class:`~ptos_servo.supervision.SupervisionParams` (see :data:`PTOS_SPECS`, :data:`SAFETY_SPECS`).
+every cycle. Parameters: the fields of :class:`~ptos_servo.core.params.PtosParams` (defined
+there once) and of :class:`~ptos_servo.supervision.SupervisionParams` (see :data:`SAFETY_SPECS`).
 
 Trigger (``trigger`` parameter, read-only):
 
@@ -33,24 +33,10 @@ from std_msgs.msg import Float64
 
 from ptos_servo.core.controller import ControlOutput, Mode, PtosController
 from ptos_servo.core.params import PtosParams
-from ptos_servo.nodes.parameters import DataclassParameters, Spec
+from ptos_servo.nodes.parameters import DataclassParameters, Spec, reject_undeclared
 from ptos_servo.nodes.qos import LOOP_DEPTH
 from ptos_servo.supervision import (FAULT_ENCODER_TIMEOUT, FAULT_NONE, EncoderSupervisor,
                                     FaultEdges, SupervisionParams, setpoint_rejection)
-
-PTOS_SPECS: dict[str, Spec] = {
-    "b": Spec("plant gain b = k_t / J of (1)", "rad/(s^2 A)", 1.0, 1e6),
-    "u_max": Spec("actuator limit u_max of (2): i_q saturation", "A", 0.0, 100.0),
-    "zeta": Spec("damping of the PTOS linear zone, (6)", "1", 0.0, 10.0),
-    "y_l": Spec("half width of the PTOS linear zone, (4)", "rad", 0.0, 100.0),
-    "alpha": Spec("acceleration discount factor of (4), in (0, 1)", "1", 0.0, 1.0),
-    "T": Spec("controller sample period T", "s", 1e-5, 1.0, read_only=True),
-    "omega_o": Spec("observer pole radius omega_o (Butterworth pair), (23); "
-                    "at most 2 pi / (10 T)", "rad/s", 0.0, 1e5),
-    "v_max": Spec("speed constraint v_m of (19)-(21); .inf disables speed regulation", "rad/s"),
-    "k_p": Spec("speed-regulation gain k_p of (21)", "A s/rad", 0.0, 100.0),
-    "observer": Spec("observer discretisation: zoh (exact ZOH model) | paper (10)/(23)"),
-}
 
 SAFETY_SPECS: dict[str, Spec] = {
     "trigger": Spec("sample: one step per encoder sample | timer: own 1/T timer",
@@ -76,8 +62,9 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
-        self._ptos = DataclassParameters(self, PtosParams, PTOS_SPECS)
+        self._ptos = DataclassParameters(self, PtosParams)
         self._safety = DataclassParameters(self, SupervisionParams, SAFETY_SPECS)
+        reject_undeclared(self)
         params, safety = self._ptos.value, self._safety.value
         self._controller = PtosController(params)
         self._supervisor = EncoderSupervisor(safety, params.T)

@@ -4,7 +4,11 @@
 (nested dataclass fields become dotted names, ``motor.k_t``, as a ROS parameter file's
 nested keys do), each with a :class:`ParameterDescriptor` (description with the unit,
 ``FloatingPointRange``/``IntegerRange`` where bounded, ``read_only`` where a change needs a
-restart). Values come from the defaults, overridden by ``--params-file``/``-p``.
+restart, ``additional_constraints`` with the exact allowed range or values). The one
+definition of each field is its :class:`~ptos_servo.validation.FieldSpec`
+(:func:`~ptos_servo.validation.spec_field`). Values come from the defaults, overridden by
+``--params-file``/``-p``; :func:`reject_undeclared`, called once by a node after all its
+declarations, refuses an override that names no declared parameter (a misspelt name).
 
 Run-time changes are validated by building a new dataclass from the current values plus the
 change; a :class:`~ptos_servo.errors.ParameterError` rejects the whole request with
@@ -15,6 +19,7 @@ cycles, so a cycle never sees half an update.
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass, fields, is_dataclass
 from typing import Any, Generic, Mapping, TypeVar
@@ -25,14 +30,24 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ptos_servo.errors import ParameterError
+from ptos_servo.paramdoc import allowed_text
 from ptos_servo.validation import FieldSpec, field_specs
 
 D = TypeVar("D")
 
 
+#: Node attribute listing the node's :class:`DataclassParameters` (see :func:`parameter_groups`).
+_GROUPS_ATTRIBUTE = "_ptos_parameter_groups"
+
+#: Parameters rclpy itself may take from overrides without a DataclassParameters declaring
+#: them (use_sim_time is declared by the node's TimeSource; QoS overrides by publishers).
+_RCLPY_PREFIXES: tuple[str, ...] = ("qos_overrides.",)
+
+
 @dataclass(frozen=True)
 class Spec:
-    """How one field appears as a ROS parameter."""
+    """How one field appears as a ROS parameter (legacy: use spec_field in the dataclass;
+    this goes once no node passes a ``specs`` dict any more)."""
 
     description: str
     unit: str = ""
@@ -76,18 +91,56 @@ def _descriptor(name: str, value: Any, spec: Spec | FieldSpec) -> ParameterDescr
     descriptor = ParameterDescriptor(name=name, description=spec.description + unit,
                                      read_only=spec.read_only)
     if isinstance(spec, FieldSpec):
-        bounded = spec.bounded
-        low, high = spec.low, spec.high
-    else:
-        bounded = spec.low is not None and spec.high is not None
-        low, high = spec.low, spec.high  # type: ignore[assignment]
+        descriptor.additional_constraints = allowed_text(spec)
+        if spec.kind == "float" and math.isfinite(spec.low) and (
+                math.isfinite(spec.high) or spec.allow_inf):  # [low, inf]: rclpy accepts inf
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+        elif spec.kind == "int" and spec.bounded:
+            descriptor.integer_range = [
+                IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+        return descriptor
+    bounded = spec.low is not None and spec.high is not None
     if bounded and isinstance(value, float) and math.isfinite(value):
         descriptor.floating_point_range = [
-            FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+            FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
     elif bounded and isinstance(value, int) and not isinstance(value, bool):
         descriptor.integer_range = [
-            IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+            IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
     return descriptor
+
+
+def parameter_groups(node: Node) -> list["DataclassParameters[Any]"]:
+    """Every :class:`DataclassParameters` declared on ``node``, in declaration order."""
+    return list(getattr(node, _GROUPS_ATTRIBUTE, ()))
+
+
+def reject_undeclared(node: Node) -> None:
+    """Refuse parameter overrides (``--params-file`` section of this node, ``-p``) that name
+    no declared parameter: call once after every declaration of the node.
+
+    rclpy keeps the overrides in ``Node._parameter_overrides`` and silently ignores those
+    no declaration asks for, so a misspelt name (``encoder_timout``) would leave the real
+    parameter at its default.
+
+    Raises:
+        ParameterError: ``unknown parameter 'encoder_timout' (did you mean
+            'encoder_timeout'?)``, every unknown name in one line.
+    """
+    if getattr(node, "_allow_undeclared_parameters", False):
+        return
+    overrides = getattr(node, "_parameter_overrides", {})
+    unknown = sorted(name for name in overrides
+                     if not node.has_parameter(name) and not name.startswith(_RCLPY_PREFIXES))
+    if not unknown:
+        return
+    declared = sorted(node._parameters)  # noqa: SLF001 -- rclpy has no public list
+    parts = []
+    for name in unknown:
+        close = difflib.get_close_matches(name, declared, n=1, cutoff=0.6)
+        parts.append(f"'{name}'" + (f" (did you mean '{close[0]}'?)" if close else ""))
+    plural = "s" if len(parts) > 1 else ""
+    raise ParameterError(f"{node.get_name()}: unknown parameter{plural} {', '.join(parts)}")
 
 
 class DataclassParameters(Generic[D]):
@@ -108,6 +161,8 @@ class DataclassParameters(Generic[D]):
     def __init__(self, node: Node, cls: type[D], specs: Mapping[str, Spec | FieldSpec] | None = None,
                  prefix: str = "") -> None:
         self._cls = cls
+        #: True while declared from a legacy ``specs`` dict instead of the FieldSpecs
+        self.legacy = specs is not None
         if specs is None:  # the one definition: the dataclass fields' own FieldSpecs
             specs = field_specs(cls)
         self._prefix = prefix
@@ -125,6 +180,17 @@ class DataclassParameters(Generic[D]):
         self._pending: D | None = None
         self._pending_values: dict[str, Any] | None = None
         node.add_on_set_parameters_callback(self._on_set)
+        setattr(node, _GROUPS_ATTRIBUTE, [*parameter_groups(node), self])
+
+    @property
+    def cls(self) -> type[D]:
+        """The dataclass whose fields these parameters are."""
+        return self._cls
+
+    @property
+    def prefix(self) -> str:
+        """The prefix of every parameter name ("" for none)."""
+        return self._prefix
 
     def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
         n = len(self._prefix)

@@ -38,7 +38,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from ptos_servo.errors import ParameterError
-from ptos_servo.nodes.parameters import DataclassParameters, Spec
+from ptos_servo.nodes.parameters import DataclassParameters, Spec, reject_undeclared
 from ptos_servo.nodes.qos import LOOP_DEPTH
 from ptos_servo.supervision import FaultEdges
 from ptos_sim.params import PmsmConfig
@@ -64,33 +64,6 @@ SETTINGS_SPECS: dict[str, Spec] = {
                             "time (0: none); its sample waits for it", "s", 0.0, 1e6, read_only=_RO),
 }
 
-PMSM_SPECS: dict[str, Spec] = {
-    "motor.pole_pairs": Spec("pole pairs p", "1", 1, 100, _RO),
-    "motor.k_t": Spec("torque constant k_t", "N m/A", 0.0, 100.0, _RO),
-    "motor.b": Spec("plant gain b = k_t / J (sets the inertia J)", "rad/(s^2 A)", 0.0, 1e7, _RO),
-    "motor.R_s": Spec("stator resistance per phase R_s (assumed)", "ohm", 0.0, 1e3, _RO),
-    "motor.L_d": Spec("d-axis inductance L_d (assumed)", "H", 0.0, 10.0, _RO),
-    "motor.L_q": Spec("q-axis inductance L_q (assumed)", "H", 0.0, 10.0, _RO),
-    "motor.k_b": Spec("viscous friction k_b", "N m s/rad", 0.0, 100.0, _RO),
-    "motor.coulomb": Spec("Coulomb friction magnitude", "N m", 0.0, 100.0, _RO),
-    "motor.v_dc": Spec("DC-bus voltage V_dc (assumed)", "V", 0.0, 1e5, _RO),
-    "current_loop.kp_q": Spec("i_q PID proportional gain (Table 1)", "V/A", 0.0, 1e4, _RO),
-    "current_loop.ki_q": Spec("i_q PID integral gain per sample (Table 1)", "V/A", 0.0, 1e4, _RO),
-    "current_loop.kd_q": Spec("i_q PID derivative gain per sample (Table 1)", "V/A", 0.0, 1e4, _RO),
-    "current_loop.kp_d": Spec("i_d PID proportional gain (Table 1)", "V/A", 0.0, 1e4, _RO),
-    "current_loop.ki_d": Spec("i_d PID integral gain per sample (Table 1)", "V/A", 0.0, 1e4, _RO),
-    "current_loop.kd_d": Spec("i_d PID derivative gain per sample (Table 1)", "V/A", 0.0, 1e4, _RO),
-    "current_loop.f_s": Spec("current-loop sampling and PWM frequency", "Hz", 100.0, 1e6, _RO),
-    "current_loop.anti_windup": Spec("conditional integration under voltage saturation", read_only=_RO),
-    "current_loop.decoupling": Spec("dq feed-forward decoupling", read_only=_RO),
-    "encoder.counts_per_rev": Spec("encoder counts per revolution (2500 lines x 4)", "1",
-                                   1, 2**31, _RO),
-    "encoder.noise_std": Spec("Gaussian angle noise before quantisation", "rad", 0.0, 1.0, _RO),
-    "encoder.seed": Spec("seed of the encoder noise", read_only=_RO),
-    "load_torque": Spec("load torque T_L (also settable on topic load_torque)", "N m", -1e3, 1e3),
-}
-
-
 #: Lockstep: wall time [s] between seeing a due set-point and publishing its sample, for
 #: the controller's copy of the set-point to arrive first (both leave the driver together;
 #: loopback delivery takes tens of microseconds).
@@ -107,7 +80,8 @@ class SimulatorNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("simulator", **kwargs)
         self._settings = DataclassParameters(self, SimulatorSettings, SETTINGS_SPECS)
-        self._config = DataclassParameters(self, PmsmConfig, PMSM_SPECS)
+        self._config = DataclassParameters(self, PmsmConfig)
+        reject_undeclared(self)
         s = self._settings.value
         self._plant, self._load = make_plant(s, self._config.value)
         self._plant.reset()

@@ -1,0 +1,90 @@
+"""ROS 2 parameter files (``<node>: ros__parameters: {...}``), read with PyYAML (pure, no rclpy).
+
+One reader for everything that takes a parameter file: the dataclasses'
+``from_yaml`` (:meth:`~ptos_servo.core.params.PtosParams.from_yaml`,
+:meth:`~ptos_sim.params.PmsmConfig.from_yaml`) and the ``--config`` of ``ptos controller``,
+``ptos simulator`` and ``ptos run``, which check a file here before rclpy parses it (rclpy
+reports a malformed file with a traceback and no line number). Every problem raises
+:class:`~ptos_servo.errors.ParameterError` with a one-line message naming the file and,
+for a YAML syntax error, the line and column.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+from ptos_servo.errors import ParameterError
+
+#: The key under a node's name that holds its parameters.
+PARAMETERS_KEY = "ros__parameters"
+
+
+def _one_line(exc: Exception) -> str:
+    import yaml
+
+    if isinstance(exc, yaml.MarkedYAMLError):
+        where = exc.problem_mark
+        at = f"line {where.line + 1}, column {where.column + 1}: " if where is not None else ""
+        return f"{at}{exc.problem or exc.context or 'malformed YAML'}"
+    return " ".join(str(exc).split())
+
+
+def _check_sections(path: Path, document: Mapping[Any, Any], trail: str = "") -> int:
+    """Check every node section under ``document`` (namespaces may nest node names);
+    return how many ``ros__parameters`` mappings were found."""
+    found = 0
+    for key, value in document.items():
+        name = f"{trail}{key}"
+        if key == PARAMETERS_KEY:
+            if not isinstance(value, Mapping):
+                raise ParameterError(f"parameter file {path}: '{name}' is not a mapping of names")
+            found += 1
+        elif isinstance(value, Mapping):
+            found += _check_sections(path, value, f"{name}.")
+        else:
+            raise ParameterError(f"parameter file {path}: '{name}' is not a node section "
+                                 f"('<node>: {PARAMETERS_KEY}: ...')")
+    return found
+
+
+def _parse(path: Path) -> Any:
+    import yaml
+
+    try:
+        return yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"cannot read parameter file {path}: {_one_line(exc)}") from None
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"parameter file {path}: malformed YAML: {_one_line(exc)}") from None
+
+
+def load_parameter_file(path: str | Path) -> dict[str, Any]:
+    """The document of a ROS 2 parameter file, checked to be well formed.
+
+    Raises:
+        ParameterError: unreadable file, a YAML syntax error (with line and column), or a
+            document that is not ``<node>: ros__parameters: {name: value}`` sections.
+    """
+    path = Path(path)
+    document = _parse(path)
+    if not isinstance(document, dict) or not document:
+        found = "nothing" if document is None else type(document).__name__
+        raise ParameterError(f"parameter file {path}: expected '<node>: {PARAMETERS_KEY}:' "
+                             f"sections, found {found}")
+    if _check_sections(path, document) == 0:
+        raise ParameterError(f"parameter file {path}: no '<node>: {PARAMETERS_KEY}:' section")
+    return document
+
+
+def node_section(path: str | Path, node: str) -> Mapping[str, Any]:
+    """The ``<node>: ros__parameters:`` mapping of a parameter file.
+
+    Raises:
+        ParameterError: the file is unreadable, malformed YAML, or has no such section.
+    """
+    document = _parse(Path(path))
+    section = document.get(node) if isinstance(document, Mapping) else None
+    if not isinstance(section, Mapping) or not isinstance(section.get(PARAMETERS_KEY), Mapping):
+        raise ParameterError(f"{path}: no '{node}.{PARAMETERS_KEY}' section")
+    return section[PARAMETERS_KEY]

@@ -1,0 +1,55 @@
+"""Parameter files: one reader, one-line errors naming file, line and column (no rclpy)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from ptos_servo.errors import ParameterError
+from ptos_servo.paramfile import load_parameter_file, node_section
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize("name", ["ptos_paper.yaml", "pmsm_60cb020c.yaml"])
+def test_the_shipped_files_are_well_formed(name: str) -> None:
+    assert load_parameter_file(REPO / "config" / name)
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("controller:\n  ros__parameters:\n    zeta: 0.8\n   y_l: 1.2\n", "line 4, column 4"),
+    ("controller:\n  ros__parameters:\n    zeta: [0.8\n", "malformed YAML"),
+    ("controller: {ros__parameters: {zeta: 0.8}\n", "malformed YAML"),
+    ("", "found nothing"),
+    ("- zeta\n", "found list"),
+    ("zeta: 0.8\n", "'zeta' is not a node section"),
+    ("controller:\n  ros__parameters: 3\n", "'controller.ros__parameters' is not a mapping"),
+    ("controller:\n  zeta: 0.8\n", "'controller.zeta' is not a node section"),
+    ("controller: {}\n", "no '<node>: ros__parameters:' section"),
+])
+def test_malformed_files_are_one_line_errors(tmp_path: Path, text: str, fragment: str) -> None:
+    path = tmp_path / "p.yaml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(ParameterError) as info:
+        load_parameter_file(path)
+    message = str(info.value)
+    assert "\n" not in message and str(path) in message and fragment in message, message
+
+
+def test_namespaces_and_wildcards_are_node_sections(tmp_path: Path) -> None:
+    path = tmp_path / "p.yaml"
+    path.write_text("/**:\n  ros__parameters: {use_sim_time: true}\n"
+                    "/axis1:\n  controller:\n    ros__parameters: {zeta: 0.7}\n")
+    assert load_parameter_file(path)["/axis1"]["controller"]["ros__parameters"] == {"zeta": 0.7}
+
+
+def test_node_section(tmp_path: Path) -> None:
+    assert node_section(REPO / "config" / "ptos_paper.yaml", "controller")["b"] == 1120.0
+    with pytest.raises(ParameterError, match="no 'simulator.ros__parameters' section"):
+        node_section(REPO / "config" / "ptos_paper.yaml", "simulator")
+    with pytest.raises(ParameterError, match="cannot read parameter file"):
+        node_section(tmp_path / "missing.yaml", "controller")
+    (tmp_path / "binary.yaml").write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(ParameterError, match="cannot read parameter file"):
+        node_section(tmp_path / "binary.yaml", "controller")
