@@ -11,13 +11,25 @@ for a YAML syntax error, the line and column.
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterable, Mapping
 
 from ptos_servo.errors import ParameterError
 
 #: The key under a node's name that holds its parameters.
 PARAMETERS_KEY = "ros__parameters"
+
+
+def unknown_names(unknown: Iterable[str], known: Iterable[str]) -> str:
+    """``unknown parameter 'encoder_timout' (did you mean 'encoder_timeout'?)``: every
+    unknown name in one line, each with the nearest known name where one is close."""
+    candidates = sorted(known)
+    parts = []
+    for name in sorted(unknown):
+        close = difflib.get_close_matches(name, candidates, n=1, cutoff=0.6)
+        parts.append(f"'{name}'" + (f" (did you mean '{close[0]}'?)" if close else ""))
+    return f"unknown parameter{'s' if len(parts) > 1 else ''} {', '.join(parts)}"
 
 
 def _one_line(exc: Exception) -> str:

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ptos_servo.errors import ParameterError
-from ptos_servo.paramfile import node_section
+from ptos_servo.paramfile import node_section, unknown_names
 from ptos_servo.validation import check_range, spec_field, validate_fields
 
 __all__ = ["CurrentLoopParams", "EncoderParams", "MotorParams", "PmsmConfig", "YAML_NODE",
@@ -156,17 +156,12 @@ class PmsmConfig:
         """Build from ``{motor: {...}, current_loop: {...}, encoder: {...}, load_torque}``;
         unknown keys raise :class:`ParameterError`."""
         groups = {"motor": MotorParams, "current_loop": CurrentLoopParams, "encoder": EncoderParams}
-        unknown = set(values) - set(groups) - {"load_torque"}
+        known = {f"{key}.{f.name}" for key, kind in groups.items() for f in fields(kind)}
+        given = {f"{key}.{name}" for key in groups for name in (values.get(key) or {})}
+        unknown = (set(values) - set(groups) - {"load_torque"}) | (given - known)
         if unknown:
-            raise ParameterError(f"unknown simulator parameter(s): {sorted(unknown)}")
-        kwargs: dict[str, Any] = {}
-        for key, kind in groups.items():
-            sub = values.get(key, {}) or {}
-            allowed = {f.name for f in fields(kind)}
-            bad = set(sub) - allowed
-            if bad:
-                raise ParameterError(f"unknown {key} parameter(s): {sorted(bad)}")
-            kwargs[key] = kind(**sub)
+            raise ParameterError(f"{YAML_NODE}: {unknown_names(unknown, known | {'load_torque'})}")
+        kwargs: dict[str, Any] = {key: kind(**(values.get(key) or {})) for key, kind in groups.items()}
         if "load_torque" in values:
             kwargs["load_torque"] = values["load_torque"]
         return cls(**kwargs)

@@ -76,6 +76,33 @@ def test_from_mapping_and_unknown_keys():
     assert p.b == 840.0 and math.isinf(p.v_max)
     with pytest.raises(ParameterError, match="omega"):
         PtosParams.from_mapping({"omega": 100.0})
+    with pytest.raises(ParameterError, match="did you mean 'omega_o'"):
+        PtosParams.from_mapping({"omega": 100.0})
+
+
+def test_u_max_at_most_the_drive_current_limit():
+    # the paper motor's peak, ASSUMED 3 x rated (0.64 N m / 0.712 N m/A = 0.9 A)
+    assert PtosParams().current_limit == pytest.approx(3 * 0.64 / 0.712, abs=0.01)
+    assert PtosParams(u_max=2.7).u_max == 2.7
+    for u_max in (2.71, 100.0):
+        with pytest.raises(ParameterError, match="u_max .*current_limit = 2.7"):
+            PtosParams(u_max=u_max)
+    assert PtosParams(u_max=5.0, current_limit=10.0).k1 > 0
+    with pytest.raises(ParameterError, match="current_limit"):
+        PtosParams(current_limit=0.0)
+
+
+def test_every_field_is_defined_once_with_its_unit_and_range():
+    from dataclasses import fields
+
+    from ptos_servo.validation import field_specs
+
+    specs = field_specs(PtosParams)
+    assert list(specs) == [f.name for f in fields(PtosParams)]
+    assert specs["T"].read_only and specs["current_limit"].read_only
+    assert (specs["b"].unit, specs["omega_o"].unit, specs["u_max"].unit) == ("rad/(s^2 A)", "rad/s", "A")
+    for name, spec in specs.items():  # the defaults are inside their own definitions
+        assert spec.check(name, getattr(PtosParams(), name)) == getattr(PtosParams(), name)
 
 
 def test_yaml_holds_the_paper_values(tmp_path):

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from ptos_servo.errors import ParameterError
-from ptos_servo.paramfile import load_parameter_file, node_section
+from ptos_servo.paramfile import load_parameter_file, node_section, unknown_names
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -53,3 +53,11 @@ def test_node_section(tmp_path: Path) -> None:
     (tmp_path / "binary.yaml").write_bytes(b"\xff\xfe\x00")
     with pytest.raises(ParameterError, match="cannot read parameter file"):
         node_section(tmp_path / "binary.yaml", "controller")
+
+
+def test_unknown_names_suggest_the_nearest_known_name() -> None:
+    known = ["encoder_timeout", "position_min", "position_max", "motor.k_t"]
+    assert unknown_names(["encoder_timout"], known) == \
+        "unknown parameter 'encoder_timout' (did you mean 'encoder_timeout'?)"
+    assert unknown_names(["zzz", "motor.kt"], known) == \
+        "unknown parameters 'motor.kt' (did you mean 'motor.k_t'?), 'zzz'"

@@ -76,6 +76,17 @@ def test_from_mapping_rejects_unknown_keys_and_yaml_without_section(tmp_path: Pa
     assert config.motor.L_q == MotorParams().L_q
 
 
+def test_every_field_defined_once_and_only_the_load_changeable_at_run_time() -> None:
+    from ptos_servo.validation import field_specs
+
+    specs = field_specs(PmsmConfig)
+    assert len(specs) == 9 + 9 + 3 + 1 and "motor.k_t" in specs and "encoder.seed" in specs
+    assert [name for name, spec in specs.items() if not spec.read_only] == ["load_torque"]
+    assert specs["motor.b"].high == 1e6 and specs["motor.R_s"].unit == "ohm"
+    with pytest.raises(ParameterError, match="did you mean 'motor.R_s'"):
+        PmsmConfig.from_mapping({"motor": {"R_x": 1.0}})
+
+
 def test_importing_ptos_sim_does_not_load_rclpy() -> None:
     code = (
         "import sys, ptos_sim, ptos_sim.pmsm, ptos_sim.batch, ptos_sim.load, ptos_sim.encoder;"

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ptos_servo.errors import ParameterError
-from ptos_servo.paramfile import node_section
+from ptos_servo.paramfile import node_section, unknown_names
 from ptos_servo.validation import check_range, spec_field, validate_fields
 
 #: Observer variants: ``"zoh"`` is designed on the exact zero-order-hold model of the sampled
@@ -155,9 +155,9 @@ class PtosParams:
         ``v_max`` may be given as ``null``/``None``, ``inf`` or ``".inf"`` to disable the limit.
         """
         known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
+        unknown = set(values) - known
         if unknown:
-            raise ParameterError(f"unknown parameter(s) {unknown}; allowed: {sorted(known)}")
+            raise ParameterError(f"controller: {unknown_names(unknown, known)}")
         kwargs = dict(values)
         if "v_max" in kwargs and (kwargs["v_max"] is None or kwargs["v_max"] in ("inf", ".inf")):
             kwargs["v_max"] = math.inf

@@ -19,7 +19,6 @@ cycles, so a cycle never sees half an update.
 
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import dataclass, fields, is_dataclass
 from typing import Any, Generic, Mapping, TypeVar
@@ -31,6 +30,7 @@ from rclpy.parameter import Parameter
 
 from ptos_servo.errors import ParameterError
 from ptos_servo.paramdoc import allowed_text
+from ptos_servo.paramfile import unknown_names
 from ptos_servo.validation import FieldSpec, field_specs
 
 D = TypeVar("D")
@@ -130,17 +130,12 @@ def reject_undeclared(node: Node) -> None:
     if getattr(node, "_allow_undeclared_parameters", False):
         return
     overrides = getattr(node, "_parameter_overrides", {})
-    unknown = sorted(name for name in overrides
-                     if not node.has_parameter(name) and not name.startswith(_RCLPY_PREFIXES))
+    unknown = [name for name in overrides
+               if not node.has_parameter(name) and not name.startswith(_RCLPY_PREFIXES)]
     if not unknown:
         return
-    declared = sorted(node._parameters)  # noqa: SLF001 -- rclpy has no public list
-    parts = []
-    for name in unknown:
-        close = difflib.get_close_matches(name, declared, n=1, cutoff=0.6)
-        parts.append(f"'{name}'" + (f" (did you mean '{close[0]}'?)" if close else ""))
-    plural = "s" if len(parts) > 1 else ""
-    raise ParameterError(f"{node.get_name()}: unknown parameter{plural} {', '.join(parts)}")
+    declared = node.list_parameters([], 0).names
+    raise ParameterError(f"{node.get_name()}: {unknown_names(unknown, declared)}")
 
 
 class DataclassParameters(Generic[D]):
