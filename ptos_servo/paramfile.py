@@ -42,6 +42,21 @@ def _one_line(exc: Exception) -> str:
     return " ".join(str(exc).split())
 
 
+def _check_values(path: Path, values: Mapping[Any, Any], trail: str) -> None:
+    """A ROS parameter value is a scalar, a mapping of further names, or a list whose
+    items are scalars of one type (rcl refuses ``[1, 2.5]`` and ``[1, "a"]``)."""
+    for key, value in values.items():
+        if isinstance(value, Mapping):
+            _check_values(path, value, f"{trail}{key}.")
+        elif isinstance(value, list) and len({type(item) for item in value}) > 1:
+            kinds = sorted({type(item).__name__ for item in value})
+            raise ParameterError(f"parameter file {path}: '{trail}{key}' mixes {' and '.join(kinds)} "
+                                 "(a parameter list holds one type)")
+        elif isinstance(value, list) and value and not isinstance(value[0], (bool, int, float, str)):
+            raise ParameterError(f"parameter file {path}: '{trail}{key}': a parameter list holds "
+                                 "numbers, booleans or strings")
+
+
 def _check_sections(path: Path, document: Mapping[Any, Any], trail: str = "") -> int:
     """Check every node section under ``document`` (namespaces may nest node names);
     return how many ``ros__parameters`` mappings were found."""
@@ -51,6 +66,7 @@ def _check_sections(path: Path, document: Mapping[Any, Any], trail: str = "") ->
         if key == PARAMETERS_KEY:
             if not isinstance(value, Mapping):
                 raise ParameterError(f"parameter file {path}: '{name}' is not a mapping of names")
+            _check_values(path, value, f"{name}.")
             found += 1
         elif isinstance(value, Mapping):
             found += _check_sections(path, value, f"{name}.")

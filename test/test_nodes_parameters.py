@@ -100,10 +100,21 @@ def test_every_parameter_belongs_to_a_listed_dataclass(name, ros_context) -> Non
         assert tuple(g.cls for g in groups) == NODE_PARAMETERS[name], \
             "the node's parameter dataclasses must be listed in paramdoc.NODE_PARAMETERS"
         from_dataclasses = {g.prefix + f for g in groups for f in _leaf_names(g.cls)}
-        declared = set(n.list_parameters([], 0).names) - {"use_sim_time"}  # rclpy's own
+        declared = set(n.list_parameters([], 0).names) - _rclpy_parameters(ros_context)
         assert declared == from_dataclasses
     finally:
         n.destroy_node()
+
+
+def _rclpy_parameters(context) -> set[str]:
+    """What rclpy declares on every node (use_sim_time, start_type_description_service)."""
+    import rclpy
+
+    bare = rclpy.create_node("bare", context=context)
+    try:
+        return set(bare.list_parameters([], 0).names)
+    finally:
+        bare.destroy_node()
 
 
 def _leaf_names(cls: type) -> list[str]:
@@ -124,9 +135,10 @@ def test_descriptors_are_the_dataclass_definitions(name, cls, ros_context) -> No
     n = _make(name, ros_context)
     try:
         [group] = [g for g in parameter_groups(n) if g.cls is cls]
-        if getattr(group, "legacy", False):
-            pytest.skip(f"{cls.__name__} is still declared from a legacy Spec dict")
-        specs = field_specs(cls)
+        try:
+            specs = field_specs(cls)
+        except TypeError:  # transitional, until its owner converts it to spec_field
+            pytest.skip(f"{cls.__name__} has no spec_field definitions yet")
         assert specs, cls
         types = {"float": ParameterType.PARAMETER_DOUBLE, "int": ParameterType.PARAMETER_INTEGER,
                  "bool": ParameterType.PARAMETER_BOOL, "str": ParameterType.PARAMETER_STRING}
@@ -179,6 +191,13 @@ def test_malformed_parameter_file_is_a_one_line_error(command, tmp_path: Path) -
     bad = tmp_path / "bad.yaml"
     bad.write_text("controller:\n  ros__parameters:\n    zeta: 0.8\n   y_l: 1.2\n")  # indentation
     _one_line_error(_ptos(*command, "--config", str(bad)), str(bad), "line 4")
+
+
+def test_ros_arguments_rcl_cannot_parse_are_an_error_not_a_traceback() -> None:
+    result = _ptos("controller", "--ros-args", "-p", "zeta:=[1,a")
+    assert result.returncode == 2, result.stderr
+    last = result.stderr.strip().splitlines()[-1]  # rcl logs its own line before
+    assert last.startswith("ptos: error:") and "zeta:=[1,a" in last and "Traceback" not in result.stderr
 
 
 @pytest.mark.parametrize("node, words, unknown, near", [

@@ -27,6 +27,9 @@ def test_the_shipped_files_are_well_formed(name: str) -> None:
     ("controller:\n  ros__parameters: 3\n", "'controller.ros__parameters' is not a mapping"),
     ("controller:\n  zeta: 0.8\n", "'controller.zeta' is not a node section"),
     ("controller: {}\n", "no '<node>: ros__parameters:' section"),
+    ("controller:\n  ros__parameters:\n    w: [1, 2.5]\n", "'controller.ros__parameters.w' mixes float and int"),
+    ("c:\n  ros__parameters:\n    m: {w: [true, a]}\n", "'c.ros__parameters.m.w' mixes bool and str"),
+    ("c:\n  ros__parameters:\n    w: [[1], [2]]\n", "a parameter list holds numbers"),
 ])
 def test_malformed_files_are_one_line_errors(tmp_path: Path, text: str, fragment: str) -> None:
     path = tmp_path / "p.yaml"

@@ -16,9 +16,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 from pathlib import Path
 from typing import Sequence
+
+
+#: How rclpy.init reports ROS arguments rcl cannot parse (RCLError).
+RCL_INIT_FAILED = "failed to initialize rcl:"
 
 
 def check_parameter_files(paths: Sequence[Path]) -> None:
@@ -57,11 +62,21 @@ def register_node(subparsers: argparse._SubParsersAction, name: str, help_text: 
 
 
 def _run(node_class: str, args: argparse.Namespace) -> int:
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+
+    from ptos_servo.errors import ParameterError
     from ptos_servo.nodes.runtime import spin_node
 
     module, cls = node_class.split(":")
     factory = getattr(importlib.import_module(module), cls)
-    return spin_node(factory, node_ros_args(args.config, args.ros_args), args.executor)
+    try:
+        return spin_node(factory, node_ros_args(args.config, args.ros_args), args.executor)
+    except rclpy_implementation.RCLError as exc:
+        message = " ".join(str(exc).split())
+        if not message.startswith(RCL_INIT_FAILED):
+            raise
+        # rclpy.init refused the ROS arguments (a -p rule, a parameter file rcl cannot take)
+        raise ParameterError(re.sub(r", at \S+:\d+", "", message)) from None
 
 
 def entry(name: str) -> int:

@@ -156,8 +156,6 @@ class DataclassParameters(Generic[D]):
     def __init__(self, node: Node, cls: type[D], specs: Mapping[str, Spec | FieldSpec] | None = None,
                  prefix: str = "") -> None:
         self._cls = cls
-        #: True while declared from a legacy ``specs`` dict instead of the FieldSpecs
-        self.legacy = specs is not None
         if specs is None:  # the one definition: the dataclass fields' own FieldSpecs
             specs = field_specs(cls)
         self._prefix = prefix
