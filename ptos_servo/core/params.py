@@ -34,6 +34,11 @@ OMEGA_O_HIGH = OMEGA_O_SAMPLING_FRACTION * 2.0 * math.pi / T_MIN
 #: Largest drive current limit accepted [A] (and so the largest u_max).
 CURRENT_LIMIT_HIGH = 100.0
 
+#: Peak current of the paper's motor 60CB020C [A]: not in the paper, ASSUMED 3 x the rated
+#: current (rated torque / k_t = 0.64 N m / 0.712 N m/A = 0.9 A), as is usual for AC servo
+#: drives. The default drive current limit of the controller (and of the simulated drive).
+PAPER_PEAK_CURRENT = 2.7
+
 #: Node name of the controller's section in a ROS-style parameter file.
 YAML_NODE = "controller"
 
@@ -87,10 +92,10 @@ class PtosParams:
     observer: str = spec_field("zoh", "observer discretisation: zoh (exact ZOH model of the "
                                "sampled plant) or paper ((10)/(23) discretised)",
                                choices=OBSERVER_VARIANTS)
-    current_limit: float = spec_field(2.7, "drive current limit (the motor's peak current, "
-                                      "ASSUMED 3 x rated 0.9 A); bounds u_max", "A",
-                                      low=0.0, high=CURRENT_LIMIT_HIGH, low_open=True,
-                                      read_only=True)
+    current_limit: float = spec_field(
+        PAPER_PEAK_CURRENT, "drive current limit (the motor's peak current, ASSUMED 3 x rated "
+        "0.9 A); bounds u_max", "A", low=0.0, high=CURRENT_LIMIT_HIGH, low_open=True,
+        read_only=True)
 
     def __post_init__(self) -> None:
         validate_fields(self)
