@@ -112,7 +112,8 @@ def rows(node: str) -> list[str]:
 
 def table() -> str:
     """The README's parameter table (markdown, with its markers)."""
-    lines = [BEGIN, "| node | name | unit | default | range | meaning |", "|---|---|---|---|---|---|"]
+    lines = [BEGIN, "| node | name | unit | default | range | meaning |",
+             "|---|---|---|---|---|---|"]
     for node in NODE_PARAMETERS:
         lines += rows(node)
     return "\n".join([*lines, END])

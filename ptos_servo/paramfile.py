@@ -20,6 +20,9 @@ from ptos_servo.errors import ParameterError
 #: The key under a node's name that holds its parameters.
 PARAMETERS_KEY = "ros__parameters"
 
+#: The item types of a parameter list.
+SCALARS = (bool, int, float, str)
+
 
 def unknown_names(unknown: Iterable[str], known: Iterable[str]) -> str:
     """``unknown parameter 'encoder_timout' (did you mean 'encoder_timeout'?)``: every
@@ -50,9 +53,9 @@ def _check_values(path: Path, values: Mapping[Any, Any], trail: str) -> None:
             _check_values(path, value, f"{trail}{key}.")
         elif isinstance(value, list) and len({type(item) for item in value}) > 1:
             kinds = sorted({type(item).__name__ for item in value})
-            raise ParameterError(f"parameter file {path}: '{trail}{key}' mixes {' and '.join(kinds)} "
-                                 "(a parameter list holds one type)")
-        elif isinstance(value, list) and value and not isinstance(value[0], (bool, int, float, str)):
+            raise ParameterError(f"parameter file {path}: '{trail}{key}' mixes "
+                                 f"{' and '.join(kinds)} (a parameter list holds one type)")
+        elif isinstance(value, list) and value and not isinstance(value[0], SCALARS):
             raise ParameterError(f"parameter file {path}: '{trail}{key}': a parameter list holds "
                                  "numbers, booleans or strings")
 

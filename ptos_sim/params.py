@@ -161,7 +161,8 @@ class PmsmConfig:
         unknown = (set(values) - set(groups) - {"load_torque"}) | (given - known)
         if unknown:
             raise ParameterError(f"{YAML_NODE}: {unknown_names(unknown, known | {'load_torque'})}")
-        kwargs: dict[str, Any] = {key: kind(**(values.get(key) or {})) for key, kind in groups.items()}
+        kwargs: dict[str, Any] = {key: kind(**(values.get(key) or {}))
+                                  for key, kind in groups.items()}
         if "load_torque" in values:
             kwargs["load_torque"] = values["load_torque"]
         return cls(**kwargs)
