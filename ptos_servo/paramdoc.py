@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from dataclasses import MISSING, fields, is_dataclass
+from dataclasses import fields, is_dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -74,12 +74,12 @@ def default_text(value: Any) -> str:
     return str(value)
 
 
-def _defaults(cls: type, prefix: str = "") -> dict[str, Any]:
+def _defaults(instance: Any, prefix: str = "") -> dict[str, Any]:
     out: dict[str, Any] = {}
-    for f in fields(cls):
-        value = f.default if f.default is not MISSING else f.default_factory()  # type: ignore[misc]
+    for f in fields(instance):
+        value = getattr(instance, f.name)
         if is_dataclass(value):
-            out.update(_defaults(type(value), f"{prefix}{f.name}."))
+            out.update(_defaults(value, f"{prefix}{f.name}."))
         else:
             out[prefix + f.name] = value
     return out
@@ -93,9 +93,10 @@ def rows(node: str) -> list[str]:
     """One table row per parameter of ``node``: node, name, unit, default, range, meaning."""
     out = []
     for cls in NODE_PARAMETERS[node]:
-        defaults = _defaults(cls)
+        defaults = _defaults(cls())
+        specs: dict[str, FieldSpec | None]
         try:
-            specs = field_specs(cls)
+            specs = dict(field_specs(cls))
         except TypeError:  # transitional: a dataclass not yet defined with spec_field
             specs = {name: None for name in defaults}
         for name, spec in specs.items():

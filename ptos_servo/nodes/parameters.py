@@ -100,13 +100,14 @@ def _descriptor(name: str, value: Any, spec: Spec | FieldSpec) -> ParameterDescr
             descriptor.integer_range = [
                 IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
         return descriptor
-    bounded = spec.low is not None and spec.high is not None
-    if bounded and isinstance(value, float) and math.isfinite(value):
+    low, high = spec.low, spec.high
+    if low is None or high is None:
+        return descriptor
+    if isinstance(value, float) and math.isfinite(value):
         descriptor.floating_point_range = [
-            FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
-    elif bounded and isinstance(value, int) and not isinstance(value, bool):
-        descriptor.integer_range = [
-            IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+            FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+    elif isinstance(value, int) and not isinstance(value, bool):
+        descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
     return descriptor
 
 
