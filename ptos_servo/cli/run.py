@@ -37,6 +37,7 @@ REPLAY_TOPICS = ("setpoint", "load_torque")
 #: Processes whose end (status 0) ends the run.
 DRIVERS = ("setpoint", "replay")
 
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser("run", help="run simulator + controller (+ set-points) together",
                                    description=__doc__,
@@ -152,7 +153,8 @@ def schedule_spacing(schedule) -> float:
 
 
 def wait_for_end(group, children: dict, duration: float | None) -> int:
-    """Wait until the set-point driver (or replay) has finished, ``duration`` [s] has passed,
+    """Watch the run's processes (not the motor's safety: that is :mod:`ptos_servo.supervision`)
+    until the set-point driver (or replay) has finished, ``duration`` [s] has passed,
     or a node exited on its own; return the run's exit status."""
     deadline = None if duration is None else time.monotonic() + duration
     while deadline is None or time.monotonic() < deadline:

@@ -1,7 +1,9 @@
 """Run one :class:`~ptos_servo.demo.campaigns.Scenario` over ROS and return its bag.
 
-Each run is ``ptos run`` in a child process (a :class:`~ptos_servo.processes.ProcessGroup`): simulator, controller, set-point driver and
-recorder as separate nodes (lockstep by default, so runs are deterministic). The
+Each run is ``ptos run`` in a child process (a :class:`~ptos_servo.processes.ProcessGroup`,
+in a ROS domain reserved for this process, localhost discovery only): simulator,
+controller, set-point driver and recorder as separate nodes (lockstep by default, so runs
+are deterministic). The
 scenario's parameter overrides go into one ROS 2 parameter file beside the bag
 (``<out>/config/<name>.yaml``, sections ``controller`` and ``simulator``), built from the
 paper's files in ``config/``. No rclpy in this process.
@@ -19,7 +21,7 @@ import yaml
 
 from ptos_servo.demo.campaigns import Scenario
 from ptos_servo.errors import RunError
-from ptos_servo.processes import ProcessGroup, ptos_argv
+from ptos_servo.processes import ProcessGroup, isolated_environment, ptos_argv
 from ptos_servo.workspace import DEFAULT_CONFIGS, config_dir
 #: Simulator settings of every demo run: motor state at every sample, for the dq figures.
 RECORDING = {"motor_state_rate": 500.0}
@@ -87,7 +89,10 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, mode: str = "lockstep",
     argv = run_command(scenario, params_file, bag, log_dir, mode)
     limit = timeout if timeout is not None else 60.0 + 20.0 * scenario.duration
     started = time.monotonic()
-    with ProcessGroup() as group:  # on a timeout or an error: ptos run is stopped, its nodes too
+    # a ROS domain of this process's own, localhost only: no other ROS traffic on the machine
+    # (another run, another user's set-points) can reach the run's nodes; on a timeout or an
+    # error, leaving the group stops ptos run, and ptos run its nodes
+    with ProcessGroup(env=isolated_environment()) as group:
         child = group.start(scenario.name, argv, capture=True)
         try:
             stdout, stderr = child.popen.communicate(timeout=limit)
