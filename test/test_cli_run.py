@@ -92,3 +92,13 @@ def test_user_errors_are_one_line(args, tmp_path) -> None:
     result = subprocess.run([*PTOS, *args], capture_output=True, text=True, timeout=60,
                             cwd=tmp_path)
     assert result.returncode == 2 and result.stderr.startswith("ptos: error:"), result.stderr
+
+
+@pytest.mark.parametrize("spelling", ["double_integrator", "double-integrator"])
+def test_plant_spellings_give_the_canonical_parameter(spelling) -> None:
+    from ptos_servo.cli import run
+    from ptos_servo.cli.main import build_parser
+
+    args = build_parser().parse_args(["run", "--plant", spelling, "--mode", "lockstep"])
+    simulator = dict(run.commands(args))["simulator"]
+    assert "plant:=double_integrator" in simulator
