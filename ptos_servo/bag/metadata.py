@@ -10,7 +10,7 @@ a YAML *string* with the policies as rmw enum integers; both are read here. Dura
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -222,9 +222,6 @@ class BagMetadata:
                 ros_distro=info.get("ros_distro") or "")
         except (KeyError, TypeError, ValueError) as exc:
             raise BagFormatError(f"{where}: malformed rosbag2 metadata ({exc!r})") from None
-
-    def with_files(self, files: tuple[FileInfo, ...]) -> BagMetadata:
-        return replace(self, files=files)
 
 
 def read_metadata(bag_dir: Path) -> BagMetadata:

@@ -3,13 +3,17 @@
 rosbag2 stores, as the MCAP schema of a topic, the type's ``.msg`` text followed by the text of
 every type it depends on (depth first, each once, dependencies of a file in sorted order), each
 dependency introduced by a line of 80 ``=`` and ``MSG: pkg/Type``. The ``.msg`` files are found
-as ``<prefix>/share/<pkg>/msg/<Type>.msg`` for each prefix on ``AMENT_PREFIX_PATH`` (plus the
-running interpreter's prefix, where the ROS wheels install, and the workspace's install/).
-The type hash (``RIHS01_...``) comes from the ``.json`` type description rosidl installs beside.
+as ROS finds them: ``<prefix>/share/<pkg>/msg/<Type>.msg`` of the prefix that registers ``pkg`` in
+the ament index (``share/ament_index/resource_index/rosidl_interfaces/<pkg>``) on
+``AMENT_PREFIX_PATH``; failing that, the prefix of the importable generated Python package
+(``<prefix>/lib/pythonX.Y/site-packages/<pkg>``), then the running interpreter's prefix (where
+the ROS wheels install). The type hash (``RIHS01_...``) comes from the ``.json`` type
+description rosidl installs beside the ``.msg``.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import re
@@ -28,20 +32,42 @@ PRIMITIVE_TYPES = frozenset(
 )
 
 
-def ament_prefixes() -> list[Path]:
-    """The ament prefixes searched for interface files, in priority order."""
-    from ptos_servo.workspace import install_base
+#: Where rosidl registers a package's interfaces in the ament index of a prefix.
+INTERFACE_INDEX = Path("share") / "ament_index" / "resource_index" / "rosidl_interfaces"
 
+
+def ament_prefixes() -> list[Path]:
+    """The prefixes on ``AMENT_PREFIX_PATH``, in priority order, then ``sys.prefix``."""
     parts = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    prefixes = [Path(p) for p in parts] + [Path(sys.prefix)]
-    base = install_base()
-    if base.is_dir():
-        prefixes += sorted(p for p in base.iterdir() if (p / "share").is_dir())
     unique: list[Path] = []
-    for prefix in prefixes:
+    for prefix in [Path(p) for p in parts] + [Path(sys.prefix)]:
         if prefix not in unique:
             unique.append(prefix)
     return unique
+
+
+def _generated_package_prefix(package: str) -> Path | None:
+    """The install prefix of the generated Python package ``package`` (without importing it)."""
+    try:
+        spec = importlib.util.find_spec(package)
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    location = Path(next(iter(spec.submodule_search_locations)))
+    # <prefix>/lib/pythonX.Y/site-packages/<package>
+    if location.parent.name not in ("site-packages", "dist-packages") or len(location.parts) < 5:
+        return None
+    return location.parents[3]
+
+
+def package_prefixes(package: str) -> list[Path]:
+    """Prefixes that may hold ``share/<package>/msg``: ament index first, as ROS resolves it."""
+    prefixes = ament_prefixes()
+    indexed = [p for p in prefixes if (p / INTERFACE_INDEX / package).is_file()]
+    generated = _generated_package_prefix(package)
+    ordered = indexed + ([generated] if generated is not None else []) + prefixes
+    return list(dict.fromkeys(ordered))
 
 
 def split_type_name(type_name: str) -> tuple[str, str]:
@@ -54,7 +80,7 @@ def split_type_name(type_name: str) -> tuple[str, str]:
 
 @lru_cache(maxsize=None)
 def _interface_file(package: str, name: str, suffix: str) -> Path | None:
-    for prefix in ament_prefixes():
+    for prefix in package_prefixes(package):
         path = prefix / "share" / package / "msg" / f"{name}{suffix}"
         if path.is_file():
             return path
@@ -67,8 +93,9 @@ def msg_text(type_name: str) -> str:
     path = _interface_file(package, name, ".msg")
     if path is None:
         raise UnknownTypeError(
-            f"no definition of {type_name}: {package}/msg/{name}.msg is not under any ament "
-            f"prefix ({os.pathsep.join(str(p) for p in ament_prefixes())})"
+            f"no definition of {type_name}: share/{package}/msg/{name}.msg is in no prefix of "
+            f"the ament index nor of an importable {package} package "
+            f"({os.pathsep.join(str(p) for p in package_prefixes(package))})"
         )
     return path.read_text(encoding="utf-8")
 
