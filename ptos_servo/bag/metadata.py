@@ -16,6 +16,7 @@ from typing import Any
 
 import yaml
 
+from ptos_servo.bag.access import exists, read_text
 from ptos_servo.bag.errors import BagFormatError, BagNotFoundError
 
 METADATA_FILENAME = "metadata.yaml"
@@ -227,12 +228,14 @@ class BagMetadata:
 def read_metadata(bag_dir: Path) -> BagMetadata:
     """Read ``bag_dir/metadata.yaml``; BagNotFoundError / BagFormatError on bad input."""
     path = Path(bag_dir) / METADATA_FILENAME
-    if not path.is_file():
+    if not exists(path):
         raise BagNotFoundError(f"{path} does not exist")
+    text = read_text(path)  # BagError: a directory, no permission...
     try:
-        document = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise BagFormatError(f"{path}: not readable YAML ({exc})") from None
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        reason = " ".join(str(exc).split())  # one line
+        raise BagFormatError(f"{path}: not valid YAML ({reason})") from None
     if not isinstance(document, dict) or "rosbag2_bagfile_information" not in document:
         raise BagFormatError(f"{path}: no rosbag2_bagfile_information mapping")
     return BagMetadata.from_dict(document["rosbag2_bagfile_information"], str(path))

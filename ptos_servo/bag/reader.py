@@ -24,6 +24,7 @@ from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
+from ptos_servo.bag.access import exists, list_directory, open_for_reading
 from ptos_servo.bag.errors import BagFormatError, BagNotFoundError
 from ptos_servo.bag.metadata import (
     METADATA_FILENAME, BagMetadata, FileInfo, TopicInfo, qos_from_yaml, read_metadata)
@@ -72,7 +73,7 @@ def scan_records(path: Path) -> FileScan:
     """
     scan = FileScan(path, messages=[])
     assert scan.messages is not None
-    with open(path, "rb") as stream:
+    with open_for_reading(path) as stream:
         reader = StreamReader(stream, emit_chunks=True, validate_crcs=True)
         try:
             for record in reader.records:
@@ -110,11 +111,14 @@ def scan_records(path: Path) -> FileScan:
 
 
 def scan_file(path: Path) -> FileScan:
-    """Summary of ``path`` from its index, or :func:`scan_records` when it has none."""
-    if not path.is_file():
-        raise BagNotFoundError(f"{path} does not exist")
+    """Summary of ``path`` from its index, or :func:`scan_records` when it has none.
+
+    BagError (one line: missing, a directory, no permission) when the file cannot be opened,
+    BagFormatError when nothing of it is readable MCAP.
+    """
+    opened = open_for_reading(path)
     try:
-        with open(path, "rb") as stream:
+        with opened as stream:
             reader = SeekingReader(stream, validate_crcs=True)
             summary = reader.get_summary()
             if summary is None or summary.statistics is None:
@@ -134,11 +138,14 @@ def scan_file(path: Path) -> FileScan:
 
 
 def bag_files(directory: Path) -> list[Path]:
-    """The ``.mcap`` files of a directory in split order (``X_2`` before ``X_10``)."""
+    """The ``.mcap`` entries of a directory in split order (``X_2`` before ``X_10``).
+
+    BagError when the directory cannot be listed (permission).
+    """
     def key(path: Path) -> tuple[Any, ...]:
         return tuple(int(p) if p.isdigit() else p for p in re.split(r"(\d+)", path.name))
 
-    return sorted(directory.glob("*.mcap"), key=key)
+    return sorted((p for p in list_directory(directory) if p.suffix == ".mcap"), key=key)
 
 
 def topics_from_scans(scans: Iterable[FileScan]) -> tuple[TopicInfo, ...]:
@@ -192,14 +199,14 @@ class BagReader:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        if not self.path.exists():
+        if not exists(self.path):
             raise BagNotFoundError(f"bag {self.path} does not exist")
         if self.path.is_dir():
             base = self.path
-            if (base / METADATA_FILENAME).is_file():
+            if exists(base / METADATA_FILENAME):
                 listed = read_metadata(base)
                 files = [base / p for p in listed.relative_file_paths]
-                missing = [str(f) for f in files if not f.is_file()]
+                missing = [str(f) for f in files if not exists(f)]
                 if missing:
                     raise BagNotFoundError(
                         f"bag {base}: {', '.join(missing)} listed in {METADATA_FILENAME} "
@@ -252,8 +259,9 @@ class BagReader:
                        end: int | None) -> Iterator[RawMessage]:
         last, at_last = -1, 0
         if scan.indexed:
+            opened = open_for_reading(scan.path)
             try:
-                with open(scan.path, "rb") as stream:
+                with opened as stream:
                     reader = SeekingReader(stream, validate_crcs=True)
                     for schema, channel, message in reader.iter_messages(
                             topics=None if wanted is None else sorted(wanted),

@@ -14,7 +14,8 @@ from pathlib import Path
 
 from mcap.writer import Writer
 
-from ptos_servo.bag.errors import BagNotFoundError
+from ptos_servo.bag.access import exists
+from ptos_servo.bag.errors import BagNotFoundError, BagWriteError
 from ptos_servo.bag.metadata import ROS_DISTRO, BagMetadata, write_metadata
 from ptos_servo.bag.reader import (
     FileScan, bag_files, metadata_from_scans, scan_file, scan_records)
@@ -54,10 +55,21 @@ def rewrite_file(scan: FileScan, target: Path) -> None:
         writer.finish()
 
 
+def _repair(scan: FileScan, file: Path) -> None:
+    """Rewrite ``file`` from ``scan``, keeping the original as ``<name>.mcap.damaged``."""
+    tmp = file.with_suffix(".mcap.tmp")
+    try:
+        rewrite_file(scan, tmp)
+        file.replace(file.with_suffix(".mcap.damaged"))
+        tmp.replace(file)
+    except OSError as exc:
+        raise BagWriteError(f"cannot repair {file}: {exc.strerror or exc}") from None
+
+
 def reindex(bag: str | Path) -> ReindexResult:
     """Repair every damaged file of the bag directory (or single file) and write metadata.yaml."""
     path = Path(bag)
-    if not path.exists():
+    if not exists(path):
         raise BagNotFoundError(f"bag {path} does not exist")
     base = path if path.is_dir() else path.parent
     files = bag_files(base) if path.is_dir() else [path]
@@ -71,14 +83,15 @@ def reindex(bag: str | Path) -> ReindexResult:
         scan = scan_records(file)  # full read: also finds corrupt chunks of an indexed file
         if not indexed or scan.problems:
             problems += scan.problems or [f"{file}: no summary or index"]
-            tmp = file.with_suffix(".mcap.tmp")
-            rewrite_file(scan, tmp)
-            file.replace(file.with_suffix(".mcap.damaged"))
-            tmp.replace(file)
+            _repair(scan, file)
             rewritten.append(file)
             scan = scan_file(file)
         scans.append(scan)
     metadata = metadata_from_scans(scans, base)
     if path.is_dir():
-        write_metadata(base, metadata)
+        try:
+            write_metadata(base, metadata)
+        except OSError as exc:
+            raise BagWriteError(f"cannot write {base}/metadata.yaml: {exc.strerror or exc}") \
+                from None
     return ReindexResult(tuple(rewritten), tuple(problems), metadata)
