@@ -115,7 +115,7 @@ def test_unknown_type_decoded_from_the_bags_schema_or_a_clear_error(tmp_path: Pa
 WRITER_KILLED = textwrap.dedent("""
     import os, signal, sys
     from ptos_servo.bag.writer import BagWriter
-    writer = BagWriter(sys.argv[1], chunk_size=4096)
+    writer = BagWriter(sys.argv[1], chunk_size=4096, max_chunk_duration=0)  # size only
     writer.add_topic("/s", "std_msgs/msg/String")
     for i in range(5000):
         text = f"message {i}".encode() + b"\\x00"

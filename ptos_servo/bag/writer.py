@@ -6,6 +6,14 @@ full concatenated definition, :mod:`.schema`); one channel a topic (encoding ``c
 ``offered_qos_profiles`` and ``topic_type_hash``); messages with log_time = receive time and
 publish_time = source time [ns]; chunks (768 KiB, zstd) with message indexes; before the
 summary, the ``rosbag2`` metadata record holding the serialized bag metadata.
+
+Durability: a chunk is written (and handed to the OS, so it survives a SIGKILL of the process)
+when it reaches ``chunk_size`` bytes or when its first message was written ``max_chunk_duration``
+seconds ago (default 0.1 s, measured on ``clock``, monotonic), whichever comes first. A write
+checks the age; so that a quiet topic's last messages are not held back either, the owner calls
+:meth:`BagWriter.flush_if_due` when nothing is written (the recorder's writer thread does, with
+the returned time as its wait). A killed writer thus loses at most ``max_chunk_duration`` plus
+the owner's wake-up latency of messages; ``ptos bag reindex`` repairs the file it leaves.
 Deviation from rosbag2's defaults: chunk CRCs are written (rosbag2 sets noChunkCRC) so that a
 corrupt chunk is detected and skipped; zstd chunk compression is on (rosbag2 preset zstd_fast).
 """
@@ -14,9 +22,10 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO, Iterable
+from typing import BinaryIO, Callable, Iterable
 
 from mcap.writer import CompressionType, Writer
 
@@ -27,6 +36,8 @@ from ptos_servo.bag.metadata import (
     ROS_DISTRO, BagMetadata, FileInfo, QosProfile, TopicInfo, qos_to_yaml, write_metadata)
 
 CHUNK_SIZE = 768 * 1024  # mcap C++ McapWriterOptions default, which rosbag2 keeps
+#: Longest time [s] a written message may wait in the chunk in progress (not yet on disk).
+MAX_CHUNK_DURATION = 0.1
 LIBRARY = f"ptos_servo {__version__} (mcap python)"
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                 "none": CompressionType.NONE}
@@ -42,10 +53,32 @@ class _Topic:
     count: int = 0
 
 
+class _CountingStream:
+    """The file as the mcap Writer sees it: counts the bytes written, so that ``tell()`` (called
+    for every message to see whether a chunk was written) costs no ``lseek`` system call."""
+
+    def __init__(self, stream: BinaryIO):
+        self.raw = stream
+        self.position = 0
+
+    def write(self, data: bytes) -> int:
+        self.position += len(data)
+        return self.raw.write(data)
+
+    def tell(self) -> int:
+        return self.position
+
+    def flush(self) -> None:
+        self.raw.flush()
+
+    def close(self) -> None:
+        self.raw.close()
+
+
 @dataclass
 class _File:
     path: Path
-    stream: BinaryIO
+    stream: _CountingStream
     writer: Writer
     channels: dict[str, int] = field(default_factory=dict)
     start: int | None = None
@@ -62,18 +95,24 @@ class BagWriter:
 
     ``max_bag_size`` [bytes] and ``max_bag_duration`` [s] (0 = no split) start a new file
     ``OUT_<n>.mcap`` once the current one reaches them, as rosbag2's splitting does.
+    ``max_chunk_duration`` [s] (0 = chunks closed by size only) bounds how long a written message
+    stays in the chunk in progress, on ``clock`` [s] (see the module docstring).
     """
 
     def __init__(self, out_dir: str | os.PathLike[str], *, compression: str = "zstd",
                  chunk_size: int = CHUNK_SIZE, max_bag_size: int = 0,
-                 max_bag_duration: float = 0.0, custom_data: dict[str, str] | None = None):
+                 max_bag_duration: float = 0.0, custom_data: dict[str, str] | None = None,
+                 max_chunk_duration: float = MAX_CHUNK_DURATION,
+                 clock: Callable[[], float] = time.monotonic):
         self.path = Path(out_dir)
         if compression not in COMPRESSIONS:
             raise BagWriteError(f"compression={compression!r} not one of {sorted(COMPRESSIONS)}")
-        if chunk_size <= 0 or max_bag_size < 0 or not max_bag_duration >= 0:
+        if chunk_size <= 0 or max_bag_size < 0 or not max_bag_duration >= 0 or not (
+                0 <= max_chunk_duration < float("inf")):
             raise BagWriteError(
-                f"chunk_size={chunk_size} must be > 0, max_bag_size={max_bag_size} and "
-                f"max_bag_duration={max_bag_duration} must be >= 0")
+                f"chunk_size={chunk_size} must be > 0, max_bag_size={max_bag_size}, "
+                f"max_bag_duration={max_bag_duration} and max_chunk_duration="
+                f"{max_chunk_duration} s must be >= 0 (and finite)")
         if self.path.exists():
             raise BagWriteError(f"output {self.path} already exists")
         try:
@@ -84,6 +123,10 @@ class BagWriter:
         self._chunk_size = chunk_size
         self._max_size = max_bag_size
         self._max_duration_ns = int(max_bag_duration * 1e9)
+        self._max_chunk_duration = float(max_chunk_duration)
+        self._clock = clock
+        #: clock() when the first message of the chunk in progress was written (None: empty)
+        self._chunk_since: float | None = None
         self._custom_data = dict(custom_data or {})
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
@@ -129,10 +172,19 @@ class BagWriter:
             if self._should_split(log_time):
                 self._split()
             current = self._current()
+            before = current.stream.position
             current.writer.add_message(
                 current.channels[topic], log_time, data,
                 log_time if publish_time is None else publish_time)
-            current.stream.flush()  # completed chunks reach the OS (survive SIGKILL)
+            if current.stream.position != before:  # the chunk was full and is written
+                current.stream.flush()  # to the OS: it survives a SIGKILL
+                self._chunk_since = None
+            elif self._max_chunk_duration:
+                now = self._clock()
+                if self._chunk_since is None:
+                    self._chunk_since = now
+                elif now - self._chunk_since >= self._max_chunk_duration:
+                    self.flush()
             current.start = log_time if current.start is None else min(current.start, log_time)
             current.end = max(current.end, log_time)
             current.count += 1
@@ -143,6 +195,27 @@ class BagWriter:
         with self._lock:
             if self._file is not None:
                 self._file.writer.flush()
+            self._chunk_since = None
+
+    def flush_if_due(self) -> float | None:
+        """Close the chunk in progress if its first message is ``max_chunk_duration`` old.
+
+        Returns the time [s] until the chunk then in progress is due (None: no message is
+        waiting, or chunks are closed by size only); call again at the latest after it.
+        """
+        with self._lock:
+            if self._closed:
+                return None
+            return self._flush_if_due()
+
+    def _flush_if_due(self) -> float | None:
+        if self._chunk_since is None or not self._max_chunk_duration:
+            return None
+        remaining = self._chunk_since + self._max_chunk_duration - self._clock()
+        if remaining > 0:
+            return remaining
+        self.flush()
+        return None
 
     def close(self) -> BagMetadata:
         """Finish the current file (summary, index, ``rosbag2`` record), write metadata.yaml."""
@@ -189,8 +262,9 @@ class BagWriter:
 
     def _open_file(self, index: int) -> _File:
         path = self.path / f"{self.path.name}_{index}.mcap"
-        stream = open(path, "wb")  # noqa: SIM115 - closed in _finish_file
-        writer = Writer(stream, chunk_size=self._chunk_size, compression=self._compression)
+        stream = _CountingStream(open(path, "wb"))  # noqa: SIM115 - closed in _finish_file
+        writer = Writer(stream, chunk_size=self._chunk_size,  # type: ignore[arg-type]
+                        compression=self._compression)  # (write, tell, flush: all it uses)
         writer.start(profile="ros2", library=LIBRARY)
         stream.flush()
         opened = _File(path, stream, writer)
@@ -230,6 +304,7 @@ class BagWriter:
     def _finish_file(self, current: _File) -> None:
         self._closed_files.append(current.info())
         self._file = None
+        self._chunk_since = None
         current.writer.add_metadata(
             "rosbag2",
             {"serialized_metadata": self.metadata().to_yaml(), "ROS_DISTRO": ROS_DISTRO})

@@ -6,6 +6,9 @@ topics that appear later are recorded too). Each subscription takes serialized m
 ``offered_qos_profiles`` and the graph's type hash as ``topic_type_hash``. The executor's
 callback only queues ``(topic, bytes, receive time, source time)``; a writer thread empties the
 queue into the bag, so compression and file I/O never block the reception of messages.
+While the queue is empty the thread wakes when the chunk in progress is due
+(:meth:`BagWriter.flush_if_due`), so a message is on disk ``max_chunk_duration`` after it was
+written also when no other message follows (a SIGKILL loses no more than that).
 """
 
 from __future__ import annotations
@@ -47,10 +50,6 @@ class RecorderNode(Node):
         self._poll_timer = self.create_timer(poll_period, self.poll_graph)
         self.poll_graph()
 
-    @property
-    def recorded_topics(self) -> list[str]:
-        return sorted(self._topic_subscriptions)
-
     def poll_graph(self) -> None:
         """Subscribe to every wanted topic that has a publisher and is not yet subscribed."""
         for name, types in self.get_topic_names_and_types():
@@ -86,13 +85,19 @@ class RecorderNode(Node):
         return callback
 
     def _drain(self) -> None:
+        due: float | None = None  # s until the chunk in progress must be closed
         while True:
-            item = self._queue.get()
-            if item is None:
-                return
             try:
-                self._writer.write(item[0], item[1], item[2], item[3])
-                self.received += 1
+                try:
+                    item = self._queue.get(timeout=due)
+                except queue.Empty:
+                    pass  # nothing arrived before the chunk in progress is due
+                else:
+                    if item is None:
+                        return
+                    self._writer.write(item[0], item[1], item[2], item[3])
+                    self.received += 1
+                due = self._writer.flush_if_due()
             except BaseException as exc:  # noqa: BLE001 - reported by close()
                 self._error = exc
                 return
