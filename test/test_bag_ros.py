@@ -25,7 +25,9 @@ def publish_load(processes: Processes, *args: str) -> dict[str, int]:
     publisher = processes.python("ptos_servo.nodes.load_publisher", *args)
     out, err = publisher.communicate(timeout=60)
     assert publisher.returncode == 0, out + err
-    return json.loads(out.strip().splitlines()[-1])["published"]
+    result = json.loads(out.strip().splitlines()[-1])
+    assert result["acked"], "the recorder did not acknowledge every message"
+    return result["published"]
 
 
 def test_recorder_loses_nothing_at_500hz_with_bursts(tmp_path: Path, processes: Processes,
@@ -103,9 +105,10 @@ def test_replay_timing_rate_topics_offset_and_clock(tmp_path: Path, processes: P
     offset = 0.25
     with RecordProcess(tmp_path / "got", ["/a", "/b", "/c", "/clock"], env=ros_env) as rec:
         rec.wait_ready()
+        # bounded wait until the recorder's subscriptions are matched by the replayer's
         replay = processes.ptos("replay", str(tmp_path / "src"), "--rate", "2", "--clock",
                                 "--topics", "/a", "/b", "--start-offset", str(offset),
-                                "--delay", "1.5")
+                                "--wait-subscribers", "/a=1", "/b=1", "/clock=1")
         out, err = replay.communicate(timeout=60)
         assert replay.returncode == 0, out + err
     begin = log_times[0] + offset * 1e9
@@ -139,9 +142,10 @@ def test_replay_of_rosbag2_bags_recorded_again(tmp_path: Path, processes: Proces
     with RecordProcess(tmp_path / "again", env=ros_env) as recorder:
         recorder.wait_ready()
         for name, topics in replayed.items():
-            # the recorder subscribes to what it discovers: start once it has (bounded)
+            # the recorder subscribes to what it discovers: start once the replayer's
+            # publishers matched its subscriptions (bounded)
             graph_names = [t if t.startswith("/") else f"/{t}" for t in topics]
-            replay = processes.ptos("replay", str(bags / name), "--rate", "5", "--delay", "0.2",
+            replay = processes.ptos("replay", str(bags / name), "--rate", "5",
                                     "--topics", *topics, "--wait-subscribers",
                                     *[f"{t}=1" for t in graph_names])
             out, err = replay.communicate(timeout=60)

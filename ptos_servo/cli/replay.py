@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import threading
 import time
 from pathlib import Path
 
@@ -18,8 +17,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="skip the first S seconds of the bag")
     parser.add_argument("--clock", nargs="?", type=float, const=40.0, default=0.0, metavar="HZ",
                         help="publish /clock with the bag time at HZ (default 40, as ros2 bag)")
-    parser.add_argument("--delay", type=float, default=0.5, metavar="S",
-                        help="wait S seconds after creating publishers (discovery) [0.5]")
+    parser.add_argument("--delay", type=float, default=0.0, metavar="S",
+                        help="wait S seconds more before playing [0]")
+    parser.add_argument("--wait-matched", type=float, default=5.0, metavar="S",
+                        help="first wait until every publisher matched a subscription, at most "
+                             "S s, then play anyway with a warning (default 5; 0: do not wait)")
     parser.add_argument("--wait-subscribers", nargs="+", type=topic_count, default=[],
                         metavar="TOPIC=N",
                         help="then start only once each TOPIC has N subscribers (matched by a "
@@ -54,13 +56,18 @@ def run(args: argparse.Namespace) -> int:
 
     node = ReplayerNode(reader, args.topics, clock=args.clock > 0)
     try:
+        unmatched = node.wait_for_matched(args.wait_matched, stop) if args.wait_matched > 0 else []
+        if unmatched:
+            print(f"ptos replay: warning: no subscriber matched after {args.wait_matched} s: "
+                  f"{', '.join(unmatched)}", flush=True)
         if args.delay > 0:
             stop.wait(args.delay)
         node.wait_for_subscribers(dict(args.wait_subscribers), args.wait, stop)
         begin = time.monotonic()
         stats = node.play(rate=args.rate, start_offset=args.start_offset, loop=args.loop,
                           clock_hz=args.clock, to_end=args.to_end, stop=stop)
-        threading.Event().wait(0.2)  # let reliable writers hand the last samples over
+        if not node.wait_for_acked(timeout=5.0):  # reliable readers hold every message
+            print("ptos replay: warning: not every message acknowledged within 5 s", flush=True)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

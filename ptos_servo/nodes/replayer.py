@@ -3,8 +3,13 @@
 One publisher a topic, with the QoS the bag recorded (first offered profile; rclpy defaults if
 none), publishing the raw CDR bytes (``Publisher.publish(bytes)``). Timing follows
 :func:`ptos_servo.bag.playback.playback_schedule`; ``/clock`` (rosgraph_msgs/Clock, best effort
-depth 1 as rclpy's time source subscribes) when ``clock_hz > 0``. :meth:`ReplayerNode.wait_for_subscribers`
-holds playback back until the receivers are in the graph (a live loop replayed into, a recorder).
+depth 1 as rclpy's time source subscribes) when ``clock_hz > 0``.
+
+Before playing, :meth:`ReplayerNode.wait_for_matched` waits (bounded) until every publisher has
+matched a subscription: a message published before its reader is matched is lost (volatile
+durability), and discovery on a loaded machine takes seconds. :meth:`ReplayerNode.wait_for_subscribers`
+requires given counts (a live loop replayed into, a recorder); after playing,
+:meth:`ReplayerNode.wait_for_acked` waits until reliable subscribers hold every message.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -66,12 +72,12 @@ class ReplayerNode(Node):
             self._topic_publishers[name] = self.create_publisher(
                 cls, name, to_rclpy(offered, min_depth=REPLAY_DEPTH))
         self.topics = list(self._topic_publishers)
-        self._clock = None
+        self._clock_publisher = None
         if clock:
             from rosgraph_msgs.msg import Clock
 
-            self._clock_msg = Clock()
-            self._clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+            self._clock_publisher_msg = Clock()
+            self._clock_publisher = self.create_publisher(Clock, "/clock", CLOCK_QOS)
 
     def wait_for_subscribers(self, counts: dict[str, int], timeout: float,
                              stop: threading.Event, poll: float = 0.02) -> bool:
@@ -81,20 +87,57 @@ class ReplayerNode(Node):
 
         Returns False if ``stop`` was set; raises PtosError after ``timeout`` [s].
         """
+        short = self._wait_for_counts(counts, timeout, stop, poll)
+        if short is None:
+            return False
+        if short:
+            raise PtosError(f"subscribers missing after {timeout} s ({', '.join(short)})")
+        return True
+
+    def wait_for_matched(self, timeout: float, stop: threading.Event,
+                         poll: float = 0.02) -> list[str] | None:
+        """Wait until every publisher (``/clock`` too) has matched at least one subscription,
+        at most ``timeout`` [s]. Returns the topics still unmatched then (``[]``: all matched),
+        or None if ``stop`` was set."""
+        counts = {p.topic_name: 1 for p in self._publishers_by_name().values()}
+        return self._wait_for_counts(counts, timeout, stop, poll)
+
+    def wait_for_acked(self, timeout: float) -> bool:
+        """Wait until every matched reliable subscription acknowledged every published message
+        (best-effort publishers: at once), at most ``timeout`` [s] in all; False on timeout."""
+        give_up = time.monotonic() + timeout
+        for publisher in self._publishers_by_name().values():
+            left = max(0.0, give_up - time.monotonic())
+            if not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                return False
+        return True
+
+    def _wait_for_counts(self, counts: dict[str, int], timeout: float, stop: threading.Event,
+                         poll: float) -> list[str] | None:
+        """Poll until each topic has its count; the topics short of it after ``timeout``
+        (``[]``: none), or None if ``stop`` was set."""
         wanted = {self.resolve_topic_name(t): n for t, n in counts.items()}
+        publishers = self._publishers_by_name()
         give_up = time.monotonic() + timeout
         while True:
-            have = {t: self._subscriptions_of(t) for t in wanted}
+            have = {t: self._subscriptions_of(publishers.get(t), t) for t in wanted}
             short = [f"{t}: {have[t]} of {n}" for t, n in wanted.items() if have[t] < n]
-            if not short:
-                return True
-            if time.monotonic() > give_up:
-                raise PtosError(f"subscribers missing after {timeout} s ({', '.join(short)})")
+            if not short or time.monotonic() > give_up:
+                return short
             if stop.wait(poll):
-                return False
+                return None
 
-    def _subscriptions_of(self, topic: str) -> int:
-        publisher = self._topic_publishers.get(topic)
+    def _publishers_by_name(self) -> dict[str, Any]:
+        """Every publisher of the replay by its resolved name (a bag's relative ``AAA`` is
+        published as ``/AAA``, the name the graph and ``--wait-subscribers`` use)."""
+        publishers = list(self._topic_publishers.values())
+        if self._clock_publisher is not None:
+            publishers.append(self._clock_publisher)
+        return {p.topic_name: p for p in publishers}
+
+    def _subscriptions_of(self, publisher: Any, topic: str) -> int:
+        """Subscriptions matched by ``publisher`` (not merely in the graph: a reader the
+        writer has not matched yet misses what is published now); else the graph's count."""
         return publisher.get_subscription_count() if publisher else self.count_subscribers(topic)
 
     def play(self, *, rate: float = 1.0, start_offset: float = 0.0, loop: bool = False,
@@ -107,7 +150,7 @@ class ReplayerNode(Node):
         """
         stop = stop or threading.Event()
         stats = ReplayStats()
-        hz = clock_hz if self._clock is not None else 0.0
+        hz = clock_hz if self._clock_publisher is not None else 0.0
         while not stop.is_set():
             start, pass_published = time.monotonic(), stats.published
             for event in playback_schedule(self.reader, rate=rate, topics=self.topics,
@@ -131,6 +174,6 @@ class ReplayerNode(Node):
         return stats
 
     def _publish_clock(self, bag_time: int) -> None:
-        assert self._clock is not None
-        self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = divmod(bag_time, 10**9)
-        self._clock.publish(self._clock_msg)
+        assert self._clock_publisher is not None
+        self._clock_publisher_msg.clock.sec, self._clock_publisher_msg.clock.nanosec = divmod(bag_time, 10**9)
+        self._clock_publisher.publish(self._clock_publisher_msg)
