@@ -68,9 +68,12 @@ def main(argv: list[str] | None = None) -> int:
                 for k in range(args.topics):
                     publish(k)
     elapsed = time.monotonic() - start
-    time.sleep(0.5)  # reliable delivery of the last samples
+    from rclpy.duration import Duration
+
+    # reliable delivery of the last samples: until every subscriber acknowledged them (bounded)
+    acked = all(p.wait_for_all_acked(Duration(seconds=args.wait)) for p in publishers)
     print(json.dumps({"published": {f"/load_{k}": c for k, c in enumerate(counts)},
-                      "elapsed": elapsed}), flush=True)
+                      "elapsed": elapsed, "acked": acked}), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

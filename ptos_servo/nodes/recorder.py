@@ -13,7 +13,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 from rclpy.node import Node
 
@@ -76,12 +76,26 @@ class RecorderNode(Node):
                 raw=True)
             self.get_logger().info(f"recording {name} [{type_name}]")
 
-    def _callback_for(self, topic: str):  # noqa: ANN202 - rclpy inspects the arity
+    def _queuer(self, topic: str) -> Callable[[bytes, dict[str, int]], None]:
+        """``queue_message(data, info)`` of ``topic``: to the writer thread, with its times."""
         put = self._queue.put
 
-        def callback(data: bytes, info: dict[str, int]) -> None:
+        def queue_message(data: bytes, info: dict[str, int]) -> None:
             received = info.get("received_timestamp") or time.time_ns()
             put((topic, data, received, info.get("source_timestamp") or received))
+
+        return queue_message
+
+    def _callback_for(self, topic: str):  # noqa: ANN202 - rclpy inspects the arity
+        queue_message = self._queuer(topic)
+
+        def callback(data: bytes, info: dict[str, int]) -> None:
+            queue_message(data, info)
+            # and whatever else waits on this topic: one executor wake-up per burst, not per
+            # message (rclpy's wait costs far more than a take; a loaded machine fell behind)
+            subscription = self._topic_subscriptions.get(topic)
+            if subscription is not None:
+                _take_pending(subscription, queue_message)
 
         return callback
 
@@ -98,8 +112,10 @@ class RecorderNode(Node):
                 return
 
     def close(self) -> BagMetadata:
-        """Stop subscribing, write what is queued, close the bag; return its metadata."""
-        for subscription in self._topic_subscriptions.values():
+        """Take what DDS delivered but the executor has not handed over yet, stop subscribing,
+        write what is queued, close the bag; return its metadata."""
+        for topic, subscription in self._topic_subscriptions.items():
+            _take_pending(subscription, self._queuer(topic))  # delivered, not yet taken
             self.destroy_subscription(subscription)
         self._topic_subscriptions.clear()
         self.destroy_timer(self._poll_timer)
@@ -109,6 +125,14 @@ class RecorderNode(Node):
         if self._error is not None:
             raise self._error
         return metadata
+
+
+def _take_pending(subscription: Any, queue_message: Callable[[bytes, dict[str, int]], None]) -> None:
+    """Hand every message waiting in ``subscription`` (raw) to ``queue_message(data, info)``:
+    also what was delivered, and acknowledged to a reliable publisher, before a stop."""
+    with subscription.handle:
+        while (taken := subscription.handle.take_message(subscription.msg_type, True)):
+            queue_message(*taken)
 
 
 def open_recorder(out: str, topics: Iterable[str] | None = None, *, context: Any = None,
