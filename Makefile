@@ -29,16 +29,16 @@ VENV_FLAGS :=
 ROS_REQUIREMENTS := -r requirements-ros.txt
 endif
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo lint test test-stress bench clean
 
 setup: $(STAMP_BUILD)
 
 $(VPY):
 	$(PYTHON) -m venv $(VENV_FLAGS) $(VENV)
 
-$(STAMP_DEPS): requirements.txt requirements-ros.txt tools/fix_wheel_prefix.py | $(VPY)
+$(STAMP_DEPS): requirements.txt requirements-dev.txt requirements-ros.txt tools/fix_wheel_prefix.py | $(VPY)
 	@echo "== installing pinned Python packages into $(VENV)"
-	set -o pipefail; $(VPY) -m pip install $(PIP_QUIET) $(ROS_REQUIREMENTS) -r requirements.txt $(PIP_FILTER)
+	set -o pipefail; $(VPY) -m pip install $(PIP_QUIET) $(ROS_REQUIREMENTS) -r requirements.txt -r requirements-dev.txt $(PIP_FILTER)
 	$(VPY) -c "import numpy, scipy, mcap, yaml, pytest"
 	$(if $(ROS_REQUIREMENTS),$(VPY) tools/fix_wheel_prefix.py)
 	touch $@
@@ -59,8 +59,19 @@ $(STAMP_BUILD): $(STAMP_DEPS) $(MSG_FILES) $(PKG_FILES)
 demo: setup
 	$(VENV)/bin/ptos demo
 
-test: setup
+# static checks (ruff.toml, mypy.ini): pyflakes/pycodestyle-error/bugbear subset, types of the
+# two packages
+lint: setup
+	$(VENV)/bin/ruff check --quiet .
+	$(VENV)/bin/mypy
+
+test: lint
 	$(VPY) -m ptos_servo.workspace $(VPY) -m pytest $(PYTEST_ARGS)
+
+# the same with both cores busy: tools/stress.sh starts one CPU-bound process per core and
+# stops them when the tests end (also on failure or Ctrl-C)
+test-stress: setup
+	tools/stress.sh $(MAKE) --no-print-directory test
 
 bench: setup
 	@for script in bench/*.py; do echo "== $$script"; $(VPY) -m ptos_servo.workspace $(VPY) $$script || exit 1; done

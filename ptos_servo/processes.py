@@ -134,7 +134,7 @@ class ProcessGroup:
         child = self._start(name, argv, stdout=out,
                             stderr=subprocess.STDOUT if out is not None else None, log_path=log_path)
         if log_path is not None:
-            out.close()  # the child holds its own descriptor
+            out.close()  # type: ignore[union-attr]  # the log file; the child holds its own descriptor
         return child
 
     def _start(self, name: str, argv: Sequence[str], *, log_path: Path | None = None,

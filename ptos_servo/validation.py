@@ -162,9 +162,9 @@ def field_specs(cls: type, prefix: str = "") -> dict[str, FieldSpec]:
         if spec is not None:
             out[prefix + f.name] = spec
             continue
-        nested = f.type if is_dataclass(f.type) else None
-        if nested is None and f.default_factory is not MISSING:  # type: ignore[misc]
-            sample = f.default_factory()  # type: ignore[misc]
+        nested: Any = f.type if is_dataclass(f.type) else None
+        if nested is None and f.default_factory is not MISSING:
+            sample = f.default_factory()
             nested = type(sample) if is_dataclass(sample) else None
         if nested is None:
             raise TypeError(f"{cls.__name__}.{f.name} has no FieldSpec (use spec_field)")

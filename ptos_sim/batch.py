@@ -61,10 +61,11 @@ class PmsmBatch(PmsmPlant):
         if self.speed_held:
             self._motor = self._motor.with_speed_held()
         self._loop = stack([LoopCoefficients.of(c.current_loop, c.motor) for c in configs])
-        self._k_t = np.array([m.k_t for m in motors])
-        self._k_b = np.array([m.k_b for m in motors])
-        self._psi = np.array([m.psi for m in motors])
-        self._pole_pairs = np.array([m.pole_pairs for m in motors], dtype=float)
+        # the scalar plant's coefficients, one per motor (the batch plant vectorises it)
+        self._k_t = np.array([m.k_t for m in motors])  # type: ignore[assignment]
+        self._k_b = np.array([m.k_b for m in motors])  # type: ignore[assignment]
+        self._psi = np.array([m.psi for m in motors])  # type: ignore[assignment]
+        self._pole_pairs = np.array([m.pole_pairs for m in motors], dtype=float)  # type: ignore[assignment]
         self._resolution = np.array([c.encoder.resolution for c in configs])
         self._noise_std = np.array([c.encoder.noise_std for c in configs])
         self._seed = configs[0].encoder.seed
@@ -104,9 +105,9 @@ class PmsmBatch(PmsmPlant):
         ref = iq_ref if np.isscalar(iq_ref) else self._vector("iq_ref", iq_ref, self.size)
         if np.isscalar(ref) and not np.isfinite(ref):
             raise ParameterError(f"iq_ref = {iq_ref!r}: must be finite")
-        self._advance(float(ref) if np.isscalar(ref) else ref, duration)
+        self._advance(float(iq_ref) if np.isscalar(ref) else ref, duration)  # scalar: ref is iq_ref
 
-    def encoder_position(self) -> np.ndarray:
+    def encoder_position(self) -> np.ndarray:  # type: ignore[override]  # one per motor
         """The encoders' readings [rad]: floor to whole counts of θ_r plus optional noise."""
         theta = self._x.theta
         if np.any(self._noise_std > 0.0):

@@ -19,9 +19,12 @@ batch) alike: they use arithmetic and comparisons only.
 
 from __future__ import annotations
 
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
-Num = TypeVar("Num")
+if TYPE_CHECKING:
+    import numpy as np
+
+Num = TypeVar("Num", float, "np.ndarray")
 
 
 def clip_symmetric(x: Num, limit: Any) -> Num:

@@ -26,7 +26,7 @@ FIGSIZE = (10.0, 8.0)
 DPI = 120
 
 
-def _pyplot():  # type: ignore[no-untyped-def]
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -67,7 +67,7 @@ def _labels(runs: Sequence[RunData]) -> list[str]:
 
 
 def four_panel(runs: Sequence[RunData], title: str = "Point-to-point moves",
-               min_step: float = MIN_STEP):  # type: ignore[no-untyped-def]
+               min_step: float = MIN_STEP):
     """The (a)-(d) figure of ``runs`` (module docstring); returns the matplotlib Figure."""
     plt = _pyplot()
     fig, axes = plt.subplots(2, 2, figsize=FIGSIZE, dpi=DPI, sharex=True)
@@ -98,7 +98,7 @@ def four_panel(runs: Sequence[RunData], title: str = "Point-to-point moves",
 
 
 def dq_panel(runs: Sequence[RunData], title: str = "dq currents and voltages (Fig. 13)",
-             min_step: float = MIN_STEP):  # type: ignore[no-untyped-def]
+             min_step: float = MIN_STEP):
     """Fig. 13's dq panel of the runs with a recorded motor state; None if no run has one."""
     chosen = [(run, label) for run, label in zip(runs, _labels(runs))
               if run.motor is not None and run.motor.has_dq]
@@ -108,6 +108,7 @@ def dq_panel(runs: Sequence[RunData], title: str = "dq currents and voltages (Fi
     fig, (ax_i, ax_u) = plt.subplots(2, 1, figsize=FIGSIZE, dpi=DPI, sharex=True)
     for i, (run, label) in enumerate(chosen):
         colour, motor = f"C{i % 10}", run.motor
+        assert motor is not None  # chosen: the runs with a motor state
         t = motor.t - _origin(run, min_step)
         ax_i.plot(t, motor.iq, color=colour, label=f"{label}: i_q")
         ax_i.plot(t, motor.id, color=colour, linestyle="--", label=f"{label}: i_d")

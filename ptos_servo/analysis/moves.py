@@ -116,6 +116,7 @@ def measure(run: RunData, segment: Segment, u_max: float, b: float, v_max: float
     peak = peak_speed(v) if v.size else math.nan
     excess = 0.0 if (math.isinf(v_max) or not v.size) else speed_excess_percent(v, v_max)
     limit = band_entry_time(segment.target - segment.y0, b, u_max, v_max, band)
+    assert metrics.saturated_fraction is not None  # u was given
     return Move(
         start=start, end=end, y0=segment.y0, target=segment.target,
         settling_time=metrics.settling_time, overshoot=metrics.overshoot_percent,

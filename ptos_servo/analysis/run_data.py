@@ -74,8 +74,9 @@ class MotorData:
     def window(self, t0: float, t1: float) -> MotorData:
         """The samples with t0 <= t <= t1 [s]."""
         keep = (self.t >= t0) & (self.t <= t1)
-        return MotorData(**{f.name: (None if getattr(self, f.name) is None else getattr(self, f.name)[keep])
-                            for f in fields(self)})
+        kept: dict[str, Any] = {f.name: (None if getattr(self, f.name) is None else getattr(self, f.name)[keep])
+                                for f in fields(self)}
+        return MotorData(**kept)
 
     @property
     def has_dq(self) -> bool:
@@ -215,7 +216,7 @@ class BagTopics:
 
         t = seconds(base.stamp)
         nan = np.full(t.size, math.nan)
-        signals = {k: nan for k in CONTROLLER_FIELDS}
+        signals: dict[str, np.ndarray] = {k: nan for k in CONTROLLER_FIELDS}
         if controller is not None:
             got = data[controller].fields
             signals = {k: got[self.controller_fields.get(k, v)] for k, v in CONTROLLER_FIELDS.items()}

@@ -63,6 +63,7 @@ class MessageDecoder:
         if found is None:
             sources = [lambda: _schema_decoder(self._reader.schema(type_name)),
                        lambda: _rclpy_decoder(type_name)]
+            last: Exception | None = None
             for source in sources if self._prefer_schema else reversed(sources):
                 try:
                     found = source()

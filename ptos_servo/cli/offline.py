@@ -234,7 +234,7 @@ def run_table2(args: argparse.Namespace) -> int:
         for c in columns:
             v = row[c]
             cells.append(f"{'-' if v is None else f'{v:.4f}':>{max(10, len(c))}s}")
-        print(f"{row['target'] / math.pi:6.0f}pi " + " ".join(cells))
+        print(f"{row['target'] / math.pi:6.0f}pi " + " ".join(cells))  # type: ignore[operator]
     return 0
 
 
@@ -289,7 +289,8 @@ def run_compare(args: argparse.Namespace) -> int:
               "limit", "casc/ptos")
     print(" ".join(f"{h:>9s}" for h in header))
     for row in rows:
-        cells = [f"{row['target'] / math.pi:7.0f}pi", f"{row['load_torque']:9.4f}"]
+        cells = [f"{row['target'] / math.pi:7.0f}pi",  # type: ignore[operator]
+                 f"{row['load_torque']:9.4f}"]
         for name in ("ptos", "cascade"):
             ts = row[f"{name}_settling_time"]
             cells += [f"{'-' if ts is None else f'{ts:.4f}':>9s}", f"{row[f'{name}_overshoot_percent']:9.2f}",

@@ -104,5 +104,5 @@ def simulate(
             out.d_hat, applied, out.u_unsaturated, int(out.mode),
         )
         plant.advance(applied, T)
-    t, r, y, y_meas, v, v_hat, d, d_hat, u, u_unsat, mode = cols
-    return Trace(t, r, y, y_meas, v, v_hat, d, d_hat, u, u_unsat, mode.astype(np.int8))
+    t_, r_, y, y_meas_, v, v_hat, d, d_hat, u, u_unsat, mode = cols
+    return Trace(t_, r_, y, y_meas_, v, v_hat, d, d_hat, u, u_unsat, mode.astype(np.int8))

@@ -75,7 +75,7 @@ def main_table(summaries: dict[str, Any]) -> list[str]:
             free, vm = table2.get(f"table2_{multiple}pi"), table2.get(f"table2_{multiple}pi_vm100")
             cells = []
             for run in (free, vm):
-                cells += [format_cell(run and run["paper_settling_time"], 3), format_cell(_first(run, "settling_time")),
+                cells += [format_cell(run["paper_settling_time"] if run else None, 3), format_cell(_first(run, "settling_time")),
                           format_cell(_first(run, "limit")), format_cell(_first(run, "ratio"), 3)]
             lines.append(f"| {multiple}π | " + " | ".join(cells) + " |")
         lines.append("")

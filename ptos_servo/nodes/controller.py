@@ -144,6 +144,7 @@ class ControllerNode(Node):
             self.get_logger().info(f"safety parameters applied: {safety}")
 
     def _cycle(self) -> None:
+        assert self._sample is not None  # a cycle runs once a sample arrived
         y, stamp, bits = self._sample
         self._apply_pending()
         recovered = self._edges.active & FAULT_ENCODER_TIMEOUT

@@ -58,7 +58,7 @@ def build(cls: type[D], flat: Mapping[str, Any], prefix: str = "") -> D:
     fields absent from ``flat`` keep their defaults."""
     template = cls()
     kwargs: dict[str, Any] = {}
-    for f in fields(template):
+    for f in fields(template):  # type: ignore[arg-type]  # cls is a dataclass
         name = prefix + f.name
         sub = getattr(template, f.name)
         if is_dataclass(sub):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Iterable
+from typing import Any, Iterable
 
 from rclpy.duration import Duration
 from rclpy.qos import (
@@ -17,7 +17,7 @@ _DURATIONS = ("deadline", "lifespan", "liveliness_lease_duration")
 
 def from_rclpy(profile: QoSProfile) -> QosProfile:
     """The core profile of an rclpy one (as a publisher offers it in the graph)."""
-    kwargs: dict[str, object] = {key: getattr(profile, key).name.lower() for key in _ENUMS}
+    kwargs: dict[str, Any] = {key: getattr(profile, key).name.lower() for key in _ENUMS}
     for key in _DURATIONS:
         kwargs[key] = min(max(getattr(profile, key).nanoseconds, 0), INFINITE_NS)
     return QosProfile(depth=int(profile.depth),

@@ -72,7 +72,7 @@ def spin_node(make_node: Callable[[], StoppableNode], ros_args: Sequence[str] = 
             executor = EventsExecutor()
         else:
             executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        executor.add_node(node)  # type: ignore[arg-type]  # a StoppableNode is an rclpy Node
         try:
             while not stop and rclpy.ok():
                 executor.spin_once(timeout_sec=0.1)
