@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +70,16 @@ def test_recorder_killed_by_sigkill_then_reindexed(tmp_path: Path, processes: Pr
     recorder = RecordProcess(out, LOAD_TOPICS, env=ros_env)
     try:
         recorder.wait_ready()
-        publish_load(processes, "--rate", "500", "--duration", "4")
+        bag_file = out / "killed_0.mcap"
+        header_only = bag_file.stat().st_size  # the header is flushed when the file opens
+        # a history of the whole run (2000 a topic): what this test checks is the kill, not
+        # the throughput of a stalled recorder (the test above), so nothing is overwritten
+        publish_load(processes, "--rate", "500", "--duration", "4", "--depth", "2000")
+        # every message is delivered (acknowledged); kill once a chunk reached the disk: a
+        # loaded recorder's writer thread may still be compressing the first one (bounded)
+        deadline = time.monotonic() + 30
+        while bag_file.stat().st_size == header_only and time.monotonic() < deadline:
+            time.sleep(0.05)
         recorder.process.send_signal(signal.SIGKILL)
         assert recorder.process.wait(30) == -9
     finally:
