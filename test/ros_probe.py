@@ -16,6 +16,8 @@ REPO = Path(__file__).resolve().parent.parent
 PTOS_CONFIG = REPO / "config" / "ptos_paper.yaml"
 PMSM_CONFIG = REPO / "config" / "pmsm_60cb020c.yaml"
 CONFIG_ARGS = ["--config", str(PTOS_CONFIG), "--config", str(PMSM_CONFIG)]
+#: History of the probe's subscriptions: 10 s of a 500 Hz topic
+PROBE_DEPTH = 5000
 
 
 def ptos_node_argv(name: str, *params: str) -> list[str]:
@@ -45,11 +47,24 @@ class Probe:
                                    (CurrentCommand, "iq_command", self.commands),
                                    (JointState, "encoder", self.encoders),
                                    (MotorState, "motor_state", self.motor)):
-            self.node.create_subscription(
-                kind, topic, lambda msg, s=store: s.append((time.monotonic(), msg)), 1000)
+            self._subscribe(kind, topic, store)
         self.setpoint_pub = self.node.create_publisher(Float64, "setpoint", 10)
         self.encoder_pub = self.node.create_publisher(JointState, "encoder", 10)
         self._float = Float64
+
+    def _subscribe(self, kind, topic: str, store: list) -> None:
+        """Append (receive time, message) to ``store``; a callback also takes whatever else
+        waits on the topic: a lockstep loop runs faster than real time, and one executor
+        wake-up per message fell behind on a loaded machine until the history overflowed."""
+        subscription = None
+
+        def callback(msg) -> None:
+            store.append((time.monotonic(), msg))
+            with subscription.handle:
+                while (taken := subscription.handle.take_message(kind, False)):
+                    store.append((time.monotonic(), taken[0]))
+
+        subscription = self.node.create_subscription(kind, topic, callback, PROBE_DEPTH)
 
     def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
