@@ -76,7 +76,7 @@ class ReplayerNode(Node):
         if clock:
             from rosgraph_msgs.msg import Clock
 
-            self._clock_publisher_msg = Clock()
+            self._clock_msg = Clock()
             self._clock_publisher = self.create_publisher(Clock, "/clock", CLOCK_QOS)
 
     def wait_for_subscribers(self, counts: dict[str, int], timeout: float,
@@ -175,5 +175,5 @@ class ReplayerNode(Node):
 
     def _publish_clock(self, bag_time: int) -> None:
         assert self._clock_publisher is not None
-        self._clock_publisher_msg.clock.sec, self._clock_publisher_msg.clock.nanosec = divmod(bag_time, 10**9)
-        self._clock_publisher.publish(self._clock_publisher_msg)
+        self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = divmod(bag_time, 10**9)
+        self._clock_publisher.publish(self._clock_msg)
