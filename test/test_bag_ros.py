@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,9 @@ def publish_load(processes: Processes, *args: str) -> dict[str, int]:
     publisher = processes.python("ptos_servo.nodes.load_publisher", *args)
     out, err = publisher.communicate(timeout=60)
     assert publisher.returncode == 0, out + err
-    return json.loads(out.strip().splitlines()[-1])["published"]
+    result = json.loads(out.strip().splitlines()[-1])
+    assert result["acked"], "the recorder did not acknowledge every message"
+    return result["published"]
 
 
 def test_recorder_loses_nothing_at_500hz_with_bursts(tmp_path: Path, processes: Processes,
@@ -67,7 +70,16 @@ def test_recorder_killed_by_sigkill_then_reindexed(tmp_path: Path, processes: Pr
     recorder = RecordProcess(out, LOAD_TOPICS, env=ros_env)
     try:
         recorder.wait_ready()
-        publish_load(processes, "--rate", "500", "--duration", "4")
+        bag_file = out / "killed_0.mcap"
+        header_only = bag_file.stat().st_size  # the header is flushed when the file opens
+        # a history of the whole run (2000 a topic): what this test checks is the kill, not
+        # the throughput of a stalled recorder (the test above), so nothing is overwritten
+        publish_load(processes, "--rate", "500", "--duration", "4", "--depth", "2000")
+        # every message is delivered (acknowledged); kill once a chunk reached the disk: a
+        # loaded recorder's writer thread may still be compressing the first one (bounded)
+        deadline = time.monotonic() + 30
+        while bag_file.stat().st_size == header_only and time.monotonic() < deadline:
+            time.sleep(0.05)
         recorder.process.send_signal(signal.SIGKILL)
         assert recorder.process.wait(30) == -9
     finally:
@@ -103,9 +115,10 @@ def test_replay_timing_rate_topics_offset_and_clock(tmp_path: Path, processes: P
     offset = 0.25
     with RecordProcess(tmp_path / "got", ["/a", "/b", "/c", "/clock"], env=ros_env) as rec:
         rec.wait_ready()
+        # bounded wait until the recorder's subscriptions are matched by the replayer's
         replay = processes.ptos("replay", str(tmp_path / "src"), "--rate", "2", "--clock",
                                 "--topics", "/a", "/b", "--start-offset", str(offset),
-                                "--delay", "1.5")
+                                "--wait-subscribers", "/a=1", "/b=1", "/clock=1")
         out, err = replay.communicate(timeout=60)
         assert replay.returncode == 0, out + err
     begin = log_times[0] + offset * 1e9
@@ -139,9 +152,10 @@ def test_replay_of_rosbag2_bags_recorded_again(tmp_path: Path, processes: Proces
     with RecordProcess(tmp_path / "again", env=ros_env) as recorder:
         recorder.wait_ready()
         for name, topics in replayed.items():
-            # the recorder subscribes to what it discovers: start once it has (bounded)
+            # the recorder subscribes to what it discovers: start once the replayer's
+            # publishers matched its subscriptions (bounded)
             graph_names = [t if t.startswith("/") else f"/{t}" for t in topics]
-            replay = processes.ptos("replay", str(bags / name), "--rate", "5", "--delay", "0.2",
+            replay = processes.ptos("replay", str(bags / name), "--rate", "5",
                                     "--topics", *topics, "--wait-subscribers",
                                     *[f"{t}=1" for t in graph_names])
             out, err = replay.communicate(timeout=60)
