@@ -1,18 +1,23 @@
-"""Safety supervision of the position controller: encoder validity, timeouts, set-points.
+"""Safety supervision of the position controller: parameters, fault bits, sample checks.
 
-Pure logic (no rclpy) used by :mod:`ptos_servo.nodes.controller` and the simulator node:
+Pure logic (no rclpy) used by :mod:`ptos_servo.drive` (the controller's control loop) and the
+simulator node:
 
 * :class:`SupervisionParams` -- the node-level safety parameters (trigger mode, encoder
-  timeout, position limits, the largest plausible speed).
-* :class:`EncoderSupervisor` -- classifies every encoder sample (non-finite value, or a jump
-  no motor can make: |y_k - y_last_good| > max_speed * max(t_k - t_last_good, T)) and detects
-  an encoder timeout (no sample for longer than ``encoder_timeout``).
-* :func:`setpoint_rejection` -- why a set-point must be rejected (non-finite, outside the
-  position limits), or None.
+  timeout, position limits, the largest plausible speed, following-error window, stall
+  detection, quick stop, log rate), each declared once with
+  :func:`~ptos_servo.validation.spec_field`.
+* :class:`EncoderSupervisor` -- classifies every encoder sample (non-finite value, a stamp
+  not after the previous one, or a jump no motor can make:
+  |y_k - y_last_good| > max_speed * max(t_k - t_last_good, T)) and detects an encoder
+  timeout (no sample for longer than ``encoder_timeout``).
+* :func:`setpoint_rejection` -- why a set-point must be rejected (non-finite), or None;
+  :func:`clamp_to_limits` -- a target limited to [position_min, position_max].
 * :class:`FaultEdges` -- turns a fault-bit word into raised / cleared edges so a node logs
   each fault once and its recovery once.
 
-Fault bits are the ptos_msgs ControllerState constants. Times in s, positions in rad.
+Fault bits are the ptos_msgs ControllerState constants (a test checks they are equal).
+Times in s, positions in rad.
 """
 
 from __future__ import annotations
@@ -21,18 +26,28 @@ import math
 from dataclasses import dataclass
 
 from ptos_servo.errors import ParameterError
-from ptos_servo.validation import check_range
+from ptos_servo.validation import spec_field, validate_fields
 
 #: ControllerState.fault_bits constants.
 FAULT_NONE = 0
 FAULT_ENCODER_TIMEOUT = 1
 FAULT_ENCODER_NONFINITE = 2
 FAULT_ENCODER_JUMP = 4
+FAULT_ENCODER_STAMP = 8
+FAULT_MULTIPLE_SOURCES = 16
+FAULT_FOLLOWING_ERROR = 32
+FAULT_STALL = 64
+FAULT_NO_ENCODER = 128
 
 FAULT_NAMES = {
     FAULT_ENCODER_TIMEOUT: "encoder timeout",
     FAULT_ENCODER_NONFINITE: "non-finite encoder value",
     FAULT_ENCODER_JUMP: "impossible encoder jump",
+    FAULT_ENCODER_STAMP: "encoder stamp not after the previous sample's",
+    FAULT_MULTIPLE_SOURCES: "more than one publisher on the encoder topic",
+    FAULT_FOLLOWING_ERROR: "following error outside its window",
+    FAULT_STALL: "stall: current saturated while the encoder does not move",
+    FAULT_NO_ENCODER: "no encoder sample since start",
 }
 
 #: Trigger modes: ``sample`` steps once per encoder sample (as a drive's encoder interrupt),
@@ -42,37 +57,54 @@ TRIGGERS: tuple[str, ...] = ("sample", "timer")
 
 @dataclass(frozen=True)
 class SupervisionParams:
-    """Safety parameters of the controller node (SI units).
+    """Safety parameters of the controller node (SI units); see each field's description.
 
-    Attributes:
-        trigger: ``"sample"`` or ``"timer"`` (see :data:`TRIGGERS`).
-        encoder_timeout: longest gap between encoder samples before FAULT [s]; 10
-            samples by default (a Python node on a busy machine stalls for several ms).
-        position_min: lowest accepted set-point [rad].
-        position_max: highest accepted set-point [rad].
-        max_speed: largest speed the motor can reach [rad/s]; a sample implying more is a
-            jump fault (the 60CB020C is rated 3000 rpm = 314 rad/s).
-        hold_on_start: before the first set-point, hold the position of the first valid
-            encoder sample (a drive's "servo on": a loaded axis does not drift away while
-            it waits for a target); False: command 0 A (IDLE) until the first set-point.
+    encoder_timeout: 10 samples by default (a Python node on a busy machine stalls for
+    several ms). max_speed: the 60CB020C is rated 3000 rpm = 314 rad/s. The defaults of the
+    following-error window and the stall detection never trip on the paper's runs (Table 2,
+    Fig. 9-14, loads up to rated, the controller's b off by +-25 %; a test checks it).
     """
 
-    trigger: str = "sample"
-    encoder_timeout: float = 0.02
-    position_min: float = -1000.0
-    position_max: float = 1000.0
-    max_speed: float = 1000.0
-    hold_on_start: bool = True
+    trigger: str = spec_field(
+        "sample", "sample: one step per encoder sample | timer: own 1/T timer",
+        choices=TRIGGERS, read_only=True)
+    encoder_timeout: float = spec_field(
+        0.02, "no encoder sample for longer than this: FAULT (latched), 0 A", "s",
+        low=0.0, high=10.0, low_open=True)
+    position_min: float = spec_field(
+        -1000.0, "soft limit: targets below are clamped to it", "rad", low=-1e6, high=1e6)
+    position_max: float = spec_field(
+        1000.0, "soft limit: targets above are clamped to it", "rad", low=-1e6, high=1e6)
+    max_speed: float = spec_field(
+        1000.0, "largest speed the motor can reach; a larger encoder jump is a fault",
+        "rad/s", low=0.0, high=1e5, low_open=True)
+    hold_on_start: bool = spec_field(
+        True, "before the first set-point: true = hold the first sample's position, "
+        "false = command 0 A")
+    following_error_window: float = spec_field(
+        0.5, "largest |y - y_model| of the nominal model (b, driven by u + d_hat) before "
+        "FAULT; .inf disables", "rad", low=0.0, high=math.inf, low_open=True, allow_inf=True)
+    following_model_bandwidth: float = spec_field(
+        30.0, "correction bandwidth omega_f of the nominal model (slow drift is followed, "
+        "sudden departures are not)", "rad/s", low=0.0, high=1000.0, low_open=True)
+    stall_time: float = spec_field(
+        0.2, "|u| at u_max while the encoder moves less than stall_motion for this long: "
+        "FAULT", "s", low=0.0, high=60.0, low_open=True)
+    stall_motion: float = spec_field(
+        0.01, "motion that proves the axis is not stalled", "rad",
+        low=0.0, high=100.0, low_open=True)
+    quick_stop_time: float = spec_field(
+        1.0, "longest quick stop (brake to rest under control), then 0 A", "s",
+        low=0.0, high=60.0, low_open=True)
+    standstill_speed: float = spec_field(
+        0.5, "|v_hat| below this (with |e| <= y_l) ends a quick stop", "rad/s",
+        low=0.0, high=1e3, low_open=True)
+    log_interval: float = spec_field(
+        1.0, "repeated log lines (set-points, clamps, refusals) at most once per interval",
+        "s", low=0.0, high=3600.0)
 
     def __post_init__(self) -> None:
-        if self.trigger not in TRIGGERS:
-            raise ParameterError(f"trigger = {self.trigger!r} is outside the allowed values {TRIGGERS}")
-        check_range("encoder_timeout", self.encoder_timeout, 0.0, 10.0, low_open=True)
-        check_range("max_speed", self.max_speed, 0.0, 1e5, low_open=True)
-        if not isinstance(self.hold_on_start, bool):
-            raise ParameterError(f"hold_on_start = {self.hold_on_start!r} must be true or false")
-        for name in ("position_min", "position_max"):
-            check_range(name, getattr(self, name), -1e6, 1e6, low_open=True)
+        validate_fields(self)
         if not self.position_min < self.position_max:
             raise ParameterError(
                 f"position_min = {self.position_min!r} must be below position_max = {self.position_max!r}"
@@ -80,13 +112,16 @@ class SupervisionParams:
 
 
 def setpoint_rejection(r: float, params: SupervisionParams) -> str | None:
-    """The reason to reject set-point ``r`` [rad], or None when it is acceptable."""
+    """The reason to reject set-point ``r`` [rad] (non-finite), or None when it is usable;
+    a finite one outside the soft limits is clamped (:func:`clamp_to_limits`)."""
     if not math.isfinite(r):
         return f"set-point {r!r} is not finite"
-    if not params.position_min <= r <= params.position_max:
-        return (f"set-point {r!r} rad is outside the position limits "
-                f"[{params.position_min}, {params.position_max}] rad")
     return None
+
+
+def clamp_to_limits(r: float, params: SupervisionParams) -> float:
+    """``r`` [rad] limited to [position_min, position_max]."""
+    return min(max(r, params.position_min), params.position_max)
 
 
 class EncoderSupervisor:
@@ -102,18 +137,23 @@ class EncoderSupervisor:
         self.period = float(period)
         self._good_y: float | None = None
         self._good_t = 0.0
+        self._stamp: float | None = None
         self._received: float | None = None
 
     def sample(self, y: float, stamp: float, now: float) -> int:
         """Classify the sample y [rad] taken at ``stamp`` and received at ``now`` [s].
 
-        Returns FAULT_ENCODER_NONFINITE, FAULT_ENCODER_JUMP or FAULT_NONE. A bad sample does
-        not become the reference for the next jump check, so a single glitch faults only its
-        own sample while a real (if surprising) move is accepted once enough time passed.
+        Returns FAULT_ENCODER_NONFINITE, FAULT_ENCODER_STAMP (not after the previous
+        sample's stamp: backwards or repeated), FAULT_ENCODER_JUMP or FAULT_NONE. A bad
+        sample does not become the reference for the next jump check, so a single glitch
+        is classified as a fault only for its own sample (the control loop latches it).
         """
         self._received = now
         if not math.isfinite(y):
             return FAULT_ENCODER_NONFINITE
+        previous, self._stamp = self._stamp, stamp
+        if previous is not None and not stamp > previous:
+            return FAULT_ENCODER_STAMP
         if self._good_y is not None:
             dt = max(stamp - self._good_t, self.period)
             if abs(y - self._good_y) > self.params.max_speed * dt:
@@ -126,8 +166,15 @@ class EncoderSupervisor:
         return self._received is not None and now - self._received > self.params.encoder_timeout
 
     def forget(self) -> None:
-        """Drop the jump reference (e.g. after a timeout the axis may have moved freely)."""
+        """Drop the jump and stamp references (e.g. after a timeout the axis may have moved
+        freely, or the source restarted its clock)."""
         self._good_y = None
+        self._stamp = None
+
+    @property
+    def received(self) -> float | None:
+        """Arrival time of the last sample [s], None before the first."""
+        return self._received
 
 
 class FaultEdges:

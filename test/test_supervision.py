@@ -9,9 +9,9 @@ import pytest
 from ptos_servo.errors import ParameterError
 from ptos_servo.setpoints import sequence, square
 from ptos_servo.supervision import (FAULT_ENCODER_JUMP, FAULT_ENCODER_NONFINITE,
-                                    FAULT_ENCODER_TIMEOUT, FAULT_NONE, EncoderSupervisor,
-                                    FaultEdges, SupervisionParams, describe_faults,
-                                    setpoint_rejection)
+                                    FAULT_ENCODER_STAMP, FAULT_ENCODER_TIMEOUT, FAULT_NONE,
+                                    EncoderSupervisor, FaultEdges, SupervisionParams,
+                                    clamp_to_limits, describe_faults, setpoint_rejection)
 
 T = 0.002
 
@@ -34,15 +34,19 @@ def test_invalid_parameters_name_the_parameter(change: dict, name: str) -> None:
         SupervisionParams(**change)
 
 
-@pytest.mark.parametrize("r", [math.nan, math.inf, -math.inf, 10.5, -10.5])
+@pytest.mark.parametrize("r", [math.nan, math.inf, -math.inf])
 def test_bad_setpoints_rejected(r: float) -> None:
     p = SupervisionParams(position_min=-10.0, position_max=10.0)
     assert setpoint_rejection(r, p) is not None
 
 
-@pytest.mark.parametrize("r", [0.0, 10.0, -10.0, math.pi])
-def test_good_setpoints_accepted(r: float) -> None:
-    assert setpoint_rejection(r, SupervisionParams(position_min=-10.0, position_max=10.0)) is None
+@pytest.mark.parametrize("r, limited", [(0.0, 0.0), (10.0, 10.0), (-10.0, -10.0), (math.pi, math.pi),
+                                        (10.5, 10.0), (-1e9, -10.0)])
+def test_finite_setpoints_accepted_and_clamped_to_the_soft_limits(r: float, limited: float) -> None:
+    """Issue 11.6: outside [position_min, position_max] a target is clamped, not rejected."""
+    p = SupervisionParams(position_min=-10.0, position_max=10.0)
+    assert setpoint_rejection(r, p) is None
+    assert clamp_to_limits(r, p) == limited
 
 
 def test_nonfinite_sample_is_a_fault_and_not_a_reference() -> None:
@@ -57,7 +61,39 @@ def test_jump_limit_is_max_speed_times_elapsed_time() -> None:
     s = EncoderSupervisor(SupervisionParams(max_speed=100.0), T)
     s.sample(1.0, 0.0, 0.0)
     assert s.sample(1.0 + 100.0 * T * 1.01, T, T) == FAULT_ENCODER_JUMP
+    s = EncoderSupervisor(SupervisionParams(max_speed=100.0), T)
+    s.sample(1.0, 0.0, 0.0)
     assert s.sample(1.0 + 100.0 * T * 0.99, T, T) == FAULT_NONE
+
+
+@pytest.mark.parametrize("stamp", [0.0, 1.0, 0.5])
+def test_stamps_not_after_the_previous_one_are_faults(stamp: float) -> None:
+    s = EncoderSupervisor(SupervisionParams(), T)
+    assert s.sample(0.0, 1.0, 1.0) == FAULT_NONE
+    assert s.sample(0.0, stamp, 1.002) == FAULT_ENCODER_STAMP
+    assert s.sample(0.0, 1.004, 1.004) == FAULT_NONE
+
+
+def test_fault_bits_equal_the_message_constants() -> None:
+    """The Python constants are the ControllerState .msg constants (modes and fault bits)."""
+    from pathlib import Path
+
+    import ptos_servo.drive.state as state
+    import ptos_servo.supervision as supervision
+
+    msg = Path(__file__).resolve().parent.parent / "msg_defs" / "msg" / "ControllerState.msg"
+    constants = {}
+    for line in msg.read_text().splitlines():
+        words = line.split("#")[0].split()
+        if len(words) == 2 and "=" in words[1]:
+            name, value = words[1].split("=")
+            constants[name] = int(value)
+    ours = {name: getattr(module, name) for module in (state, supervision) for name in dir(module)
+            if name.startswith(("MODE_", "FAULT_")) and isinstance(getattr(module, name), int)}
+    assert ours == constants
+    bits = [v for k, v in constants.items() if k.startswith("FAULT_") and v]
+    assert all(b & (b - 1) == 0 for b in bits) and len(set(bits)) == len(bits)
+    assert set(supervision.FAULT_NAMES) == set(bits)
 
 
 def test_a_glitch_faults_one_sample_then_tracking_resumes() -> None:

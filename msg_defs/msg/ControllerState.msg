@@ -6,13 +6,20 @@ uint8 MODE_IDLE=0               # no set-point yet and hold_on_start false: comm
 uint8 MODE_PTOS=1               # PTOS law (11), outside the linear zone
 uint8 MODE_SPEED_REGULATION=2   # speed-regulation law (21), |v_hat| held at v_max
 uint8 MODE_HOLD=3               # PTOS law inside its linear zone (|e| <= y_l): settling / holding
-uint8 MODE_FAULT=4              # a fault is active: command 0 A
+uint8 MODE_FAULT=4              # a fault is latched: command 0 A until ~/reset_fault
+uint8 MODE_QUICK_STOP=5         # braking to rest under control (SIGINT/SIGTERM, cancel), then 0 A
+uint8 MODE_DISABLED=6           # after a quick stop: command 0 A until ~/reset_fault re-enables
 
-# fault_bits: bitwise OR of these
+# fault_bits: bitwise OR of these; latched until ~/reset_fault (std_srvs/Trigger)
 uint32 FAULT_NONE=0
 uint32 FAULT_ENCODER_TIMEOUT=1      # no encoder sample within the configured timeout
 uint32 FAULT_ENCODER_NONFINITE=2    # an encoder sample was NaN or Inf
 uint32 FAULT_ENCODER_JUMP=4         # an encoder sample moved further than the motor can in one sample
+uint32 FAULT_ENCODER_STAMP=8        # an encoder stamp not after the previous one (backwards or repeated)
+uint32 FAULT_MULTIPLE_SOURCES=16    # more than one publisher on the encoder topic
+uint32 FAULT_FOLLOWING_ERROR=32     # |y - y_model| of the nominal model beyond following_error_window
+uint32 FAULT_STALL=64               # |u| at u_max while the encoder did not move for stall_time
+uint32 FAULT_NO_ENCODER=128         # no encoder sample since start (clears at the first valid one)
 
 std_msgs/Header header          # stamp = the encoder sample this cycle used
 

@@ -1,0 +1,62 @@
+"""Log lines at most once per interval and key, on the loop's own time (pure).
+
+A flood of set-points (10,000 a second) must not flood the log: writing a line costs far
+more than a control sample. Suppressed repeats are counted and the count is reported with
+the next line of the same key.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+
+class Logger(Protocol):
+    """What the loop logs to (an rclpy logger has these)."""
+
+    def info(self, message: str) -> object: ...
+
+    def warning(self, message: str) -> object: ...
+
+    def error(self, message: str) -> object: ...
+
+
+class NullLogger:
+    """Discards every line."""
+
+    def info(self, message: str) -> None:
+        pass
+
+    def warning(self, message: str) -> None:
+        pass
+
+    def error(self, message: str) -> None:
+        pass
+
+
+class RateLimitedLog:
+    """``say(key, level, text, now)`` logs at most once per ``interval`` [s] for each key.
+
+    Args:
+        logger: where lines go.
+        interval: shortest time between two lines of one key [s]; 0 logs every line.
+    """
+
+    def __init__(self, logger: Logger, interval: float) -> None:
+        self.logger = logger
+        self.interval = float(interval)
+        self._last: dict[str, float] = {}
+        self._suppressed: dict[str, int] = {}
+
+    def say(self, key: str, level: str, text: str, now: float) -> bool:
+        """Log ``text`` at ``level`` (info/warning/error) unless ``key`` was logged less than
+        ``interval`` ago; returns True when it was logged."""
+        last = self._last.get(key)
+        if last is not None and now - last < self.interval:
+            self._suppressed[key] = self._suppressed.get(key, 0) + 1
+            return False
+        self._last[key] = now
+        skipped = self._suppressed.pop(key, 0)
+        if skipped:
+            text = f"{text} ({skipped} similar lines suppressed)"
+        getattr(self.logger, level)(text)
+        return True
