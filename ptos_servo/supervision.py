@@ -82,7 +82,7 @@ class SupervisionParams:
         True, "before the first set-point: true = hold the first sample's position, "
         "false = command 0 A")
     following_error_window: float = spec_field(
-        0.5, "largest |y - y_model| of the nominal model (b, driven by u + d_hat) before "
+        1.0, "largest |y - y_model| of the nominal model (b, driven by u + d_hat) before "
         "FAULT; .inf disables", "rad", low=0.0, high=math.inf, low_open=True, allow_inf=True)
     following_model_bandwidth: float = spec_field(
         30.0, "correction bandwidth omega_f of the nominal model (slow drift is followed, "

@@ -48,8 +48,34 @@ class Probe:
             self.node.create_subscription(
                 kind, topic, lambda msg, s=store: s.append((time.monotonic(), msg)), 1000)
         self.setpoint_pub = self.node.create_publisher(Float64, "setpoint", 10)
-        self.encoder_pub = self.node.create_publisher(JointState, "encoder", 10)
+        self._encoder_pub = None  # created on demand: a second encoder source is a fault
         self._float = Float64
+
+    @property
+    def encoder_pub(self):
+        """A publisher on ``encoder`` (the probe as the encoder; created at first use)."""
+        if self._encoder_pub is None:
+            from sensor_msgs.msg import JointState
+
+            self._encoder_pub = self.node.create_publisher(JointState, "encoder", 10)
+        return self._encoder_pub
+
+    def drop_encoder_pub(self) -> None:
+        """Stop being an encoder source."""
+        if self._encoder_pub is not None:
+            self.node.destroy_publisher(self._encoder_pub)
+            self._encoder_pub = None
+
+    def reset_fault(self, node_name: str = "controller"):
+        """Call /<node>/reset_fault (std_srvs/Trigger); return the response."""
+        from std_srvs.srv import Trigger
+
+        client = self.node.create_client(Trigger, f"/{node_name}/reset_fault")
+        self.spin_until(client.service_is_ready, 20.0, f"/{node_name}/reset_fault")
+        future = client.call_async(Trigger.Request())
+        self.spin_until(future.done, 10.0, "the reset_fault response")
+        self.node.destroy_client(client)
+        return future.result()
 
     def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout

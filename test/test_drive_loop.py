@@ -215,12 +215,12 @@ def test_a_jump_latches_and_a_persisting_offset_stays_faulted() -> None:
 
 
 def test_a_small_constant_offset_is_a_following_error() -> None:
-    """1 rad appearing at once: less than max_speed T = 2 rad (not a jump), far outside
-    the 0.5 rad following-error window."""
+    """1.5 rad appearing at once: less than max_speed T = 2 rad (not a jump), outside the
+    1 rad following-error window."""
     rig = Rig()
     rig.loop.setpoint(2 * math.pi, 0.0)
     rig.run(0.05)
-    out = rig.step(encoder=lambda y: y + 1.0)
+    out = rig.step(encoder=lambda y: y + 1.5)
     assert out.fault_bits == FAULT_FOLLOWING_ERROR and out.u_applied == 0.0
 
 
@@ -257,14 +257,26 @@ def test_stall_monitor_resets_on_motion_and_below_saturation() -> None:
 
 
 def test_following_model_tracks_the_double_integrator_exactly() -> None:
-    m = FollowingErrorMonitor(1120.0, T, 30.0)
+    """Exact for the nominal plant, also over irregular intervals (a realtime timer)."""
+    m = FollowingErrorMonitor(1120.0, 30.0)
     plant = DoubleIntegrator(b=1120.0)
     m.reset(0.0)
+    rng = np.random.default_rng(7)
+    dt = T
     for k in range(200):
         u = 1.5 if k < 100 else -1.5
-        assert abs(m.error(plant.position)) < 1e-9
-        m.advance(plant.position, u, 0.0)
-        plant.advance(u, T)
+        assert abs(m.error(plant.position, dt)) < 1e-9
+        m.advance(u, 0.0)
+        dt = T * rng.uniform(0.5, 3.0)
+        plant.advance(u, dt)
+
+
+def test_following_error_sees_an_offset_and_forgets_slow_drift() -> None:
+    m = FollowingErrorMonitor(1120.0, 30.0)
+    m.reset(0.0)
+    assert m.error(0.8, T) == pytest.approx(0.8)
+    errors = [m.error(0.8, T) for _ in range(500)]  # 1 s later the offset is followed
+    assert abs(errors[-1]) < 1e-3
 
 
 def _paper_runs():
@@ -298,8 +310,8 @@ def test_default_supervision_never_trips_on_the_papers_runs(name, make_plant, pa
     for k in range(round(2 * seconds / T)):
         if k == round(seconds / T):
             rig.loop.setpoint(0.0, rig.t)
-        errors.append(abs(rig.loop._following.error(rig.plant.encoder_position())))
         rig.step()
+        errors.append(abs(rig.loop.following_error))
     assert {o.fault_bits for o in rig.outputs} == {0}, name
     assert max(errors) < 0.4 * SupervisionParams().following_error_window, (name, max(errors))
     assert abs(rig.plant.position) < 0.02 * target

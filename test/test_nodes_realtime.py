@@ -15,6 +15,9 @@ pytestmark = pytest.mark.ros
 PLANT = "pmsm"
 FAULT = 4
 TIMEOUT = 0.02  # the controller's default encoder_timeout [s]
+#: a realtime loop of Python processes on this loaded 2-core machine stalls past 20 ms now and
+#: then, and an encoder timeout latches (issue 11): tests not about the timeout allow 0.1 s
+SLACK = "encoder_timeout:=0.1"
 
 
 @pytest.fixture
@@ -40,9 +43,11 @@ def offline_settling(target: float) -> float:
 def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, probe) -> None:
     from ptos_servo.core.metrics import move_metrics
 
-    controller = processes.start("controller", ptos_node_argv("controller"))
+    controller = processes.start("controller", ptos_node_argv("controller", SLACK))
     processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
-    probe.spin_until(lambda: len(probe.states) > 100, 30.0, "the loop to run")
+    # held on the simulator's samples (before them the controller reports NO_ENCODER)
+    probe.spin_until(lambda: sum(m.mode == 3 for _, m in probe.states[-150:]) > 100, 30.0,
+                     "the loop to run")
     target = 2 * math.pi
     probe.publish_setpoint(target)
     probe.spin_until(lambda: probe.states[-1][1].setpoint == target, 5.0, "the set-point")
@@ -63,13 +68,14 @@ def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, prob
     assert probe.commands[-1][1].iq == 0.0
 
 
-def test_encoder_faults_bad_inputs_timeout_and_restart(processes, probe) -> None:
-    from sensor_msgs.msg import JointState
-
+def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) -> None:
+    """Issue 11.1: every fault latches (0 A, bits kept) until ~/reset_fault, which is
+    refused while the cause persists; after a reset the axis holds where it is. After an
+    encoder loss the returning samples do not resume the old move."""
     from ptos_servo.supervision import (FAULT_ENCODER_JUMP, FAULT_ENCODER_NONFINITE,
                                         FAULT_ENCODER_TIMEOUT)
 
-    # a slow test-side encoder first: a long timeout, set to the default 10 ms later
+    # a slow test-side encoder first: a long timeout, set to the default 20 ms later
     processes.start("controller", ptos_node_argv("controller", "position_max:=50.0",
                                                  "encoder_timeout:=2.0"))
     # the probe is the encoder first: good, NaN and jumping samples
@@ -88,12 +94,18 @@ def test_encoder_faults_bad_inputs_timeout_and_restart(processes, probe) -> None
                          "the controller's answer")
         return answer(probe.states), answer(probe.commands)
 
+    from sensor_msgs.msg import JointState
+
     probe.spin_until(lambda: probe.encoder_pub.get_subscription_count() > 0, 30.0, "controller")
     probe.spin_until(lambda: probe.node.count_publishers("iq_command") > 0, 30.0, "iq_command")
     probe.spin_for(0.2)  # let the controller's writers match the probe's readers too
+    probe.publish_setpoint(60.0)  # outside the soft limit: clamped to it
+    probe.spin_for(0.05)
+    state, _ = sample(0.0)
+    assert state.setpoint == 50.0
     probe.publish_setpoint(1.0)
-    probe.spin_for(0.1)
-    for bad in (math.nan, math.inf, 60.0, -1e9):  # rejected: non-finite, outside limits
+    probe.spin_for(0.05)
+    for bad in (math.nan, math.inf):  # rejected: non-finite
         probe.setpoint_pub.publish(probe._float(data=bad))
     probe.spin_for(0.05)
     state, command = sample(0.0)
@@ -102,23 +114,38 @@ def test_encoder_faults_bad_inputs_timeout_and_restart(processes, probe) -> None
     state, command = sample(math.nan)
     assert (state.mode, state.fault_bits, state.u_applied) == (FAULT, FAULT_ENCODER_NONFINITE, 0.0)
     assert command.iq == 0.0
-    state, command = sample(0.0)
-    assert state.mode != FAULT and command.iq > 0.0
+    response = probe.reset_fault()  # the last sample is still NaN
+    assert not response.success and "non-finite" in response.message
+    state, command = sample(0.0)  # good again: still latched
+    assert (state.mode, state.fault_bits, command.iq) == (FAULT, FAULT_ENCODER_NONFINITE, 0.0)
+    assert probe.reset_fault().success
+    state, command = sample(0.002)
+    assert (state.mode, state.fault_bits, state.setpoint) == (3, 0, 0.002)  # holds where it is
+    probe.publish_setpoint(1.0)
+    probe.spin_for(0.05)
+    state, command = sample(0.002)
+    assert state.setpoint == 1.0 and command.iq > 0.0
     state, command = sample(100.0)  # 100 rad in a few ms: no motor can
     assert (state.mode, state.fault_bits, command.iq) == (FAULT, FAULT_ENCODER_JUMP, 0.0)
 
-    # the simulator takes over; invalid parameter updates are rejected, valid ones applied
+    # the simulator takes over (the probe stops being an encoder); still latched until reset
+    probe.drop_encoder_pub()
     sim = processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
-    probe.spin_until(lambda: len(probe.encoders) > 50 and probe.states[-1][1].mode != FAULT,
-                     30.0, "control from the simulator's samples")
+    probe.spin_until(lambda: len(probe.encoders) > 50, 30.0, "the simulator's samples")
+    assert probe.states[-1][1].mode == FAULT and probe.states[-1][1].fault_bits == FAULT_ENCODER_JUMP
+    assert probe.reset_fault().success
+    n = len(probe.states)
+    probe.spin_until(lambda: len(probe.states) > n + 20 and probe.states[-1][1].mode == 3, 10.0,
+                     "holding on the simulator's samples")
     for values, word in (({"alpha": 1.5}, "alpha"), ({"omega_o": 1000.0}, "omega_o"),
                          ({"T": 0.001}, "read-only"), ({"position_min": 60.0}, "position_min")):
         [result] = probe.set_parameters("controller", **values)
         assert not result.successful and word in result.reason, (values, result.reason)
     assert probe.set_parameters("controller", zeta=0.7)[0].successful
     assert probe.set_parameters("controller", encoder_timeout=TIMEOUT)[0].successful
+    probe.publish_setpoint(1.0)
     n = len(probe.states)
-    probe.spin_for(0.1)
+    probe.spin_for(0.3)
     assert len(probe.states) > n + 20 and probe.states[-1][1].mode != FAULT, "loop keeps running"
     assert probe.states[-1][1].setpoint == 1.0
 
@@ -134,17 +161,26 @@ def test_encoder_faults_bad_inputs_timeout_and_restart(processes, probe) -> None
     assert received - last_sample <= TIMEOUT + 0.020, received - last_sample
     assert [m.iq for t, m in probe.commands if t >= received] == pytest.approx(
         [0.0] * len([1 for t, _ in probe.commands if t >= received]))
+    assert not probe.reset_fault().success  # no encoder: the cause persists
 
-    # restart: control resumes
+    # restart: the samples return, the axis stays faulted (no resuming the old move)
     processes.start("simulator2", ptos_node_argv("simulator", f"plant:={PLANT}"))
-    restarted = len(probe.states)
-    probe.spin_until(lambda: any(m.mode in (1, 3) for _, m in probe.states[restarted:]), 30.0,
-                     "control to resume")
+    restarted = len(probe.encoders)
+    probe.spin_until(lambda: len(probe.encoders) > restarted + 100, 30.0, "the new simulator's samples")
+    back = probe.encoders[restarted][0]
+    late = [m for t, m in probe.states if t > back + 0.05]
+    assert late and all(m.mode == FAULT and m.fault_bits & FAULT_ENCODER_TIMEOUT and m.u_applied == 0.0
+                        for m in late)
+    assert probe.reset_fault().success
+    n = len(probe.states)
+    probe.spin_until(lambda: sum(m.mode == 3 for _, m in probe.states[n:]) > 20, 10.0,
+                     "holding where it is after the reset")
+    assert abs(probe.states[-1][1].setpoint) < 0.01  # the new simulator's 0 rad, not 1 rad
 
 
 def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
     """The double integrator reports the applied i_q* itself, so 0 A is checked exactly."""
-    controller = processes.start("controller", ptos_node_argv("controller"))
+    controller = processes.start("controller", ptos_node_argv("controller", SLACK))
     processes.start("simulator", ptos_node_argv(
         "simulator", "plant:=double_integrator", "load_torque:=0.1", "motor_state_rate:=500.0"))
     probe.spin_until(lambda: len(probe.states) > 100, 30.0, "the loop to run")

@@ -42,6 +42,8 @@ from ptos_servo.supervision import (FAULT_ENCODER_NONFINITE, FAULT_ENCODER_STAMP
                                     setpoint_rejection)
 
 _NAN = math.nan
+_new = tuple.__new__
+_ENABLED = DriveState.ENABLED
 #: consecutive samples at rest that end a quick stop
 REST_SAMPLES = 5
 #: valid samples fed to the observer during a fault after which its estimates are trusted
@@ -90,9 +92,10 @@ class ControlLoop:
                  logger: Logger | None = None) -> None:
         self._controller = PtosController(params)
         self._checker = EncoderSupervisor(supervision, params.T)
-        self._following = FollowingErrorMonitor(params.b, params.T, supervision.following_model_bandwidth)
+        self._following = FollowingErrorMonitor(params.b, supervision.following_model_bandwidth)
         self._stall = StallMonitor(params.u_max, supervision.stall_time, supervision.stall_motion)
         self._params, self._sup = params, supervision
+        self._window = supervision.following_error_window
         self._log = RateLimitedLog(logger or NullLogger(), supervision.log_interval)
         self._edges = FaultEdges()
         self._state = DriveState.NOT_READY
@@ -108,6 +111,7 @@ class ControlLoop:
         self._stop_deadline = math.inf
         self._at_rest = 0
         self._fed = 0
+        self._dt = params.T
 
     # --- state -------------------------------------------------------------------------
     @property
@@ -124,6 +128,11 @@ class ControlLoop:
     def target(self) -> float | None:
         """The target r [rad] in use, None before the first."""
         return self._target
+
+    @property
+    def following_error(self) -> float:
+        """y - y_model of the last sample [rad] (see :mod:`ptos_servo.drive.monitors`)."""
+        return self._following.last_error
 
     @property
     def has_sample(self) -> bool:
@@ -149,7 +158,8 @@ class ControlLoop:
             if self._target is not None:
                 self._target = self._clamped(self._target, now)
         p, s = self._params, self._sup
-        self._following.configure(p.b, p.T, s.following_model_bandwidth)
+        self._window = s.following_error_window
+        self._following.configure(p.b, s.following_model_bandwidth)
         self._stall.configure(p.u_max, s.stall_time, s.stall_motion)
 
     def set_sources(self, count: int) -> None:
@@ -190,6 +200,10 @@ class ControlLoop:
         bits = self._checker.sample(y, stamp, now)
         if self._sources > 1:
             bits |= FAULT_MULTIPLE_SOURCES
+        previous = self._sample
+        # the interval the model is propagated over (T for a first or out-of-order sample)
+        dt = stamp - previous[1] if previous is not None and not bits else self._params.T
+        self._dt = dt if 0.0 < dt <= self._sup.encoder_timeout else self._params.T
         self._sample = (y, stamp, bits)
         self._last_bits = bits
 
@@ -203,6 +217,21 @@ class ControlLoop:
         """One control step on the last received sample (call :meth:`receive` first)."""
         assert self._sample is not None, "cycle() before the first sample"
         y, _stamp, bits = self._sample
+        target = self._target
+        if not bits and self._state is _ENABLED and not self._rearm and target is not None:
+            # the hot path: enabled, a valid sample, a target
+            following = self._following
+            if -self._window <= following.error(y, self._dt) <= self._window and not self._stall.stalled(
+                    y, self._u_held, now):
+                out = self._controller.step(y, target)
+                following.advance(out.u_applied, out.d_hat)
+                self._u_held, self._v_hat = out.u_applied, out.v_hat
+                return _new(LoopOutput, (out.u_applied, out.u_unsaturated, out.e, out.v_hat,
+                                         out.d_hat, int(out.mode), FAULT_NONE, target, y, True))
+        return self._cycle(y, bits, now)
+
+    def _cycle(self, y: float, bits: int, now: float) -> LoopOutput:
+        """Every case of :meth:`cycle` (the hot path repeats the ENABLED branch)."""
         if bits:
             self._raise(bits, now)
         state = self._state
@@ -224,8 +253,7 @@ class ControlLoop:
         elif self._target is None:  # hold_on_start false and no set-point yet
             return self._idle(y)
         # supervision of this sample against what the commanded motion allows
-        window = self._sup.following_error_window
-        if window != math.inf and abs(self._following.error(y)) > window:
+        if abs(self._following.error(y, self._dt)) > self._window:
             self._raise(FAULT_FOLLOWING_ERROR, now)
             return self._zero(y, now)
         if self._stall.stalled(y, self._u_held, now):
@@ -234,7 +262,7 @@ class ControlLoop:
         if state is DriveState.QUICK_STOP and self._stop_finished(now):
             return self._zero(y, now)
         out = self._controller.step(y, self._target)
-        self._following.advance(y, out.u_applied, out.d_hat)
+        self._following.advance(out.u_applied, out.d_hat)
         self._u_held, self._v_hat = out.u_applied, out.v_hat
         mode = MODE_QUICK_STOP if state is DriveState.QUICK_STOP else int(out.mode)
         if state is DriveState.QUICK_STOP:
@@ -291,6 +319,8 @@ class ControlLoop:
         encoder_timeout, more than one encoder source, the last sample non-finite or stamped
         out of order), or when there is nothing to reset.
         """
+        if self._state is DriveState.NOT_READY:
+            return False, f"refused: the cause persists ({describe_faults(FAULT_NO_ENCODER)})"
         if self._state not in (DriveState.FAULT, DriveState.DISABLED):
             return False, f"nothing to reset: state {self._state.name}"
         causes = self.persisting(now)
@@ -390,8 +420,9 @@ class ControlLoop:
         return LoopOutput(0.0, 0.0, 0.0, 0.0, 0.0, MODE_IDLE, FAULT_NONE, _NAN, y, True)
 
     def _output(self, out: ControlOutput, mode: int, y: float, command: bool) -> LoopOutput:
-        return LoopOutput(out.u_applied, out.u_unsaturated, out.e, out.v_hat, out.d_hat, mode,
-                          self._faults, self._setpoint(), y, command)
+        # tuple.__new__ skips the NamedTuple's Python-level __new__ (a few us per sample)
+        return _new(LoopOutput, (out.u_applied, out.u_unsaturated, out.e, out.v_hat, out.d_hat,
+                                 mode, self._faults, self._setpoint(), y, command))
 
     def last_words(self, position: float) -> LoopOutput:
         """The final output at shutdown: 0 A (mode DISABLED, estimates as they were)."""

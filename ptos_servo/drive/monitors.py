@@ -4,9 +4,10 @@ Following error. A nominal model of the axis runs beside the observer: the doubl
 integrator (1) with the controller's b, driven by what the controller believes acts on the
 axis, the applied current plus the disturbance estimate, u + d_hat [A]:
 
-    y_m(k+1) = y_m + T v_m + b T^2 / 2 (u_k + d_hat_k) + T l1 (y_k - y_m)
-    v_m(k+1) = v_m + b T (u_k + d_hat_k)             + T l2 (y_k - y_m)
+    y_m(k+1) = y_m + dt v_m + b dt^2 / 2 (u_k + d_hat_k) + dt l1 (y_k - y_m)
+    v_m(k+1) = v_m + b dt (u_k + d_hat_k)              + dt l2 (y_k - y_m)
 
+(dt the interval between the samples' stamps, T nominally)
 with the weak correction l1 = 2 omega_f, l2 = omega_f^2 (a critically damped error
 dynamics of bandwidth omega_f << omega_o): slow model errors (b off by 25 %, the observer's
 lag behind a load) are followed, a sudden departure of the measured position -- an offset
@@ -22,43 +23,55 @@ from __future__ import annotations
 
 
 class FollowingErrorMonitor:
-    """|y - y_m| of the nominal model above (b [rad/(s^2 A)], T [s], omega_f [rad/s])."""
+    """|y - y_m| of the nominal model above (b [rad/(s^2 A)], omega_f [rad/s]).
 
-    def __init__(self, b: float, T: float, omega_f: float) -> None:
-        self.configure(b, T, omega_f)
+    The model is propagated over the actual interval between the samples' stamps, dt [s]
+    (a realtime plant is sampled when its timer fires, not exactly every T).
+    """
+
+    def __init__(self, b: float, omega_f: float) -> None:
+        self.configure(b, omega_f)
         self._y_m: float | None = None
         self._v_m = 0.0
+        self._a = 0.0  # b (u + d_hat) held since the last sample [rad/s^2]
+        self._e = 0.0
 
-    def configure(self, b: float, T: float, omega_f: float) -> None:
+    def configure(self, b: float, omega_f: float) -> None:
         """New model constants; the model state is kept."""
-        self._T = T
-        self._bT = b * T
-        self._bT2 = 0.5 * b * T * T
-        self._g1 = 2.0 * omega_f * T
-        self._g2 = omega_f * omega_f * T
+        self._b = b
+        self._l1 = 2.0 * omega_f
+        self._l2 = omega_f * omega_f
 
     def reset(self, y: float, v: float = 0.0) -> None:
-        """Start the model at position y [rad], speed v [rad/s]."""
-        self._y_m, self._v_m = float(y), float(v)
+        """Start the model at position y [rad], speed v [rad/s], at rest input."""
+        self._y_m, self._v_m, self._a, self._e = float(y), float(v), 0.0, 0.0
 
     def stop(self) -> None:
         """No model until the next :meth:`reset` (:meth:`error` returns 0)."""
         self._y_m = None
 
-    def error(self, y: float) -> float:
-        """y - y_m [rad] of this sample (0 before :meth:`reset`)."""
-        return 0.0 if self._y_m is None else y - self._y_m
-
-    def advance(self, y: float, u: float, d_hat: float) -> None:
-        """Correct with sample y [rad], then predict the next sample with u + d_hat [A]."""
+    def error(self, y: float, dt: float) -> float:
+        """Predict the model dt [s] ahead and return y - y_m [rad] of this sample (0 before
+        :meth:`reset`); :meth:`advance` then corrects with it."""
         y_m = self._y_m
         if y_m is None:
-            return
+            return 0.0
+        a, v_m = self._a, self._v_m
+        y_m += (v_m + 0.5 * a * dt) * dt
+        v_m += a * dt
         e = y - y_m
-        a = u + d_hat
-        v_m = self._v_m
-        self._y_m = y_m + self._T * v_m + self._bT2 * a + self._g1 * e
-        self._v_m = v_m + self._bT * a + self._g2 * e
+        # the correction of this interval (explicit, omega_f dt << 1)
+        self._y_m, self._v_m, self._e = y_m + self._l1 * dt * e, v_m + self._l2 * dt * e, e
+        return e
+
+    @property
+    def last_error(self) -> float:
+        """y - y_m of the last :meth:`error` [rad]."""
+        return self._e
+
+    def advance(self, u: float, d_hat: float) -> None:
+        """The input held until the next sample: u + d_hat [A]."""
+        self._a = self._b * (u + d_hat)
 
 
 class StallMonitor:

@@ -58,5 +58,11 @@ class RateLimitedLog:
         skipped = self._suppressed.pop(key, 0)
         if skipped:
             text = f"{text} ({skipped} similar lines suppressed)"
-        getattr(self.logger, level)(text)
+        # one call site per severity: rclpy's logger refuses a call site whose severity changes
+        if level == "info":
+            self.logger.info(text)
+        elif level == "warning":
+            self.logger.warning(text)
+        else:
+            self.logger.error(text)
         return True

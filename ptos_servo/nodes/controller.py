@@ -1,7 +1,7 @@
 """The 500 Hz robust PTOS servo drive node: wiring of :class:`ptos_servo.drive.loop.ControlLoop`.
 
 Topics (relative names): subscribes ``encoder`` (sensor_msgs/JointState, position[0] [rad])
-and ``setpoint`` (std_msgs/Float64 [rad]); publishes ``iq_command`` (ptos_msgs/CurrentCommand,
+and ``setpoint`` (std_msgs/Float64 [rad]; the latest one is taken at each sample); publishes ``iq_command`` (ptos_msgs/CurrentCommand,
 stamped with the encoder sample it answers) and ``controller_state`` (ptos_msgs/ControllerState)
 every cycle. Service ``~/reset_fault`` (std_srvs/Trigger): leave a latched FAULT (refused with
 a reason while its cause persists); the axis then holds where it is. Parameters: the fields
@@ -78,9 +78,16 @@ class ControllerNode(Node):
         self._state = ControllerState()
         self._command_pub = self.create_publisher(CurrentCommand, "iq_command", LOOP_DEPTH)
         self._state_pub = self.create_publisher(ControllerState, "controller_state", LOOP_DEPTH)
-        # the set-point first: when both are ready in one wait, the executor takes them in
-        # creation order, so a set-point due at a sample is in place when the sample arrives
-        self.create_subscription(Float64, "setpoint", self._on_setpoint, 10)
+        # set-points are taken at each sample, not by a callback of their own: a flood of
+        # them then costs the loop one take a sample, not one Python callback a message
+        # (10,000/s would starve the encoder callback). Their reader lives on a node the
+        # executor does not spin, keeps the latest only, and is drained before each cycle,
+        # so a set-point due at a sample is in place when the sample is processed.
+        self._inbox = Node(f"{self.get_name()}_setpoint_inbox", namespace=self.get_namespace(),
+                           context=self.context, use_global_arguments=False,
+                           enable_rosout=False, start_parameter_services=False)
+        self._setpoint_sub = self._inbox.create_subscription(
+            Float64, self.resolve_topic_name("setpoint"), lambda _msg: None, 1)
         events = SubscriptionEventCallbacks(matched=self._on_matched)
         self._encoder_sub = self.create_subscription(
             JointState, "encoder", self._on_encoder, 10, event_callbacks=events)
@@ -100,17 +107,23 @@ class ControllerNode(Node):
         """Publishers matched on ``encoder`` (current_count) changed."""
         self._loop.set_sources(info.current_count)
 
+    def _take_setpoint(self, now: float) -> None:
+        """The latest set-point that arrived since the last cycle, if any, to the loop."""
+        handle = self._setpoint_sub.handle
+        with handle:
+            taken = handle.take_message(Float64, False)
+        if taken is not None:
+            self._loop.setpoint(taken[0].data, now)
+
     def _on_encoder(self, msg: JointState) -> None:
         y = float(msg.position[0]) if len(msg.position) else math.nan
         now = self._now()
         self._stamp = msg.header.stamp
         self._apply_pending(now)
+        self._take_setpoint(now)
         self._loop.receive(y, _seconds(msg.header.stamp), now)
         if self._sample_triggered:
             self._publish(msg.header.stamp, self._loop.cycle(now))
-
-    def _on_setpoint(self, msg: Float64) -> None:
-        self._loop.setpoint(msg.data, self._now())
 
     def _on_reset_fault(self, _request: Trigger.Request, response: Trigger.Response):
         response.success, response.message = self._loop.reset_fault(self._now())
@@ -119,6 +132,7 @@ class ControllerNode(Node):
     def _on_timer(self) -> None:
         now = self._now()
         self._apply_pending(now)
+        self._take_setpoint(now)
         out = self._loop.watchdog(now)
         if out is not None:
             self._publish(self.get_clock().now().to_msg(), out)
@@ -128,6 +142,8 @@ class ControllerNode(Node):
     def _on_watchdog(self) -> None:
         now = self._now()
         self._apply_pending(now)
+        if not self._loop.has_sample:
+            self._take_setpoint(now)  # before the first sample (then each sample takes them)
         out = self._loop.watchdog(now)
         if out is not None:
             self._publish(self.get_clock().now().to_msg(), out)
@@ -173,3 +189,7 @@ class ControllerNode(Node):
         self._publish(self.get_clock().now().to_msg(), self._loop.last_words(position))
         self._command_pub.wait_for_all_acked(Duration(seconds=0.5))
         self.get_logger().info("stopped: last command 0 A")
+
+    def destroy_node(self) -> None:
+        self._inbox.destroy_node()
+        super().destroy_node()

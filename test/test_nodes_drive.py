@@ -1,0 +1,226 @@
+"""The servo drive's reactions over DDS (controller, simulator, probe as separate processes).
+
+Truth from ``motor_state`` (the double integrator reports the applied i_q* and the true
+speed exactly); every wait is on a message seen, bounded.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sys
+import time
+
+import pytest
+from ros_probe import Probe, ptos_node_argv
+
+pytestmark = pytest.mark.ros
+
+FAULT, HOLD, QUICK_STOP, DISABLED = 4, 3, 5, 6
+DI = ("plant:=double_integrator", "motor_state_rate:=500.0")
+#: a realtime loop of Python processes on this loaded 2-core machine stalls past the default
+#: 20 ms now and then, and an encoder timeout latches: tests not about the timeout allow 0.1 s
+SLACK = "encoder_timeout:=0.1"
+
+
+@pytest.fixture
+def probe(ros_context):
+    p = Probe(ros_context)
+    yield p
+    p.close()
+
+
+def wait_holding(probe: Probe, since: int = 0, timeout: float = 30.0) -> None:
+    """Until 20 samples of HOLD (the drive's start: holding the first sample's position)."""
+    probe.spin_until(lambda: sum(m.mode == HOLD for _, m in probe.states[since:]) > 20, timeout,
+                     "the controller holding on the simulator's samples")
+
+
+def test_no_encoder_from_the_start_is_a_visible_fault_without_commands(processes, probe) -> None:
+    from ptos_servo.supervision import FAULT_NO_ENCODER
+
+    processes.start("controller", ptos_node_argv("controller"))
+    probe.spin_until(lambda: len(probe.states) > 50, 30.0, "controller_state without an encoder")
+    assert {(m.mode, m.fault_bits, m.u_applied) for _, m in probe.states} == {(FAULT, FAULT_NO_ENCODER, 0.0)}
+    assert probe.commands == []  # a motor never commanded keeps its holding brake
+    [result] = probe.set_parameters("controller", zeta=0.7)  # the node is alive and serving
+    assert result.successful
+    response = probe.reset_fault()
+    assert not response.success and "no encoder sample since start" in response.message
+
+
+def test_a_second_publisher_on_encoder_latches_until_it_is_gone(processes, probe) -> None:
+    from ptos_servo.supervision import FAULT_MULTIPLE_SOURCES
+
+    processes.start("controller", ptos_node_argv("controller", SLACK))
+    processes.start("simulator", ptos_node_argv("simulator", *DI))
+    wait_holding(probe)
+    probe.encoder_pub  # a second source appears (it need not even publish)
+    n = len(probe.states)
+    probe.spin_until(lambda: any(m.fault_bits & FAULT_MULTIPLE_SOURCES for _, m in probe.states[n:]),
+                     10.0, "the multiple-sources fault")
+    faulted = next(i for i in range(n, len(probe.states)) if probe.states[i][1].mode == FAULT)
+    probe.spin_for(0.1)
+    assert all(m.mode == FAULT and m.u_applied == 0.0 for _, m in probe.states[faulted:])
+    response = probe.reset_fault()
+    assert not response.success and "more than one publisher" in response.message
+    probe.drop_encoder_pub()
+    deadline = time.monotonic() + 10.0
+    while not (response := probe.reset_fault()).success and time.monotonic() < deadline:
+        probe.spin_for(0.05)  # until the controller saw the publisher go
+    assert response.success, response.message
+    wait_holding(probe, len(probe.states))
+
+
+def test_frozen_encoder_with_a_far_target_faults(processes, probe) -> None:
+    """The probe is the encoder and repeats one position while the target is 100 rad away:
+    stall (or following error) within stall_time, then 0 A -- not 1.5 A forever."""
+    from sensor_msgs.msg import JointState
+
+    from ptos_servo.supervision import FAULT_FOLLOWING_ERROR, FAULT_STALL
+
+    processes.start("controller", ptos_node_argv("controller", "encoder_timeout:=2.0"))
+    probe.spin_until(lambda: probe.encoder_pub.get_subscription_count() > 0, 30.0, "controller")
+    probe.spin_until(lambda: probe.node.count_publishers("iq_command") > 0, 30.0, "iq_command")
+    clock = probe.node.get_clock()
+
+    def sample() -> None:
+        msg = JointState(name=["rotor"], position=[0.0])
+        msg.header.stamp = clock.now().to_msg()
+        probe.encoder_pub.publish(msg)
+        probe.spin_until(lambda: probe.commands and probe.commands[-1][1].header.stamp == msg.header.stamp,
+                         5.0, "the answer")
+        probe.spin_for(0.002)
+
+    probe.spin_for(0.2)  # let the controller's writers match the probe's readers too
+    sample()
+    probe.publish_setpoint(100.0)
+    start = time.monotonic()
+    while probe.states[-1][1].setpoint != 100.0:
+        assert time.monotonic() - start < 10.0, "the target never reached the controller"
+        sample()
+    start = time.monotonic()
+    while probe.states[-1][1].mode != FAULT:
+        assert time.monotonic() - start < 5.0, "no fault with a frozen encoder"
+        sample()
+    state = probe.states[-1][1]
+    assert state.fault_bits & (FAULT_STALL | FAULT_FOLLOWING_ERROR) and state.u_applied == 0.0
+    saturated = [t for t, m in probe.states if abs(m.u_applied) == 1.5]
+    assert saturated and saturated[-1] - saturated[0] <= 0.2 + 0.1  # stall_time, + slack
+    for _ in range(20):
+        sample()
+    assert {m.iq for _, m in probe.commands[-20:]} == {0.0}
+
+
+def test_quick_stop_on_sigint_brakes_to_rest_before_0_A(processes, probe) -> None:
+    """Lockstep, Ctrl-C at 150 rad/s (v_max): the rotor comes to rest under control, then 0 A.
+    (Before the quick stop the controller sent 0 A at once and the frictionless rotor coasted
+    on at full speed.)"""
+    # v_max = 150 rad/s and a target 900 rad away: 6 s of simulated cruising to stop in
+    controller = processes.start("controller", ptos_node_argv(
+        "controller", "use_sim_time:=true", "v_max:=150.0"))
+    processes.start("simulator", ptos_node_argv("simulator", *DI, "mode:=lockstep",
+                                                "lockstep_start_delay:=0.2", "lockstep_timeout:=0.1"))
+    wait_holding(probe)
+    probe.publish_setpoint(900.0)
+    probe.spin_until(lambda: probe.motor and probe.motor[-1][1].speed > 140.0, 30.0, "140 rad/s")
+    stopped_at = len(probe.motor)
+    assert processes.stop(controller, timeout=10.0) == 0
+
+    def trailing_zero() -> int:
+        """Index (in motor_state from the stop on) where the final run of i_q = 0 starts."""
+        after = probe.motor[stopped_at:]
+        i = len(after)
+        while i > 0 and after[i - 1][1].iq == 0.0:
+            i -= 1
+        return i
+
+    # the simulator steps on with 0 A once nobody commands (lockstep_timeout)
+    probe.spin_until(lambda: len(probe.motor) - stopped_at - trailing_zero() >= 5, 30.0,
+                     "motor_state at 0 A after the stop")
+    after = [m for _, m in probe.motor[stopped_at:]]
+    zero = trailing_zero()
+    v0 = max(m.speed for m in after)
+    # the rotor was braked (at up to u_max) to rest before the current went to 0 A
+    assert v0 > 140.0 and zero > 0 and abs(after[zero].speed) < 2.0, (v0, after[zero].speed)
+    assert all(abs(m.speed) < 2.0 for m in after[zero:])
+    assert min(m.iq for m in after[:zero]) < -1.0  # it braked
+    braking = sum(m.mode == QUICK_STOP for _, m in probe.states) * 0.002
+    # the PTOS braking curve at alpha u_max, the settling in its linear zone, REST_SAMPLES
+    assert 0.0 < braking < v0 / (1120.0 * 1.5 * 0.95) + 0.15, braking
+    assert probe.commands[-1][1].iq == 0.0
+    log = controller.log_path.read_text()
+    assert "quick stop done (at rest): 0 A" in log, log
+
+
+FLOOD = """
+import sys, time, rclpy
+from std_msgs.msg import Float64
+rclpy.init()
+node = rclpy.create_node("flood")
+pub = node.create_publisher(Float64, "setpoint", 10)
+while pub.get_subscription_count() == 0:
+    time.sleep(0.01)
+print("flooding", flush=True)
+msg = Float64()
+n, start = 0, time.monotonic()
+while n < 10_000:  # at most 10,000 a second: as fast as this machine makes them
+    if n < (time.monotonic() - start) * 10_000:
+        msg.data = 1.0 + 1e-4 * (n % 100)
+        pub.publish(msg)
+        n += 1
+print(f"sent {n} in {time.monotonic() - start:.2f} s", flush=True)
+"""
+
+
+def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) -> None:
+    """10,000 set-points at up to 10,000/s (as fast as the sender makes them here), lockstep
+    (a stall of this loaded machine cannot raise an encoder timeout; the simulator waits for
+    every answer): every encoder sample is answered, nothing faults, the controller's own
+    delay -- arrival of the command minus arrival of the sample it answers, both at the
+    probe, so the probe's lag cancels -- stays under 3 T (median; p99 and max printed, with
+    the same figures of a quiet second before), the log holds a line a second, not one per
+    set-point."""
+    import numpy as np
+
+    controller = processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true"))
+    processes.start("simulator", ptos_node_argv("simulator", *DI, "mode:=lockstep",
+                                                "lockstep_start_delay:=0.2"))
+    wait_holding(probe)
+
+    def key(m):
+        return m.header.stamp.sec, m.header.stamp.nanosec
+
+    def delays(n_cmd: int, n_enc: int, end_enc: int) -> np.ndarray:
+        """Per sample: arrival of its answer - arrival of the sample [s]; all answered."""
+        answered = {key(m): t for t, m in probe.commands[max(0, n_cmd - 100):]}  # any order
+        samples = [(t, key(m)) for t, m in probe.encoders[n_enc:end_enc]]
+        missing = [k for _, k in samples if k not in answered]
+        assert len(samples) > 50 and not missing, (len(samples), missing[:5])
+        return np.array([answered[k] - t for t, k in samples])
+
+    n_cmd, n_enc = len(probe.commands), len(probe.encoders)
+    probe.spin_for(1.0)
+    end_enc = len(probe.encoders)
+    probe.spin_for(0.5)
+    quiet = delays(n_cmd, n_enc, end_enc)
+    flood = processes.start("flood", [sys.executable, "-c", FLOOD])
+    probe.spin_until(lambda: "flooding" in flood.log_path.read_text(), 30.0, "the flood to start")
+    n_cmd, n_enc = len(probe.commands), len(probe.encoders)
+    probe.spin_until(lambda: flood.popen.poll() is not None, 30.0, "the flood to end")
+    end_enc = len(probe.encoders)
+    probe.spin_for(1.0)  # the probe drains its queues: the commands answering the last samples
+    sent = flood.log_path.read_text().split("sent ")[1].strip()
+    flooded = delays(n_cmd, n_enc, end_enc)
+    print(f"flood: {sent} set-points; controller delay p50/p99/max: quiet "
+          f"{np.percentile(quiet, 50) * 1e3:.2f}/{np.percentile(quiet, 99) * 1e3:.2f}/{quiet.max() * 1e3:.2f} ms "
+          f"({quiet.size}), flooded {np.percentile(flooded, 50) * 1e3:.2f}/{np.percentile(flooded, 99) * 1e3:.2f}/"
+          f"{flooded.max() * 1e3:.2f} ms ({flooded.size})")
+    # the median: on this loaded 2-core machine the tail exceeds 3 T without any flood too
+    # (a quiet p99 of 20 ms was seen); with a callback per set-point the median was 5 ms
+    assert np.percentile(flooded, 50) <= 3 * 0.002, np.sort(flooded)[-10:]
+    assert all(m.mode != FAULT for _, m in probe.states[-200:])
+    processes.stop(controller)
+    targets = controller.log_path.read_text().count("] [controller]: target ")
+    assert 1 <= targets <= 5, targets
