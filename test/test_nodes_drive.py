@@ -20,8 +20,9 @@ pytestmark = pytest.mark.ros
 FAULT, HOLD, QUICK_STOP, DISABLED = 4, 3, 5, 6
 DI = ("plant:=double_integrator", "motor_state_rate:=500.0")
 #: a realtime loop of Python processes on this loaded 2-core machine stalls past the default
-#: 20 ms now and then, and an encoder timeout latches: tests not about the timeout allow 0.1 s
-SLACK = "encoder_timeout:=0.1"
+#: 20 ms now and then (100-500 ms seen at a load of 20), and an encoder timeout or the
+#: following error a stall causes latches: tests not about those faults allow for the stalls
+SLACK = ("encoder_timeout:=0.5", "following_error_window:=.inf")
 
 
 @pytest.fixture
@@ -53,7 +54,7 @@ def test_no_encoder_from_the_start_is_a_visible_fault_without_commands(processes
 def test_a_second_publisher_on_encoder_latches_until_it_is_gone(processes, probe) -> None:
     from ptos_servo.supervision import FAULT_MULTIPLE_SOURCES
 
-    processes.start("controller", ptos_node_argv("controller", SLACK))
+    processes.start("controller", ptos_node_argv("controller", *SLACK))
     processes.start("simulator", ptos_node_argv("simulator", *DI))
     wait_holding(probe)
     probe.encoder_pub  # a second source appears (it need not even publish)

@@ -16,8 +16,9 @@ PLANT = "pmsm"
 FAULT = 4
 TIMEOUT = 0.02  # the controller's default encoder_timeout [s]
 #: a realtime loop of Python processes on this loaded 2-core machine stalls past 20 ms now and
-#: then, and an encoder timeout latches (issue 11): tests not about the timeout allow 0.1 s
-SLACK = "encoder_timeout:=0.1"
+#: then (100-500 ms seen at a load of 20), and an encoder timeout or the following error a
+#: stall causes latches (issue 11): tests not about those faults allow for the stalls
+SLACK = ("encoder_timeout:=0.5", "following_error_window:=.inf")
 
 
 @pytest.fixture
@@ -43,7 +44,7 @@ def offline_settling(target: float) -> float:
 def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, probe) -> None:
     from ptos_servo.core.metrics import move_metrics
 
-    controller = processes.start("controller", ptos_node_argv("controller", SLACK))
+    controller = processes.start("controller", ptos_node_argv("controller", *SLACK))
     processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
     # held on the simulator's samples (before them the controller reports NO_ENCODER)
     probe.spin_until(lambda: sum(m.mode == 3 for _, m in probe.states[-150:]) > 100, 30.0,
@@ -75,9 +76,12 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     from ptos_servo.supervision import (FAULT_ENCODER_JUMP, FAULT_ENCODER_NONFINITE,
                                         FAULT_ENCODER_TIMEOUT)
 
-    # a slow test-side encoder first: a long timeout, set to the default 20 ms later
+    # a slow test-side encoder first: a long timeout, set to the default 20 ms later; the
+    # probe's samples do not move while current flows (a frozen encoder, which the following
+    # error and stall monitors catch: test_nodes_drive), so those are off here
     processes.start("controller", ptos_node_argv("controller", "position_max:=50.0",
-                                                 "encoder_timeout:=2.0"))
+                                                 "encoder_timeout:=2.0", "stall_time:=60.0",
+                                                 "following_error_window:=.inf"))
     # the probe is the encoder first: good, NaN and jumping samples
     clock = probe.node.get_clock()
 
@@ -180,7 +184,7 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
 
 def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
     """The double integrator reports the applied i_q* itself, so 0 A is checked exactly."""
-    controller = processes.start("controller", ptos_node_argv("controller", SLACK))
+    controller = processes.start("controller", ptos_node_argv("controller", *SLACK))
     processes.start("simulator", ptos_node_argv(
         "simulator", "plant:=double_integrator", "load_torque:=0.1", "motor_state_rate:=500.0"))
     probe.spin_until(lambda: len(probe.states) > 100, 30.0, "the loop to run")

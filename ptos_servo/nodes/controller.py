@@ -1,7 +1,7 @@
 """The 500 Hz robust PTOS servo drive node: wiring of :class:`ptos_servo.drive.loop.ControlLoop`.
 
 Topics (relative names): subscribes ``encoder`` (sensor_msgs/JointState, position[0] [rad])
-and ``setpoint`` (std_msgs/Float64 [rad]; the latest one is taken at each sample); publishes ``iq_command`` (ptos_msgs/CurrentCommand,
+and ``setpoint`` (std_msgs/Float64 [rad]; taken at each sample); publishes ``iq_command`` (ptos_msgs/CurrentCommand,
 stamped with the encoder sample it answers) and ``controller_state`` (ptos_msgs/ControllerState)
 every cycle. Service ``~/reset_fault`` (std_srvs/Trigger): leave a latched FAULT (refused with
 a reason while its cause persists); the axis then holds where it is. Parameters: the fields
@@ -60,6 +60,10 @@ PTOS_SPECS: dict[str, Spec] = {
 }
 
 
+#: set-points kept between two samples (older ones of a flood are dropped by the middleware)
+SETPOINT_DEPTH = 5
+
+
 def _seconds(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
@@ -79,15 +83,16 @@ class ControllerNode(Node):
         self._command_pub = self.create_publisher(CurrentCommand, "iq_command", LOOP_DEPTH)
         self._state_pub = self.create_publisher(ControllerState, "controller_state", LOOP_DEPTH)
         # set-points are taken at each sample, not by a callback of their own: a flood of
-        # them then costs the loop one take a sample, not one Python callback a message
-        # (10,000/s would starve the encoder callback). Their reader lives on a node the
-        # executor does not spin, keeps the latest only, and is drained before each cycle,
-        # so a set-point due at a sample is in place when the sample is processed.
+        # them then costs the loop at most SETPOINT_DEPTH takes a sample, not one Python
+        # callback a message (10,000/s would starve the encoder callback). Their reader lives
+        # on a node the executor does not spin, keeps the latest SETPOINT_DEPTH, and is
+        # drained in order before each cycle, so a set-point due at a sample is in place when
+        # the sample is processed.
         self._inbox = Node(f"{self.get_name()}_setpoint_inbox", namespace=self.get_namespace(),
                            context=self.context, use_global_arguments=False,
                            enable_rosout=False, start_parameter_services=False)
         self._setpoint_sub = self._inbox.create_subscription(
-            Float64, self.resolve_topic_name("setpoint"), lambda _msg: None, 1)
+            Float64, self.resolve_topic_name("setpoint"), lambda _msg: None, SETPOINT_DEPTH)
         events = SubscriptionEventCallbacks(matched=self._on_matched)
         self._encoder_sub = self.create_subscription(
             JointState, "encoder", self._on_encoder, 10, event_callbacks=events)
@@ -108,12 +113,15 @@ class ControllerNode(Node):
         self._loop.set_sources(info.current_count)
 
     def _take_setpoint(self, now: float) -> None:
-        """The latest set-point that arrived since the last cycle, if any, to the loop."""
+        """The set-points that arrived since the last cycle (the latest SETPOINT_DEPTH), in
+        order, to the loop."""
         handle = self._setpoint_sub.handle
         with handle:
-            taken = handle.take_message(Float64, False)
-        if taken is not None:
-            self._loop.setpoint(taken[0].data, now)
+            for _ in range(SETPOINT_DEPTH):
+                taken = handle.take_message(Float64, False)
+                if taken is None:
+                    return
+                self._loop.setpoint(taken[0].data, now)
 
     def _on_encoder(self, msg: JointState) -> None:
         y = float(msg.position[0]) if len(msg.position) else math.nan
