@@ -156,15 +156,16 @@ def test_quick_stop_on_sigint_brakes_to_rest_before_0_A(processes, probe) -> Non
 
 
 FLOOD = """
-import sys, time, rclpy
+import os, sys, time, rclpy
 from std_msgs.msg import Float64
 rclpy.init()
 node = rclpy.create_node("flood")
 pub = node.create_publisher(Float64, "setpoint", 10)
-while pub.get_subscription_count() == 0:
+msg = Float64(data=2.0)
+while not os.path.exists(sys.argv[1]):  # until the controller has taken one of ours
+    pub.publish(msg)
     time.sleep(0.01)
 print("flooding", flush=True)
-msg = Float64()
 n, start = 0, time.monotonic()
 while n < 10_000:  # at most 10,000 a second: as fast as this machine makes them
     if n < (time.monotonic() - start) * 10_000:
@@ -206,7 +207,10 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) 
     end_enc = len(probe.encoders)
     probe.spin_for(0.5)
     quiet = delays(n_cmd, n_enc, end_enc)
-    flood = processes.start("flood", [sys.executable, "-c", FLOOD])
+    go = tmp_path / "go"
+    flood = processes.start("flood", [sys.executable, "-c", FLOOD, str(go)])
+    probe.spin_until(lambda: probe.states[-1][1].setpoint == 2.0, 60.0, "the flooder's first set-point")
+    go.touch()
     probe.spin_until(lambda: "flooding" in flood.log_path.read_text(), 30.0, "the flood to start")
     n_cmd, n_enc = len(probe.commands), len(probe.encoders)
     probe.spin_until(lambda: flood.popen.poll() is not None, 30.0, "the flood to end")
@@ -223,5 +227,6 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) 
     assert np.percentile(flooded, 50) <= 3 * 0.002, np.sort(flooded)[-10:]
     assert all(m.mode != FAULT for _, m in probe.states[-200:])
     processes.stop(controller)
-    targets = controller.log_path.read_text().count("] [controller]: target ")
-    assert 1 <= targets <= 5, targets
+    log = controller.log_path.read_text()
+    targets = log.count("] [controller]: target ")
+    assert 1 <= targets <= 5, log  # 10,000 set-points, a line per log_interval

@@ -220,15 +220,27 @@ class ControlLoop:
         target = self._target
         if not bits and self._state is _ENABLED and not self._rearm and target is not None:
             # the hot path: enabled, a valid sample, a target
-            following = self._following
-            if -self._window <= following.error(y, self._dt) <= self._window and not self._stall.stalled(
-                    y, self._u_held, now):
-                out = self._controller.step(y, target)
-                following.advance(out.u_applied, out.d_hat)
-                self._u_held, self._v_hat = out.u_applied, out.v_hat
-                return _new(LoopOutput, (out.u_applied, out.u_unsaturated, out.e, out.v_hat,
-                                         out.d_hat, int(out.mode), FAULT_NONE, target, y, True))
+            fault = self._supervise(y, now)
+            if fault:
+                return self._zero(y, now)
+            out = self._controller.step(y, target)
+            self._following.advance(out.u_applied, out.d_hat)
+            self._u_held, self._v_hat = out.u_applied, out.v_hat
+            return _new(LoopOutput, (out.u_applied, out.u_unsaturated, out.e, out.v_hat,
+                                     out.d_hat, int(out.mode), FAULT_NONE, target, y, True))
         return self._cycle(y, bits, now)
+
+    def _supervise(self, y: float, now: float) -> int:
+        """This sample against what the commanded motion allows: following error, stall.
+        Raises (latches) and returns the fault bit, or 0."""
+        e = self._following.error(y, self._dt)
+        if e > self._window or e < -self._window:
+            self._raise(FAULT_FOLLOWING_ERROR, now)
+            return FAULT_FOLLOWING_ERROR
+        if self._stall.stalled(y, self._u_held, now):
+            self._raise(FAULT_STALL, now)
+            return FAULT_STALL
+        return FAULT_NONE
 
     def _cycle(self, y: float, bits: int, now: float) -> LoopOutput:
         """Every case of :meth:`cycle` (the hot path repeats the ENABLED branch)."""
@@ -252,12 +264,7 @@ class ControlLoop:
                 return self._idle(y)
         elif self._target is None:  # hold_on_start false and no set-point yet
             return self._idle(y)
-        # supervision of this sample against what the commanded motion allows
-        if abs(self._following.error(y, self._dt)) > self._window:
-            self._raise(FAULT_FOLLOWING_ERROR, now)
-            return self._zero(y, now)
-        if self._stall.stalled(y, self._u_held, now):
-            self._raise(FAULT_STALL, now)
+        if self._supervise(y, now):
             return self._zero(y, now)
         if state is DriveState.QUICK_STOP and self._stop_finished(now):
             return self._zero(y, now)
