@@ -6,9 +6,6 @@ speed exactly); every wait is on a message seen, bounded.
 
 from __future__ import annotations
 
-import math
-import os
-import signal
 import sys
 import time
 

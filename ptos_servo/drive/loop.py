@@ -26,14 +26,13 @@ Faults latch (see :mod:`ptos_servo.drive.state`): 0 A at once, the fault bits ke
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 from ptos_servo.core.controller import ControlOutput, PtosController
 from ptos_servo.core.params import PtosParams
 from ptos_servo.drive.monitors import FollowingErrorMonitor, StallMonitor
 from ptos_servo.drive.ratelimit import Logger, NullLogger, RateLimitedLog
 from ptos_servo.drive.state import (MODE_DISABLED, MODE_FAULT, MODE_IDLE, MODE_QUICK_STOP,
-                                    DriveState)
+                                    DriveState, LoopOutput, stopping_distance)
 from ptos_servo.supervision import (FAULT_ENCODER_NONFINITE, FAULT_ENCODER_STAMP,
                                     FAULT_ENCODER_TIMEOUT, FAULT_FOLLOWING_ERROR,
                                     FAULT_MULTIPLE_SOURCES, FAULT_NO_ENCODER, FAULT_NONE,
@@ -48,34 +47,6 @@ _ENABLED = DriveState.ENABLED
 REST_SAMPLES = 5
 #: valid samples fed to the observer during a fault after which its estimates are trusted
 FED_SAMPLES = 20
-
-
-def stopping_distance(v: float, params: PtosParams) -> float:
-    """|e| at which the PTOS profile (4) asks for speed v >= 0 [rad/s], i.e. f_p^-1(v) [rad]:
-    the point the PTOS law brakes to (at alpha u_max on its curve) from speed v.
-
-    (k2/k1) v in the linear zone (v <= (k1/k2) y_l), else (v + J_p)^2 / (2 b alpha u_max),
-    about v^2 / (2 b alpha u_max) at speed.
-    """
-    linear = params.k1 / params.k2
-    if v <= linear * params.y_l:
-        return v / linear
-    return (v + params.J_p) ** 2 / (2.0 * params.b * params.alpha * params.u_max)
-
-
-class LoopOutput(NamedTuple):
-    """What to publish for one cycle (SI units)."""
-
-    u_applied: float  # the current command [A]
-    u_unsaturated: float  # the law before saturation [A]
-    e: float  # r - y [rad]
-    v_hat: float  # [rad/s]
-    d_hat: float  # [A]
-    mode: int  # ControllerState.mode
-    fault_bits: int  # ControllerState.fault_bits (latched)
-    setpoint: float  # r [rad], NaN without one
-    position: float  # y [rad] (NaN without a sample)
-    command: bool  # publish an iq_command too (False: controller_state only)
 
 
 class ControlLoop:

@@ -1,4 +1,4 @@
-"""Drive states and published modes (values of ptos_msgs/ControllerState.mode).
+"""Drive states, published modes (values of ptos_msgs/ControllerState.mode), the loop's output.
 
 The state machine follows CiA 402 / IEC 61800-7 in the parts a position servo needs::
 
@@ -14,8 +14,10 @@ has moved yet). Every other fault latches.
 from __future__ import annotations
 
 import enum
+from typing import NamedTuple
 
 from ptos_servo.core.controller import Mode
+from ptos_servo.core.params import PtosParams
 
 #: The PTOS law's modes (core) and the drive's own, as published in ControllerState.mode.
 MODE_IDLE = int(Mode.IDLE)
@@ -35,3 +37,31 @@ class DriveState(enum.IntEnum):
     QUICK_STOP = 2
     DISABLED = 3
     FAULT = 4
+
+
+def stopping_distance(v: float, params: PtosParams) -> float:
+    """|e| at which the PTOS profile (4) asks for speed v >= 0 [rad/s], i.e. f_p^-1(v) [rad]:
+    the point the PTOS law brakes to (at alpha u_max on its curve) from speed v.
+
+    (k2/k1) v in the linear zone (v <= (k1/k2) y_l), else (v + J_p)^2 / (2 b alpha u_max),
+    about v^2 / (2 b alpha u_max) at speed.
+    """
+    linear = params.k1 / params.k2
+    if v <= linear * params.y_l:
+        return v / linear
+    return (v + params.J_p) ** 2 / (2.0 * params.b * params.alpha * params.u_max)
+
+
+class LoopOutput(NamedTuple):
+    """What to publish for one cycle (SI units)."""
+
+    u_applied: float  # the current command [A]
+    u_unsaturated: float  # the law before saturation [A]
+    e: float  # r - y [rad]
+    v_hat: float  # [rad/s]
+    d_hat: float  # [A]
+    mode: int  # ControllerState.mode
+    fault_bits: int  # ControllerState.fault_bits (latched)
+    setpoint: float  # r [rad], NaN without one
+    position: float  # y [rad] (NaN without a sample)
+    command: bool  # publish an iq_command too (False: controller_state only)
