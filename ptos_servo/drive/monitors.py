@@ -1,0 +1,104 @@
+"""Following-error and stall monitors of the drive (pure; SI units).
+
+Following error. A nominal model of the axis runs beside the observer: the double
+integrator (1) with the controller's b, driven by what the controller believes acts on the
+axis, the applied current plus the disturbance estimate, u + d_hat [A]:
+
+    y_m(k+1) = y_m + dt v_m + b dt^2 / 2 (u_k + d_hat_k) + dt l1 (y_k - y_m)
+    v_m(k+1) = v_m + b dt (u_k + d_hat_k)              + dt l2 (y_k - y_m)
+
+(dt the interval between the samples' stamps, T nominally)
+with the weak correction l1 = 2 omega_f, l2 = omega_f^2 (a critically damped error
+dynamics of bandwidth omega_f << omega_o): slow model errors (b off by 25 %, the observer's
+lag behind a load) are followed, a sudden departure of the measured position -- an offset
+appearing, a second source, a coupling that slips -- is not. A FAULT when
+|y_k - y_m(k)| > following_error_window.
+
+Stall. While |u| = u_max the axis must move: when the encoder stays within
+``stall_motion`` of where it was at the start of (or the last motion during) saturation
+for ``stall_time``, the axis is stalled (blocked, or the encoder frozen).
+"""
+
+from __future__ import annotations
+
+
+class FollowingErrorMonitor:
+    """|y - y_m| of the nominal model above (b [rad/(s^2 A)], omega_f [rad/s]).
+
+    The model is propagated over the actual interval between the samples' stamps, dt [s]
+    (a realtime plant is sampled when its timer fires, not exactly every T).
+    """
+
+    def __init__(self, b: float, omega_f: float) -> None:
+        self.configure(b, omega_f)
+        self._y_m: float | None = None
+        self._v_m = 0.0
+        self._a = 0.0  # b (u + d_hat) held since the last sample [rad/s^2]
+        self._e = 0.0
+
+    def configure(self, b: float, omega_f: float) -> None:
+        """New model constants; the model state is kept."""
+        self._b = b
+        self._l1 = 2.0 * omega_f
+        self._l2 = omega_f * omega_f
+
+    def reset(self, y: float, v: float = 0.0) -> None:
+        """Start the model at position y [rad], speed v [rad/s], at rest input."""
+        self._y_m, self._v_m, self._a, self._e = float(y), float(v), 0.0, 0.0
+
+    def stop(self) -> None:
+        """No model until the next :meth:`reset` (:meth:`error` returns 0)."""
+        self._y_m = None
+
+    def error(self, y: float, dt: float) -> float:
+        """Predict the model dt [s] ahead and return y - y_m [rad] of this sample (0 before
+        :meth:`reset`); :meth:`advance` then corrects with it."""
+        y_m = self._y_m
+        if y_m is None:
+            return 0.0
+        a, v_m = self._a, self._v_m
+        y_m += (v_m + 0.5 * a * dt) * dt
+        v_m += a * dt
+        e = y - y_m
+        # the correction of this interval (explicit, omega_f dt << 1)
+        self._y_m, self._v_m, self._e = y_m + self._l1 * dt * e, v_m + self._l2 * dt * e, e
+        return e
+
+    @property
+    def last_error(self) -> float:
+        """y - y_m of the last :meth:`error` [rad]."""
+        return self._e
+
+    def advance(self, u: float, d_hat: float) -> None:
+        """The input held until the next sample: u + d_hat [A]."""
+        self._a = self._b * (u + d_hat)
+
+
+class StallMonitor:
+    """Saturated current without motion (u_max [A], stall_time [s], stall_motion [rad])."""
+
+    def __init__(self, u_max: float, stall_time: float, stall_motion: float) -> None:
+        self.configure(u_max, stall_time, stall_motion)
+        self._anchor: tuple[float, float] | None = None  # (y, t) of the last motion
+
+    def configure(self, u_max: float, stall_time: float, stall_motion: float) -> None:
+        """New limits; an ongoing observation is kept."""
+        self._u_sat = u_max * (1.0 - 1e-9)
+        self._time = stall_time
+        self._motion = stall_motion
+
+    def reset(self) -> None:
+        """Forget the ongoing observation."""
+        self._anchor = None
+
+    def stalled(self, y: float, u_held: float, now: float) -> bool:
+        """True when, with u_held [A] applied since the last sample, the axis at y [rad]
+        has not moved by stall_motion for stall_time up to ``now`` [s]."""
+        if -self._u_sat < u_held < self._u_sat:
+            self._anchor = None
+            return False
+        anchor = self._anchor
+        if anchor is None or abs(y - anchor[0]) > self._motion:
+            self._anchor = (y, now)
+            return False
+        return now - anchor[1] >= self._time
