@@ -1,6 +1,8 @@
 # PMSM simulator: the paper's rig (Cheng & Hu 2014, Section 5, motor 60CB020C), SI units.
 # Values marked ASSUMED are not given in the paper; they are typical of a 60 mm, 200 W,
 # 220 V AC servo motor. psi = k_t / (1.5 p) and J = k_t / b are derived, not set.
+# The drive's peak current, SimulatorSettings.current_limit = 2.7 A (node parameter
+# current_limit; i_q* is clamped to +-2.7 A), is ASSUMED 3 x the rated 0.9 A.
 simulator:
   ros__parameters:
     motor:

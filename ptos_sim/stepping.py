@@ -3,9 +3,10 @@
 Pure logic (no rclpy) wired by :mod:`ptos_servo.nodes.simulator`:
 
 * :class:`SimulatorSettings` -- node-level parameters (plant kind, real-time or lockstep,
-  sample period, motor_state rate, timeouts).
-* :class:`CommandHold` -- real-time mode: the latest i_q* [A] is held between arrivals and
-  drops to 0 A when none arrived for longer than ``command_timeout`` (a drive's watchdog).
+  sample period, motor_state rate, timeouts, the drive's current limit).
+* :class:`CommandHold` -- the latest valid i_q* [A] is held between arrivals and drops to
+  0 A when none arrived for longer than ``command_timeout`` (a drive's watchdog; real time
+  on the node's clock, lockstep on simulated time).
 * :class:`LockstepGate` -- lockstep mode: the plant advances one period only when the
   command answering the last published encoder sample (same stamp) has arrived; when none
   arrives within ``lockstep_timeout`` of wall time the gate expires (fault, not a hang).
@@ -14,6 +15,10 @@ Pure logic (no rclpy) wired by :mod:`ptos_servo.nodes.simulator`:
   takes effect at exactly its simulated instant, run after run.
 * :func:`make_plant` -- the configured :class:`~ptos_sim.plant.Plant` with a load torque
   that can change at run time (:class:`RuntimeLoad`).
+
+The strategies built on these are :mod:`ptos_sim.realtime` and :mod:`ptos_sim.lockstep`;
+the drive's reference stage (current limit, refusal of non-finite commands) is
+:mod:`ptos_sim.command`.
 """
 
 from __future__ import annotations
@@ -21,8 +26,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ptos_servo.errors import ParameterError
-from ptos_sim.params import PmsmConfig, check_range
+from ptos_servo.validation import check_range, spec_field, validate_fields
+from ptos_sim.params import PmsmConfig
 from ptos_sim.plant import Plant
 
 PLANTS: tuple[str, ...] = ("pmsm", "double_integrator")
@@ -39,14 +44,15 @@ FAULT_NAMES = {
 
 @dataclass(frozen=True)
 class SimulatorSettings:
-    """Simulator-node parameters (SI units).
+    """Simulator-node parameters (SI units), each defined once by its :func:`spec_field`.
 
     Attributes:
         plant: ``"pmsm"`` (model (22) with current loops) or ``"double_integrator"`` (1).
         mode: ``"realtime"`` (wall clock, latest command held) or ``"lockstep"``.
         period: encoder sample period = controller period T [s].
         motor_state_rate: MotorState publication rate [Hz] (at most 1/period).
-        command_timeout: real-time mode: i_q* = 0 after this long without a command [s].
+        command_timeout: i_q* = 0 after this long without a valid command [s] (real time:
+            node-clock time; lockstep: simulated time, see :class:`CommandHold`).
         lockstep_timeout: lockstep mode: wall time to wait for the answering command [s].
         lockstep_start_delay: lockstep mode: wall time between discovering the controller
             and the first sample, so late-joining nodes are ready [s].
@@ -58,33 +64,44 @@ class SimulatorSettings:
             simulated time from t = 0 [s] (0: none); the encoder sample of that instant is
             published only once the simulator has seen that set-point arrive (or after
             ``lockstep_timeout``), so the controller steps with it at exactly that sample.
+        current_limit: the drive's peak current [A]: every i_q* is clamped to
+            [-current_limit, current_limit] before the plant sees it (both plants). Default
+            2.7 A = 3 x the 60CB020C's rated 0.9 A, ASSUMED (the paper gives no peak).
     """
 
-    plant: str = "pmsm"
-    mode: str = "realtime"
-    period: float = 0.002
-    motor_state_rate: float = 100.0
-    command_timeout: float = 0.02
-    lockstep_timeout: float = 0.5
-    lockstep_start_delay: float = 0.5
-    lockstep_subscribers: int = 1
-    stop_time: float = math.inf
-    setpoint_period: float = 0.0
+    plant: str = spec_field("pmsm", "pmsm (model (22) with current loops) | double_integrator (1)",
+                            choices=PLANTS, read_only=True)
+    mode: str = spec_field("realtime", "realtime (wall clock) | lockstep (publishes /clock)",
+                           choices=MODES, read_only=True)
+    period: float = spec_field(0.002, "encoder sample period (the controller's T)", "s",
+                               low=1e-5, high=1.0, read_only=True)
+    motor_state_rate: float = spec_field(100.0, "MotorState publication rate (at most 1/period)",
+                                         "Hz", low=0.0, high=1e5, low_open=True, read_only=True)
+    command_timeout: float = spec_field(
+        0.02, "i_q* = 0 after this long without a valid command (lockstep: simulated time)", "s",
+        low=0.0, high=10.0, low_open=True)
+    lockstep_timeout: float = spec_field(0.5, "lockstep: wall time to wait for the answering command",
+                                         "s", low=0.0, high=60.0, low_open=True)
+    lockstep_start_delay: float = spec_field(
+        0.5, "lockstep: wall time from discovery to the first sample", "s", low=0.0, high=60.0,
+        read_only=True)
+    lockstep_subscribers: int = spec_field(
+        1, "lockstep: encoder subscribers to discover before t = 0", "1", low=1, high=100,
+        read_only=True)
+    stop_time: float = spec_field(math.inf, "lockstep: simulated time at which the run ends "
+                                  "(.inf: never)", "s", low=0.0, allow_inf=True, read_only=True)
+    setpoint_period: float = spec_field(
+        0.0, "lockstep: a set-point is due at every multiple of this simulated time (0: none); "
+        "its sample waits for it", "s", low=0.0, high=1e6, read_only=True)
+    current_limit: float = spec_field(
+        2.7, "drive peak current: i_q* is clamped to +-current_limit "
+        "(ASSUMED 3 x rated 0.9 A of the 60CB020C)", "A", low=0.0, high=100.0, low_open=True,
+        read_only=True)
 
     def __post_init__(self) -> None:
-        if self.plant not in PLANTS:
-            raise ParameterError(f"plant = {self.plant!r} is outside the allowed values {PLANTS}")
-        if self.mode not in MODES:
-            raise ParameterError(f"mode = {self.mode!r} is outside the allowed values {MODES}")
-        check_range("period", self.period, 1e-5, 1.0)
+        validate_fields(self)
+        # derived bound: no more MotorState messages than encoder samples
         check_range("motor_state_rate", self.motor_state_rate, 0.0, 1.0 / self.period, low_open=True)
-        check_range("command_timeout", self.command_timeout, 0.0, 10.0, low_open=True)
-        check_range("lockstep_timeout", self.lockstep_timeout, 0.0, 60.0, low_open=True)
-        check_range("lockstep_start_delay", self.lockstep_start_delay, 0.0, 60.0)
-        check_range("lockstep_subscribers", self.lockstep_subscribers, 1, 100, integer=True)
-        if not (self.stop_time == math.inf or self.stop_time >= 0.0):  # NaN fails both
-            raise ParameterError(f"stop_time = {self.stop_time!r}: allowed range is [0, inf]")
-        check_range("setpoint_period", self.setpoint_period, 0.0, 1e6)
 
     @property
     def motor_state_every(self) -> int:

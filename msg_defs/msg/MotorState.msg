@@ -10,3 +10,6 @@ float64 ud                  # d-axis voltage applied by the inverter [V]
 float64 electrical_angle    # p * theta_r wrapped to [0, 2 pi) [rad]
 float64 load_torque         # T_L [N m]
 float64 disturbance         # true lumped disturbance d = -(k_b omega_r + T_L) / k_t [A]
+float64 iq_ref              # i_q* the drive applies, after its current_limit [A] (lockstep: over the period ending at the stamp)
+uint32 commands_clamped     # i_q commands clamped to +-current_limit since start
+uint32 commands_rejected    # non-finite i_q commands refused since start
