@@ -101,18 +101,12 @@ class SimulatorNode(Node):
         self._encoder_pub = self.create_publisher(JointState, "encoder", LOOP_DEPTH)
         self._state_pub = self.create_publisher(MotorState, "motor_state", LOOP_DEPTH)
         self.create_subscription(Float64, "load_torque", self._on_load_torque, 10)
+        self._clock_pub = self.create_publisher(Clock, "/clock", 10) if s.mode == "lockstep" else None
         self._strategy: RealtimeStrategy | LockstepStrategy
         if s.mode == "lockstep":
-            self._strategy = self._lockstep = LockstepStrategy(plant, s)
-            self._clock_pub = self.create_publisher(Clock, "/clock", 10)
-            if s.setpoint_period:
-                self.create_subscription(Float64, "setpoint", self._on_setpoint, 10)
-            self.create_subscription(CurrentCommand, "iq_command", self._on_lockstep_command, 10)
-            self.create_timer(0.01, self._on_lockstep_watch)
+            self._strategy = self._wire_lockstep(LockstepStrategy(plant, s), s)
         else:
-            self._strategy = self._realtime = RealtimeStrategy(plant, s, self._clock_ns())
-            self.create_subscription(CurrentCommand, "iq_command", self._on_realtime_command, 10)
-            self.create_timer(s.period, self._on_realtime_tick)
+            self._strategy = self._wire_realtime(RealtimeStrategy(plant, s, self._clock_ns()), s)
         self.get_logger().info(f"simulator: plant = {s.plant}, mode = {s.mode}, period = {s.period} s, "
                                f"current_limit = {s.current_limit} A")
 
@@ -154,7 +148,7 @@ class SimulatorNode(Node):
                 logger.warning(note.text)
             else:
                 logger.info(note.text)
-        if out.clock_ns is not None:
+        if out.clock_ns is not None and self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=_stamp(out.clock_ns)))
         if out.sample is not None:
             if out.settle:
@@ -174,30 +168,44 @@ class SimulatorNode(Node):
             state.header.stamp = stamp
             self._state_pub.publish(state)
 
-    # --- real time ----------------------------------------------------------------------
-    def _on_realtime_command(self, msg: CurrentCommand) -> None:
-        self._carry_out(self._realtime.command(msg.iq, self._clock_ns()))
+    # --- the two modes' wiring: callbacks bound to their strategy ----------------------------
+    def _wire_realtime(self, strategy: RealtimeStrategy, s: SimulatorSettings) -> RealtimeStrategy:
+        """iq_command and a timer every period, both on the node's clock."""
+        def on_command(msg: CurrentCommand) -> None:
+            self._carry_out(strategy.command(msg.iq, self._clock_ns()))
 
-    def _on_realtime_tick(self) -> None:
-        self._apply_pending()
-        self._carry_out(self._realtime.tick(self._clock_ns()))
+        def on_tick() -> None:
+            self._apply_pending()
+            self._carry_out(strategy.tick(self._clock_ns()))
 
-    # --- lockstep -----------------------------------------------------------------------
-    def _on_lockstep_command(self, msg: CurrentCommand) -> None:
-        self._apply_pending()
-        self._carry_out(self._lockstep.command(msg.iq, _ns(msg.header.stamp), self._wall()))
+        self.create_subscription(CurrentCommand, "iq_command", on_command, 10)
+        self.create_timer(s.period, on_tick)
+        return strategy
 
-    def _on_setpoint(self, _msg: Float64) -> None:
-        self._carry_out(self._lockstep.setpoint(self._wall()))
+    def _wire_lockstep(self, strategy: LockstepStrategy, s: SimulatorSettings) -> LockstepStrategy:
+        """iq_command (stamped answers), setpoint (with setpoint_period) and a 10 ms watch
+        timer on wall time that starts the run and times out what does not come."""
+        def on_command(msg: CurrentCommand) -> None:
+            self._apply_pending()
+            self._carry_out(strategy.command(msg.iq, _ns(msg.header.stamp), self._wall()))
 
-    def _lockstep_ready(self) -> bool:
-        """The graph shows the encoder subscribers to wait for and an iq_command publisher."""
-        return (self.count_subscribers("encoder") >= self._settings.value.lockstep_subscribers
-                and self.count_publishers("iq_command") > 0)
+        def on_setpoint(_msg: Float64) -> None:
+            self._carry_out(strategy.setpoint(self._wall()))
 
-    def _on_lockstep_watch(self) -> None:
-        self._apply_pending()
-        self._carry_out(self._lockstep.watch(self._wall(), self._lockstep_ready))
+        def ready() -> bool:
+            """The graph shows the encoder subscribers to wait for and an iq_command publisher."""
+            return (self.count_subscribers("encoder") >= s.lockstep_subscribers
+                    and self.count_publishers("iq_command") > 0)
+
+        def on_watch() -> None:
+            self._apply_pending()
+            self._carry_out(strategy.watch(self._wall(), ready))
+
+        if s.setpoint_period:
+            self.create_subscription(Float64, "setpoint", on_setpoint, 10)
+        self.create_subscription(CurrentCommand, "iq_command", on_command, 10)
+        self.create_timer(0.01, on_watch)
+        return strategy
 
     def shutdown(self) -> None:
         """Nothing to hand over: the plant just stops being simulated."""
