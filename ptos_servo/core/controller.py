@@ -18,21 +18,39 @@ Modes (values match ptos_msgs/ControllerState): IDLE before the first sample, PT
 Work flow of Fig. 2, as implemented (the only state besides the observer is the direction
 sigma in {-1, 0, +1} of an active speed-regulation stage):
 
-* enter speed regulation when the speed predicted for the next sample,
-  v_pred = v_hat + b T (u_prev + d_hat) (u_prev: the control held over the last sample),
-  reaches v_max towards the target (sign(e) v_pred >= v_max) and |e| > e_m (20);
-  sigma = sign(e). The paper switches at |v_hat| >= v_max; checking one sample ahead keeps
-  the speed from overshooting v_max by up to b (u_max + |d|) T (3.4 % of 100 rad/s at
-  T = 2 ms) and changes the settling times of Table 2 by less than 1 ms;
-* stay in it while sign(e) = sigma and |e| > e_m -- a dip of v_hat below v_max does not
+* hand-over distance (a change to (20), see :func:`handover_distance`):
+  e_h = min(e_m, e_v), e_m = v_m^2/(2 b alpha u_max) + y_l of (20) and e_v the error at which
+  the PTOS profile equals v_m on the branch it lies on, |f_p(e_v)| = v_m:
+  e_v = v_m k2/k1 for v_m <= J_p (linear branch), e_v = (v_m + J_p)^2/(2 b alpha u_max)
+  otherwise (nonlinear branch). The paper hands over at e_m, where
+  f_p(e_m) = sqrt(v_m^2 + 4 J_p^2) - J_p; that exceeds v_m for v_m < 1.5 J_p (46 rad/s with the
+  paper's gains), so the PTOS law accelerated again after the speed stage (v_m = 5 rad/s
+  peaked at 21.7 rad/s). e_v < e_m exactly when v_m < 1.5 J_p, so e_h = e_m (the paper's
+  (20), Table 2 unchanged) for v_m >= 1.5 J_p and e_h = e_v below: PTOS then takes over
+  where its reference speed equals v_m and only decreases from there;
+* enter speed regulation when the speed predicted for the next sample reaches v_max towards
+  the target, sign(e) v_pred >= v_max, and |e| > e_h; sigma = sign(e). Two predictions are
+  checked, v_pred = v_hat + b T (u + d_hat) with u = u_prev (the control held over the last
+  sample; the paper switches at |v_hat| >= v_max, checking one sample ahead keeps the speed
+  from overshooting v_max by up to b (u_max + |d|) T, 3.4 % of 100 rad/s at T = 2 ms) and
+  with u = the saturated PTOS control of this sample (so that one sample of PTOS at u_max,
+  b u_max T = 3.4 rad/s, cannot carry the speed past a small v_max, e.g. from rest towards
+  v_m = 1 rad/s). During an acceleration at u_max the two agree, so Table 2 is unchanged;
+* stay in it while sign(e) = sigma and |e| > e_h -- a dip of v_hat below v_max does not
   leave it (no chattering between the laws);
-* leave it for PTOS when |e| <= e_m (braking and settling), or at once when sign(e) != sigma:
+* leave it for PTOS when |e| <= e_h (braking and settling), or at once when sign(e) != sigma:
   a *reversal* (a new set-point behind the axis) hands over to PTOS, which brakes at
   u_max and accelerates the other way, entering speed regulation again in the new direction
-  once |v_hat| >= v_max with |e| > e_m;
+  once the predicted speed reaches v_max with |e| > e_h;
 * a *new set-point mid-move* needs no special case: e is recomputed every sample, so a
-  farther target keeps (or re-enters) speed regulation and a nearer one within e_m hands
-  over to PTOS braking. The |e| > e_m entry condition also prevents re-entry while braking.
+  farther target keeps (or re-enters) speed regulation and a nearer one within e_h hands
+  over to PTOS braking. The |e| > e_h entry condition also prevents re-entry while braking.
+
+Why the peak stays at v_max: for |e| <= e_h <= e_v the PTOS reference |f_p(e)| <= v_m, and an
+unsaturated PTOS sample gives v_pred = v_hat + b T k2 (f_p - v_hat), between v_hat and f_p
+(b T k2 = 0.13 < 1); the speed stage gives v_hat + b T k_p (v_m - v_hat) <= v_m
+(b T k_p = 0.22 < 1). Up to the observer's error the speed never exceeds v_m (tested for
+v_m from 1 to 150 rad/s on the double integrator and the PMSM).
 """
 
 from __future__ import annotations
@@ -80,6 +98,23 @@ def ptos_velocity_profile(e: float, params: PtosParams) -> float:
     return math.copysign(math.sqrt(2.0 * params.b * params.alpha * params.u_max * abs(e)) - params.J_p, e)
 
 
+def handover_distance(params: PtosParams) -> float:
+    """Error e_h [rad] at which the speed stage hands over to PTOS: min(e_m, e_v).
+
+    e_m = v_m^2/(2 b alpha u_max) + y_l is (20); e_v solves |f_p(e_v)| = v_m on the branch of
+    (4) it lies on: e_v = v_m k2/k1 if v_m <= J_p, else (v_m + J_p)^2 / (2 b alpha u_max).
+    ``math.inf`` without a speed limit. See the module docstring for why.
+    """
+    if not params.speed_limited:
+        return math.inf
+    v_m = params.v_max
+    if v_m <= params.J_p:
+        e_v = v_m * params.k2 / params.k1
+    else:
+        e_v = (v_m + params.J_p) ** 2 / (2.0 * params.b * params.alpha * params.u_max)
+    return min(params.e_m, e_v)
+
+
 class PtosController:
     """Robust PTOS with extended state observer and speed-regulation stage."""
 
@@ -104,7 +139,7 @@ class PtosController:
         self._u_max = params.u_max
         self._v_max = params.v_max
         self._k_p = params.k_p
-        self._e_m = params.e_m
+        self._e_h = handover_distance(params)
         self._limited = params.speed_limited
         self._bT = params.b * params.T
 
@@ -152,36 +187,43 @@ class PtosController:
         e = r - y
         self._r = r
         abs_e = e if e >= 0.0 else -e
-        mode = _PTOS
+        u_max = self._u_max
+        sigma = 0.0
+        law = None
         if self._limited:
             sigma = self._sigma
             direction = 1.0 if e > 0.0 else -1.0
-            if sigma != 0.0 and (sigma != direction or abs_e <= self._e_m):
+            if sigma != 0.0 and (sigma != direction or abs_e <= self._e_h):
                 sigma = 0.0
-            elif (
-                sigma == 0.0
-                and abs_e > self._e_m
-                and (v_hat + self._bT * (self._u_prev + d_hat)) * direction >= self._v_max
-            ):
-                sigma = direction
+            elif sigma == 0.0 and abs_e > self._e_h:
+                v_held = v_hat + self._bT * (self._u_prev + d_hat)
+                if v_held * direction >= self._v_max:
+                    sigma = direction
+                else:
+                    law = self._ptos_law(e, abs_e, v_hat, d_hat)
+                    u_next = u_max if law[0] > u_max else (-u_max if law[0] < -u_max else law[0])
+                    if (v_hat + self._bT * (u_next + d_hat)) * direction >= self._v_max:
+                        sigma = direction
             self._sigma = sigma
-            if sigma != 0.0:
-                mode = _SR
-                u = self._k_p * (sigma * self._v_max - v_hat) - d_hat
-        if mode is _PTOS:
-            if abs_e <= self._y_l:
-                mode = _HOLD
-                f_p = self._lin * e
-            elif e > 0.0:
-                f_p = math.sqrt(self._two_b_alpha_u * e) - self._J_p
-            else:
-                f_p = self._J_p - math.sqrt(-self._two_b_alpha_u * e)
-            u = self._k2 * (f_p - v_hat) - d_hat
-        u_max = self._u_max
+        if sigma != 0.0:
+            mode = _SR
+            u = self._k_p * (sigma * self._v_max - v_hat) - d_hat
+        else:
+            u, mode = law if law is not None else self._ptos_law(e, abs_e, v_hat, d_hat)
         u_sat = u_max if u > u_max else (-u_max if u < -u_max else u)
         self._u_prev = u_sat
         self._mode = mode
         return ControlOutput(u_sat, u, e, v_hat, d_hat, mode)
+
+    def _ptos_law(self, e: float, abs_e: float, v_hat: float, d_hat: float) -> tuple[float, Mode]:
+        """(11) with f_p of (4) inlined: (u [A] before saturation, HOLD or PTOS)."""
+        if abs_e <= self._y_l:
+            return self._k2 * (self._lin * e - v_hat) - d_hat, _HOLD
+        if e > 0.0:
+            f_p = math.sqrt(self._two_b_alpha_u * e) - self._J_p
+        else:
+            f_p = self._J_p - math.sqrt(-self._two_b_alpha_u * e)
+        return self._k2 * (f_p - v_hat) - d_hat, _PTOS
 
     def step_fault(self, y: float | None = None, r: float | None = None) -> ControlOutput:
         """Output 0 A (mode FAULT) while keeping the observer fed.
