@@ -83,7 +83,7 @@ def write_report(result: TuneResult, plant: str, path: Path, figure: Path | None
     out += [f"| {n} | {getattr(result.start, n):.5g} | {getattr(result.best, n):.5g} |" for n in names]
     out += [f"| k1 / k2 / J_p (derived) | {result.start.k1:.4g} / {result.start.k2:.4g} / {result.start.J_p:.4g} "
             f"| {result.best.k1:.4g} / {result.best.k2:.4g} / {result.best.J_p:.4g} |", "",
-            "## Per target (settling [s], ratio to the physical limit of core/limits.py)", "",
+            "## Per target (settling [s], ratio to the physical limit, load included)", "",
             "| target | start nominal | tuned nominal | start worst | tuned worst | start max OS [%] | tuned max OS [%] |",
             "|---|---|---|---|---|---|---|"]
     for target in best:
