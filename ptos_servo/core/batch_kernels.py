@@ -9,9 +9,10 @@ scalar code it mirrors, written out on floats:
   (F, G, H as that module computes them; G_d, a delayed-input column, is zero today);
 * double integrator: :class:`ptos_sim.double_integrator.DoubleIntegrator`, exact between
   samples for a held u and constant d, the command acting ``delay`` s after the sample;
-* PMSM: :func:`ptos_sim.current_loop.run_ticks` (PID at f_s, SVPWM limit with d priority,
-  conditional anti-windup, optional decoupling) and :func:`ptos_sim.motor.motor_step` (RK4),
-  the new i_q* taking effect ``delay_ticks`` ticks after the sample.
+* PMSM: the tick of :func:`ptos_sim.current_loop.run_ticks` (PID at f_s, SVPWM limit with d
+  priority, conditional anti-windup, optional decoupling; restated, as run_ticks takes a
+  Python torque function) and :func:`ptos_sim.motor.motor_step` (RK4; that very function,
+  compiled), the new i_q* taking effect ``delay_ticks`` ticks after the sample.
 
 Layout: one scenario per iteration of the outer (``numba.prange``, parallel over the cores)
 loop, the time loop inside with the scenario's state in locals -- measured faster here than
@@ -30,6 +31,8 @@ import math
 
 import numba
 import numpy as np
+
+from ptos_sim.motor import MotorCoefficients, motor_step
 
 # controller table columns
 C_K2, C_LIN, C_TWO_B_ALPHA_U, C_J_P, C_Y_L, C_U_MAX, C_V_MAX, C_K_P, C_E_H, C_LIMITED, C_BT = range(11)
@@ -61,6 +64,10 @@ N_MET = 7
 BAND = 0.02
 
 _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+
+
+#: ptos_sim.motor.motor_step itself, compiled (the RK4 step of (22) is not restated here).
+_motor_step = numba.njit(inline="always", **_JIT)(motor_step)
 
 
 @numba.njit(inline="always", **_JIT)
@@ -259,36 +266,9 @@ def _tick(x, p, iq_ref, h):
             if u_d != v_d and e_d * v_d > 0.0:
                 s_d = s_d1 - aw * e_d
     mo = P_MOTOR
-    b, kbj, inv_j, rq, rd = p[mo], p[mo + 1], p[mo + 2], p[mo + 3], p[mo + 4]
-    inv_lq, inv_ld, cq, cd, ce = p[mo + 5], p[mo + 6], p[mo + 7], p[mo + 8], p[mo + 9]
-    aw_ = t_ext * inv_j
-    aq = u_q * inv_lq
-    ad = u_d * inv_ld
-    k1w = b * i_q - kbj * w - aw_
-    k1q = aq - rq * i_q - w * (cq * i_d + ce)
-    k1d = ad - rd * i_d + cd * w * i_q
-    w2 = w + k1w
-    q2 = i_q + k1q
-    d2 = i_d + k1d
-    k2w = b * q2 - kbj * w2 - aw_
-    k2q = aq - rq * q2 - w2 * (cq * d2 + ce)
-    k2d = ad - rd * d2 + cd * w2 * q2
-    w3 = w + k2w
-    q3 = i_q + k2q
-    d3 = i_d + k2d
-    k3w = b * q3 - kbj * w3 - aw_
-    k3q = aq - rq * q3 - w3 * (cq * d3 + ce)
-    k3d = ad - rd * d3 + cd * w3 * q3
-    w4 = w + 2.0 * k3w
-    q4 = i_q + 2.0 * k3q
-    d4 = i_d + 2.0 * k3d
-    k4w = b * q4 - kbj * w4 - aw_
-    k4q = aq - rq * q4 - w4 * (cq * d4 + ce)
-    k4d = ad - rd * d4 + cd * w4 * q4
-    x[0] = theta + h / 6.0 * (w + 2.0 * (w2 + w3) + w4)
-    x[1] = w + (k1w + 2.0 * (k2w + k3w) + k4w) / 3.0
-    x[3] = i_q + (k1q + 2.0 * (k2q + k3q) + k4q) / 3.0
-    x[2] = i_d + (k1d + 2.0 * (k2d + k3d) + k4d) / 3.0
+    coefficients = MotorCoefficients(p[mo], p[mo + 1], p[mo + 2], p[mo + 3], p[mo + 4],
+                                     p[mo + 5], p[mo + 6], p[mo + 7], p[mo + 8], p[mo + 9])
+    x[0], x[1], x[2], x[3] = _motor_step(theta, w, i_d, i_q, u_d, u_q, t_ext, coefficients, h)
     x[4], x[5], x[6], x[7] = s_d, s_q, e_d, e_q
     x[8], x[9] = u_d, u_q
 
