@@ -6,7 +6,8 @@ Prints motor-seconds per wall second (median over repeats, p10-p90) for:
 * the double integrator, closed loop (goal >= 100,000),
 * today's open-loop numpy PMSM batch (ptos_sim.batch.PmsmBatch, the bang-bang profile of
   bench_pmsm.py) as the in-run baseline, and the ratio closed-loop PMSM / baseline,
-* the same closed-loop PMSM batch with numba on one thread (the scaling).
+* the same closed-loop PMSM batch with numba on one thread (the scaling),
+* motor-seconds per CPU second of this process (less sensitive to a loaded machine).
 
 Scenarios: targets pi..16pi, b_plant/b in [0.75, 1.25], loads up to rated, encoder on,
 as the tuner uses them. Compilation happens once before timing (numba cache on disk).
@@ -42,11 +43,12 @@ def scenarios(n: int, plant: str) -> list[Scenario]:
     ]
 
 
-def time_closed_loop(plant: str, n: int, seconds: float, threads: int = 0) -> float:
+def time_closed_loop(plant: str, n: int, seconds: float, threads: int = 0) -> tuple[float, float]:
+    """(motor-seconds per wall second, per CPU second of this process)."""
     batch = scenarios(n, plant)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     simulate_batch(batch, seconds, plant, record=False, threads=threads)
-    return n * seconds / (time.perf_counter() - start)
+    return n * seconds / (time.perf_counter() - start), n * seconds / (time.process_time() - cpu)
 
 
 def time_open_loop_baseline(seconds: float, motors: int) -> float:
@@ -70,16 +72,22 @@ def main() -> None:
     # compile (or load from the cache) before timing
     simulate_batch(scenarios(2, "pmsm"), 0.01, "pmsm")
     simulate_batch(scenarios(2, "double-integrator"), 0.01)
-    pmsm, pmsm1, di, base = [], [], [], []
+    pmsm, pmsm1, di, base, pmsm_cpu, di_cpu = [], [], [], [], [], []
     for _ in range(args.repeats):
-        pmsm.append(time_closed_loop("pmsm", args.motors_pmsm, args.seconds))
-        pmsm1.append(time_closed_loop("pmsm", args.motors_pmsm, args.seconds, threads=1))
-        di.append(time_closed_loop("double-integrator", args.motors_di, args.seconds))
+        wall, cpu = time_closed_loop("pmsm", args.motors_pmsm, args.seconds)
+        pmsm.append(wall)
+        pmsm_cpu.append(cpu)
+        pmsm1.append(time_closed_loop("pmsm", args.motors_pmsm, args.seconds, threads=1)[0])
+        wall, cpu = time_closed_loop("double-integrator", args.motors_di, args.seconds)
+        di.append(wall)
+        di_cpu.append(cpu)
         base.append(time_open_loop_baseline(args.seconds / 5, 256))
     ratio = [a / b for a, b in zip(pmsm, base)]
     print(f"closed-loop PMSM, {args.motors_pmsm} scenarios   [motor-s/s] {summary(pmsm)}   goal >= 2000")
     print(f"  same, numba on 1 thread              [motor-s/s] {summary(pmsm1)}")
     print(f"closed-loop double integrator, {args.motors_di}  [motor-s/s] {summary(di)}   goal >= 100000")
+    print(f"closed-loop PMSM per CPU second       [motor-s/s] {summary(pmsm_cpu)}")
+    print(f"closed-loop DI per CPU second         [motor-s/s] {summary(di_cpu)}")
     print(f"open-loop numpy PMSM batch (baseline)  [motor-s/s] {summary(base)}")
     print(f"closed-loop PMSM / open-loop baseline  [x]         {summary(ratio)}")
 

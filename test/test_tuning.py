@@ -55,6 +55,7 @@ def test_loaded_limit_is_bang_bang_to_the_band_edge(theta, d):
 
 def test_tuner_improves_a_bad_start_within_a_bounded_time(tmp_path):
     bad = PtosParams(zeta=0.55, y_l=2.5, alpha=0.6, omega_o=45.0)
+    simulate_batch(SMALL.scenarios(bad)[:1], 0.01)  # compile (or load) the kernel outside the clock
     t0 = time.monotonic()
     result = tune(bad, SMALL, max_time=90.0, max_evaluations=60, explore=8)
     elapsed = time.monotonic() - t0
