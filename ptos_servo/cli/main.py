@@ -21,6 +21,7 @@ from ptos_servo.workspace import ensure_environment
 SUBCOMMANDS: tuple[str, ...] = (
     "offline", "controller", "simulator", "setpoint", "run", "record", "replay", "bag",
     "analyze", "demo",
+    "design",
 )
 
 

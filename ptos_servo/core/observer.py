@@ -91,6 +91,21 @@ def _as_floats(f: np.ndarray, g: np.ndarray, h: np.ndarray) -> Matrices:
 _DESIGNS = {"zoh": zoh_design, "paper": paper_design}
 
 
+def observer_matrices(params: PtosParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(F, G, H) of the recursion w_hat[k] = F w_hat[k-1] + G u[k-1] + H (y[k] - y[k-1])
+    for ``params`` (b, T, omega_o, observer variant), as arrays (2x2, 2, 2)."""
+    (f00, f01, f10, f11), g, h = _DESIGNS[params.observer](params.b, params.T, params.omega_o)
+    return np.array([[f00, f01], [f10, f11]]), np.array(g), np.array(h)
+
+
+def delayed_observer_matrices(params: PtosParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(F, G0, G1, H) of w_hat[k] = F w_hat[k-1] + G0 u[k-1] + G1 u[k-2] + H (y[k] - y[k-1]).
+
+    G1 = 0: the command is taken to act at its sample."""
+    f, g, h = observer_matrices(params)
+    return f, g, np.zeros(2), h
+
+
 class ExtendedStateObserver:
     """Discrete reduced-order ESO: position samples in, (v_hat [rad/s], d_hat [A]) out."""
 
