@@ -22,6 +22,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "offline", "controller", "simulator", "setpoint", "run", "record", "replay", "bag",
     "analyze", "demo",
     "design",
+    "identify",
 )
 
 
