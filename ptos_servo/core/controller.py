@@ -19,7 +19,8 @@ Work flow of Fig. 2, as implemented (the only state besides the observer is the 
 sigma in {-1, 0, +1} of an active speed-regulation stage):
 
 * enter speed regulation when the speed predicted for the next sample,
-  v_pred = v_hat + b T (u_prev + d_hat) (u_prev: the control held over the last sample),
+  v_pred = v_hat + b (T + tau) (u_prev + d_hat) (u_prev: the control held over the last
+  sample; tau = input_delay: the speed when the next sample's command takes effect),
   reaches v_max towards the target (sign(e) v_pred >= v_max) and |e| > e_m (20);
   sigma = sign(e). The paper switches at |v_hat| >= v_max; checking one sample ahead keeps
   the speed from overshooting v_max by up to b (u_max + |d|) T (3.4 % of 100 rad/s at
@@ -106,7 +107,7 @@ class PtosController:
         self._k_p = params.k_p
         self._e_m = params.e_m
         self._limited = params.speed_limited
-        self._bT = params.b * params.T
+        self._bT = params.b * (params.T + params.input_delay)  # prediction horizon T + tau
 
     @property
     def params(self) -> PtosParams:

@@ -278,8 +278,8 @@ def _complex(z: np.ndarray) -> list[list[float]]:
 def analyse(params: PtosParams) -> dict[str, Any]:
     """Everything ``ptos design`` prints, as plain data (complex numbers as [re, im])."""
     z_obs, s_obs = observer_poles(params)
-    nominal = linear_loop(params, 1.0, params_input_delay(params))
-    rho_low, rho_high = b_ratio_range(params, params_input_delay(params))
+    nominal = linear_loop(params, 1.0, params.input_delay)
+    rho_low, rho_high = b_ratio_range(params, params.input_delay)
     return {
         "gains": {"k1": params.k1, "k2": params.k2, "J_p": params.J_p, "omega_n": params.omega_n,
                   "e_m": params.e_m if math.isfinite(params.e_m) else None},
@@ -292,11 +292,6 @@ def analyse(params: PtosParams) -> dict[str, Any]:
                  "delay_margin": _finite(delay_margin(params)),
                  "delay_margin_state_feedback_continuous": continuous_delay_margin(params)},
     }
-
-
-def params_input_delay(params: PtosParams) -> float:
-    """The controller's modelled input delay [s] (0 when the parameters have none)."""
-    return float(getattr(params, "input_delay", 0.0))
 
 
 def _finite(x: float) -> float | None:

@@ -20,6 +20,15 @@ w_hat+ = A22 w_hat + B2 u + L (y+ - y - A12 w_hat - B1 u) has error dynamics
 s = omega_o (-1 +- j) / sqrt(2) of (23). So F = A22 - L A12, G = B2 - L B1, H = L.
 Under a known input and constant d it is exact after its transient (no bias).
 
+Input delay (``input_delay`` tau, 0 <= tau < T, default 0): the command u[k] acts from
+t_k + tau, so over [t_k, t_k+1) the previous command acts for tau and the new one for
+h = T - tau. Exactly: x+ = A x + B0 u[k] + B1 u[k-1] with B0 = [b h^2/2, b h, 0] and
+B1 = [b tau (T - tau/2), b tau, 0] (:func:`delayed_zoh_model`, x = [y, v, d]); A, hence
+F = A22 - L A12 and the poles, are unchanged; G0 = B0_w - L B0_y and the recursion gains
+G1 (B1_w - L B1_y) u[k-2], the observer keeping the command before the last. tau = 0 gives
+B1 = 0, G1 = 0: the plain ZOH observer to the bit. Without it, on a plant whose command
+acts tau late, a ramp of the command (u[k] - u[k-1] = c T) biases d_hat by -c tau.
+
 ``"paper"`` -- the paper's continuous reduced-order observer (10) with the gain of (23),
 L = -[sqrt(2) omega_o, omega_o^2 / b]:  x_v' = M x_v + B2c sat(u) - M L y,  w_hat = x_v - L y,
 M = A22c + L A12c = [[-sqrt(2) omega_o, b], [-omega_o^2/b, 0]], B2c = [b, 0]. Discretised
@@ -34,13 +43,16 @@ d_hat - d = (omega_o^2 T / (2 b)) v; the settling of Table 2 is about 50 % slowe
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import expm
 
 from ptos_servo.core.params import PtosParams
+from ptos_servo.errors import ParameterError
 
-Matrices = tuple[tuple[float, float, float, float], tuple[float, float], tuple[float, float]]
+Matrices = tuple[tuple[float, float, float, float], tuple[float, float], tuple[float, float],
+                 tuple[float, float]]
 
 
 def butterworth_poles(omega_o: float) -> tuple[complex, complex]:
@@ -49,12 +61,33 @@ def butterworth_poles(omega_o: float) -> tuple[complex, complex]:
     return s, s.conjugate()
 
 
-def zoh_design(b: float, T: float, omega_o: float) -> Matrices:
-    """(F, G, H) of the observer designed on the exact ZOH model, poles z = exp(s T)."""
-    a12 = np.array([[T, b * T * T / 2.0]])
-    a22 = np.array([[1.0, b * T], [0.0, 1.0]])
-    b1 = b * T * T / 2.0
-    b2 = np.array([b * T, 0.0])
+class DelayedModel(NamedTuple):
+    """The sampled plant with the command acting ``input_delay`` tau after its sample, and the
+    observer gain (SI units; state x = [y, v, d] in rad, rad/s, A)::
+
+        x[k+1] = A x[k] + B0 u[k] + B1 u[k-1]
+
+    A = [[1, T, bT^2/2], [0, 1, bT], [0, 0, 1]], B0 = [b h^2/2, b h, 0] (the new command acts
+    for h = T - tau), B1 = [b tau (T - tau/2), b tau, 0] (the previous one for tau first);
+    B1 = 0 for tau = 0. L = [l1, l2] places the poles of A22 - L A12 at z = exp(s T).
+    """
+
+    A: np.ndarray
+    B0: np.ndarray
+    B1: np.ndarray
+    L: np.ndarray
+
+
+def delayed_zoh_model(b: float, T: float, omega_o: float, input_delay: float = 0.0) -> DelayedModel:
+    """:class:`DelayedModel` for plant gain b [rad/(s^2 A)], period T [s], observer radius
+    omega_o [rad/s] and input delay 0 <= input_delay < T [s] (exact discretisation)."""
+    if not 0.0 <= input_delay < T:
+        raise ParameterError(f"input_delay = {input_delay!r}: allowed range is [0, {T})")
+    tau = float(input_delay)
+    h = T - tau
+    a = np.array([[1.0, T, b * T * T / 2.0], [0.0, 1.0, b * T], [0.0, 0.0, 1.0]])
+    b0 = np.array([b * h * h / 2.0, b * h, 0.0])
+    b1 = np.array([b * tau * (T - tau / 2.0), b * tau, 0.0])
     z1, z2 = (np.exp(s * T) for s in butterworth_poles(omega_o))
     # desired characteristic polynomial z^2 + c1 z + c0 of F = A22 - L A12
     c1 = float(-(z1 + z2).real)
@@ -64,26 +97,40 @@ def zoh_design(b: float, T: float, omega_o: float) -> Matrices:
     l_sum = c1 + 2.0  # l1 T + l2 bT^2/2
     l_diff = 1.0 - c0  # l1 T - l2 bT^2/2
     gain = np.array([(l_sum + l_diff) / (2.0 * T), (l_sum - l_diff) / (b * T * T)])
+    return DelayedModel(a, b0, b1, gain)
+
+
+def zoh_design(b: float, T: float, omega_o: float, input_delay: float = 0.0) -> Matrices:
+    """(F, G0, G1, H) of the observer designed on the exact ZOH model (with the input delay),
+    poles z = exp(s T): F = A22 - L A12, G0 = B0_w - L B0_y, G1 = B1_w - L B1_y, H = L."""
+    model = delayed_zoh_model(b, T, omega_o, input_delay)
+    a12, a22 = model.A[0, 1:], model.A[1:, 1:]
+    gain = model.L
     f = a22 - np.outer(gain, a12)
-    g = b2 - gain * b1
-    return _as_floats(f, g, gain)
+    g0 = model.B0[1:] - gain * model.B0[0]
+    g1 = model.B1[1:] - gain * model.B1[0]
+    return _as_floats(f, g0, g1, gain)
 
 
-def paper_design(b: float, T: float, omega_o: float) -> Matrices:
-    """(F, G, H) of the paper's continuous observer (10)/(23), ZOH-discretised in y and u."""
+def paper_design(b: float, T: float, omega_o: float, input_delay: float = 0.0) -> Matrices:
+    """(F, G, 0, H) of the paper's continuous observer (10)/(23), ZOH-discretised in y and u
+    (no input delay: ``input_delay`` must be 0)."""
+    if input_delay != 0.0:
+        raise ParameterError("the paper's observer variant has no input-delay model")
     gain = np.array([-math.sqrt(2.0) * omega_o, -(omega_o**2) / b])
     m = np.array([[-math.sqrt(2.0) * omega_o, b], [-(omega_o**2) / b, 0.0]])
     augmented = np.zeros((3, 3))
     augmented[:2, :2] = m
     augmented[:2, 2] = [b, 0.0]
     phi = expm(augmented * T)
-    return _as_floats(phi[:2, :2], phi[:2, 2], -gain)
+    return _as_floats(phi[:2, :2], phi[:2, 2], np.zeros(2), -gain)
 
 
-def _as_floats(f: np.ndarray, g: np.ndarray, h: np.ndarray) -> Matrices:
+def _as_floats(f: np.ndarray, g0: np.ndarray, g1: np.ndarray, h: np.ndarray) -> Matrices:
     return (
         (float(f[0, 0]), float(f[0, 1]), float(f[1, 0]), float(f[1, 1])),
-        (float(g[0]), float(g[1])),
+        (float(g0[0]), float(g0[1])),
+        (float(g1[0]), float(g1[1])),
         (float(h[0]), float(h[1])),
     )
 
@@ -91,50 +138,62 @@ def _as_floats(f: np.ndarray, g: np.ndarray, h: np.ndarray) -> Matrices:
 _DESIGNS = {"zoh": zoh_design, "paper": paper_design}
 
 
-def observer_matrices(params: PtosParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(F, G, H) of the recursion w_hat[k] = F w_hat[k-1] + G u[k-1] + H (y[k] - y[k-1])
-    for ``params`` (b, T, omega_o, observer variant), as arrays (2x2, 2, 2)."""
-    (f00, f01, f10, f11), g, h = _DESIGNS[params.observer](params.b, params.T, params.omega_o)
-    return np.array([[f00, f01], [f10, f11]]), np.array(g), np.array(h)
-
-
 def delayed_observer_matrices(params: PtosParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(F, G0, G1, H) of w_hat[k] = F w_hat[k-1] + G0 u[k-1] + G1 u[k-2] + H (y[k] - y[k-1]).
-
-    G1 = 0: the command is taken to act at its sample."""
-    f, g, h = observer_matrices(params)
-    return f, g, np.zeros(2), h
+    """(F, G0, G1, H) of w_hat[k] = F w_hat[k-1] + G0 u[k-1] + G1 u[k-2] + H (y[k] - y[k-1])
+    for ``params`` (b, T, omega_o, observer variant, input_delay), as arrays; G1 = 0 when
+    input_delay = 0."""
+    (f00, f01, f10, f11), g0, g1, h = _DESIGNS[params.observer](
+        params.b, params.T, params.omega_o, params.input_delay)
+    return np.array([[f00, f01], [f10, f11]]), np.array(g0), np.array(g1), np.array(h)
 
 
 class ExtendedStateObserver:
-    """Discrete reduced-order ESO: position samples in, (v_hat [rad/s], d_hat [A]) out."""
+    """Discrete reduced-order ESO: position samples in, (v_hat [rad/s], d_hat [A]) out.
 
-    __slots__ = ("_f", "_g", "_h", "_b", "_T", "v_hat", "d_hat", "_y_prev", "variant")
+    With an input delay tau > 0 the recursion also uses u[k-2], the command before the last
+    one (it still acts for tau after t_{k-1}); the observer keeps it itself.
+    """
+
+    __slots__ = ("_f", "_g", "_g1", "_h", "_b", "_T", "_b1y", "v_hat", "d_hat", "_y_prev",
+                 "_u_older", "variant", "input_delay")
 
     def __init__(self, params: PtosParams, y0: float = 0.0) -> None:
         self.v_hat = 0.0
         self.d_hat = 0.0
         self._y_prev = float(y0)
+        self._u_older = 0.0
         self.configure(params)
 
     def configure(self, params: PtosParams) -> None:
-        """Adopt the design of ``params`` (b, T, omega_o, observer) keeping the estimates."""
+        """Adopt the design of ``params`` (b, T, omega_o, observer, input_delay) keeping the
+        estimates and the command history."""
         self.variant = params.observer
-        self._f, self._g, self._h = _DESIGNS[params.observer](params.b, params.T, params.omega_o)
+        self.input_delay = params.input_delay
+        self._f, self._g, self._g1, self._h = _DESIGNS[params.observer](
+            params.b, params.T, params.omega_o, params.input_delay)
         self._b = params.b
         self._T = params.T
+        tau = params.input_delay
+        self._b1y = params.b * tau * (params.T - tau / 2.0)  # B1_y of DelayedModel
 
     @property
     def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(F, G, H) of the recursion as arrays (for analysis and tests)."""
+        """(F, G0, H) of the recursion as arrays (for analysis and tests; G1: :attr:`g1`)."""
         f00, f01, f10, f11 = self._f
         return np.array([[f00, f01], [f10, f11]]), np.array(self._g), np.array(self._h)
 
+    @property
+    def g1(self) -> np.ndarray:
+        """G1, the gain of u[k-2] (zero without an input delay)."""
+        return np.array(self._g1)
+
     def reset(self, y: float, v_hat: float = 0.0, d_hat: float = 0.0) -> None:
-        """Start from position y [rad] with the given estimates (default: at rest, d = 0)."""
+        """Start from position y [rad] with the given estimates (default: at rest, d = 0) and
+        no command before (u = 0)."""
         self._y_prev = float(y)
         self.v_hat = float(v_hat)
         self.d_hat = float(d_hat)
+        self._u_older = 0.0
 
     @property
     def position(self) -> float:
@@ -142,9 +201,11 @@ class ExtendedStateObserver:
         return self._y_prev
 
     def predicted_position(self, u_applied: float) -> float:
-        """One-sample prediction of y by the ZOH model from the estimates and u [A]."""
+        """One-sample prediction of y by the ZOH model from the estimates and u [A] (with the
+        delay, the command before it acting for tau: B0_y u + B1_y u_older, B0_y + B1_y = bT^2/2)."""
         T = self._T
-        return self._y_prev + T * self.v_hat + 0.5 * self._b * T * T * (u_applied + self.d_hat)
+        return (self._y_prev + T * self.v_hat + 0.5 * self._b * T * T * (u_applied + self.d_hat)
+                + self._b1y * (self._u_older - u_applied))
 
     def update(self, y: float | None, u_applied: float) -> tuple[float, float]:
         """Advance one sample: y = y[k] [rad] (None: lost, use the model's prediction) and
@@ -154,8 +215,10 @@ class ExtendedStateObserver:
             y = self.predicted_position(u_applied)
         f00, f01, f10, f11 = self._f
         dy = y - self._y_prev
-        v, d = self.v_hat, self.d_hat
-        self.v_hat = f00 * v + f01 * d + self._g[0] * u_applied + self._h[0] * dy
-        self.d_hat = f10 * v + f11 * d + self._g[1] * u_applied + self._h[1] * dy
+        v, d, older = self.v_hat, self.d_hat, self._u_older
+        g1 = self._g1
+        self.v_hat = f00 * v + f01 * d + self._g[0] * u_applied + self._h[0] * dy + g1[0] * older
+        self.d_hat = f10 * v + f11 * d + self._g[1] * u_applied + self._h[1] * dy + g1[1] * older
         self._y_prev = y
+        self._u_older = u_applied
         return self.v_hat, self.d_hat

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ptos_servo.errors import ParameterError
+from ptos_servo.validation import spec_field
 
 #: Observer variants: ``"zoh"`` is designed on the exact zero-order-hold model of the sampled
 #: plant; ``"paper"`` is the continuous reduced-order observer (10)/(23) discretised.
@@ -46,6 +47,8 @@ class PtosParams:
         v_max: speed constraint v_m, rad/s; ``math.inf`` disables speed regulation, (19)-(21).
         k_p: speed-regulation gain of (21), A s/rad.
         observer: ``"zoh"`` or ``"paper"``, see :mod:`ptos_servo.core.observer`.
+        input_delay: time from the sample to the command taking effect that the observer and
+            the speed prediction model, s, 0 <= input_delay < T (0: at the sample).
     """
 
     b: float = 1120.0
@@ -58,6 +61,9 @@ class PtosParams:
     v_max: float = math.inf
     k_p: float = 0.1
     observer: str = "zoh"
+    input_delay: float = spec_field(
+        0.0, "input delay tau modelled by the observer and the speed prediction: the command "
+        "acts tau after its sample (exact discretisation); 0 <= tau < T", "s", low=0.0, high=1.0)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -82,6 +88,11 @@ class PtosParams:
             0.0 < self.omega_o <= omega_o_max,
             f"(0, {omega_o_max:.6g}] (at most a tenth of the sampling rate 2*pi/T for T = {self.T})",
         )
+        _require("input_delay", self.input_delay, 0.0 <= self.input_delay < self.T,
+                 f"[0, T) = [0, {self.T:.6g}) (the delay of a command must be shorter than a sample)")
+        if self.input_delay > 0.0 and self.observer != "zoh":
+            raise ParameterError("input_delay > 0 needs observer = 'zoh' (the paper's variant "
+                                 "has no delay model)")
         if self.observer not in OBSERVER_VARIANTS:
             raise ParameterError(
                 f"observer = {self.observer!r} is outside the allowed values {OBSERVER_VARIANTS}"

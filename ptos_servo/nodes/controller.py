@@ -35,6 +35,7 @@ from ptos_servo.core.controller import ControlOutput, Mode, PtosController
 from ptos_servo.core.params import PtosParams
 from ptos_servo.nodes.parameters import DataclassParameters, Spec
 from ptos_servo.nodes.qos import LOOP_DEPTH
+from ptos_servo.validation import field_spec
 from ptos_servo.supervision import (FAULT_ENCODER_TIMEOUT, FAULT_NONE, EncoderSupervisor,
                                     FaultEdges, SupervisionParams, setpoint_rejection)
 
@@ -50,6 +51,7 @@ PTOS_SPECS: dict[str, Spec] = {
     "v_max": Spec("speed constraint v_m of (19)-(21); .inf disables speed regulation", "rad/s"),
     "k_p": Spec("speed-regulation gain k_p of (21)", "A s/rad", 0.0, 100.0),
     "observer": Spec("observer discretisation: zoh (exact ZOH model) | paper (10)/(23)"),
+    "input_delay": field_spec(PtosParams.__dataclass_fields__["input_delay"]),  # type: ignore[dict-item]
 }
 
 SAFETY_SPECS: dict[str, Spec] = {
