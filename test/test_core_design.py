@@ -43,10 +43,13 @@ def test_undelayed_loop_matches_simulate():
     np.testing.assert_allclose(y, trace.y, atol=1e-12)
 
 
-@pytest.mark.parametrize("b_ratio, tau", [(1.0, 0.0007), (0.8, 0.0013), (1.3, 0.0)])
-def test_delayed_loop_matches_brute_force(b_ratio, tau):
-    expected = _brute_force(P, b_ratio, tau, 200)
-    y = step_responses([linear_loop(P, b_ratio, tau)], STEP, 200)[0]
+@pytest.mark.parametrize("b_ratio, tau, modelled", [(1.0, 0.0007, 0.0), (0.8, 0.0013, 0.0),
+                                                     (1.3, 0.0, 0.0), (1.0, 0.0007, 0.0007),
+                                                     (1.2, 0.0015, 0.001)])
+def test_delayed_loop_matches_brute_force(b_ratio, tau, modelled):
+    params = P.replace(input_delay=modelled)
+    expected = _brute_force(params, b_ratio, tau, 200)
+    y = step_responses([linear_loop(params, b_ratio, tau)], STEP, 200)[0]
     np.testing.assert_allclose(y, expected, atol=1e-11)
 
 
@@ -89,6 +92,21 @@ def test_nominal_poles_are_state_feedback_and_observer_poles():
     assert got.size == 4
     for z in expected:
         assert np.min(np.abs(got - z)) < 1e-7
+
+
+def test_delay_aware_observer_restores_the_separation_principle():
+    # plant delay = modelled delay: the observer error obeys e+ = F e exactly, so the loop's
+    # poles are those of the delayed state feedback [[Phi - G_new K, G_old], [-K, 0]] and F's
+    tau = 0.0009
+    phi, g_new, g_old, _ = plant_zoh(P.b, P.T, tau)
+    k = np.array([P.k1, P.k2])
+    feedback = np.block([[phi - np.outer(g_new, k), g_old[:, None]], [-k[None, :], np.zeros((1, 1))]])
+    expected = np.concatenate([np.linalg.eigvals(feedback),
+                               np.exp(np.array(butterworth_poles(P.omega_o)) * P.T)])
+    got = linear_loop(P.replace(input_delay=tau), 1.0, tau).poles()
+    for z in expected[np.abs(expected) > 1e-9]:
+        assert np.min(np.abs(got - z)) < 1e-6
+    assert got.size == np.count_nonzero(np.abs(expected) > 1e-9)
 
 
 def test_state_feedback_b_range_is_jury_bound():
