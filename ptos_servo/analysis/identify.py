@@ -23,8 +23,12 @@ ordinary least squares; tau in [0, 2T] is chosen by minimising the residual (sep
 least squares, scipy.optimize.minimize_scalar), unless given.
 
 Assumptions: samples uniformly spaced by T with the command that answers each sample (a
-bag's ``iq_command`` is stamped with the encoder sample it answers); u within the linear
-range (no voltage saturation: the current follows its command); Coulomb friction only in
+bag's ``iq_command`` is stamped with the encoder sample it answers); the current follows
+its command up to a short lag, which tau absorbs. The b found is the gain from command to
+acceleration -- what the position loop sees. A current loop with a tracking error during an
+acceleration makes it smaller than k_t / J: the simulator's PID without its dq decoupling
+feed-forward trails a ramping back-EMF, ~10 % below its command at u_max, so a lockstep
+bag of a b = 840 motor gives b ~ 758 (with decoupling: within 1 %); Coulomb friction only in
 windows where the speed keeps one sign, so windows whose two half-window mean speeds are
 not both above ``v_min`` in the same direction are left out (at rest the static friction is
 unknown); constant load over the run. Errors: white noise on the measured position (encoder
