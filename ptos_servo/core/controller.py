@@ -30,7 +30,8 @@ sigma in {-1, 0, +1} of an active speed-regulation stage):
   where its reference speed equals v_m and only decreases from there;
 * enter speed regulation when the speed predicted for the next sample reaches v_max towards
   the target, sign(e) v_pred >= v_max, and |e| > e_h; sigma = sign(e). Two predictions are
-  checked, v_pred = v_hat + b T (u + d_hat) with u = u_prev (the control held over the last
+  checked, v_pred = v_hat + b (T + tau) (u + d_hat) (tau = input_delay: the speed when the
+  next sample's command takes effect) with u = u_prev (the control held over the last
   sample; the paper switches at |v_hat| >= v_max, checking one sample ahead keeps the speed
   from overshooting v_max by up to b (u_max + |d|) T, 3.4 % of 100 rad/s at T = 2 ms) and
   with u = the saturated PTOS control of this sample (so that one sample of PTOS at u_max,
@@ -140,7 +141,7 @@ class PtosController:
         self._k_p = params.k_p
         self._e_h = handover_distance(params)
         self._limited = params.speed_limited
-        self._bT = params.b * params.T
+        self._bT = params.b * (params.T + params.input_delay)  # prediction horizon T + tau
 
     @property
     def params(self) -> PtosParams:

@@ -66,6 +66,8 @@ class PtosParams:
             bounds the law's saturation u_max of (2): a u_max the drive cannot deliver would
             make the controller's model of its own output wrong. The default is the paper
             motor's peak current, ASSUMED 3 x rated (0.64 N m / 0.712 N m/A = 0.9 A) = 2.7 A.
+        input_delay: time from the sample to the command taking effect that the observer and
+            the speed prediction model, s, 0 <= input_delay < T (0: at the sample).
     """
 
     b: float = spec_field(1120.0, "plant gain b = k_t / J of (1)", "rad/(s^2 A)",
@@ -96,6 +98,9 @@ class PtosParams:
         PAPER_PEAK_CURRENT, "drive current limit (the motor's peak current, ASSUMED 3 x rated "
         "0.9 A); bounds u_max", "A", low=0.0, high=CURRENT_LIMIT_HIGH, low_open=True,
         read_only=True)
+    input_delay: float = spec_field(
+        0.0, "input delay tau modelled by the observer and the speed prediction: the command "
+        "acts tau after its sample (exact discretisation); 0 <= tau < T", "s", low=0.0, high=1.0)
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -109,6 +114,10 @@ class PtosParams:
             raise ParameterError(
                 f"u_max = {self.u_max!r}: allowed range is (0, current_limit = "
                 f"{self.current_limit!r}] (the drive's current limit)")
+        check_range("input_delay", self.input_delay, 0.0, self.T, high_open=True)
+        if self.input_delay > 0.0 and self.observer != "zoh":
+            raise ParameterError("input_delay > 0 needs observer = 'zoh' (the paper's variant "
+                                 "has no delay model)")
 
     # --- derived gains (5)-(6), (8) -------------------------------------------------------
     @property
