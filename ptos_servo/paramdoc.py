@@ -94,19 +94,10 @@ def rows(node: str) -> list[str]:
     out = []
     for cls in NODE_PARAMETERS[node]:
         defaults = _defaults(cls())
-        specs: dict[str, FieldSpec | None]
-        try:
-            specs = dict(field_specs(cls))
-        except TypeError:  # transitional: a dataclass not yet defined with spec_field
-            specs = {name: None for name in defaults}
-        for name, spec in specs.items():
-            if spec is None:
-                cells = [f"`{name}`", "?", default_text(defaults[name]), "?",
-                         f"(`{cls.__name__}` has no spec_field definitions yet)"]
-            else:
-                ro = " (RO)" if spec.read_only else ""
-                cells = [f"`{name}`{ro}", spec.unit or "–", default_text(defaults[name]),
-                         allowed_text(spec), spec.description]
+        for name, spec in field_specs(cls).items():
+            ro = " (RO)" if spec.read_only else ""
+            cells = [f"`{name}`{ro}", spec.unit or "–", default_text(defaults[name]),
+                     allowed_text(spec), spec.description]
             out.append("| " + " | ".join([node, *map(_cell, cells)]) + " |")
     return out
 

@@ -75,7 +75,7 @@ def _ramp_errors(params, tau, n=400, c=20.0):
         u = c * k * params.T
         plant.advance(u_prev, tau)
         plant.advance(u, params.T - tau)
-        u_older, u_prev = u_prev, u
+        u_prev = u
     return np.array(err)
 
 

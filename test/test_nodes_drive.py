@@ -54,7 +54,7 @@ def test_a_second_publisher_on_encoder_latches_until_it_is_gone(processes, probe
     processes.start("controller", ptos_node_argv("controller", *SLACK))
     processes.start("simulator", ptos_node_argv("simulator", *DI))
     wait_holding(probe)
-    probe.encoder_pub  # a second source appears (it need not even publish)
+    assert probe.encoder_pub is not None  # a second source appears (it need not even publish)
     n = len(probe.states)
     probe.spin_until(lambda: any(m.fault_bits & FAULT_MULTIPLE_SOURCES for _, m in probe.states[n:]),
                      10.0, "the multiple-sources fault")

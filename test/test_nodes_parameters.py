@@ -135,10 +135,7 @@ def test_descriptors_are_the_dataclass_definitions(name, cls, ros_context) -> No
     n = _make(name, ros_context)
     try:
         [group] = [g for g in parameter_groups(n) if g.cls is cls]
-        try:
-            specs = field_specs(cls)
-        except TypeError:  # transitional, until its owner converts it to spec_field
-            pytest.skip(f"{cls.__name__} has no spec_field definitions yet")
+        specs = field_specs(cls)
         assert specs, cls
         types = {"float": ParameterType.PARAMETER_DOUBLE, "int": ParameterType.PARAMETER_INTEGER,
                  "bool": ParameterType.PARAMETER_BOOL, "str": ParameterType.PARAMETER_STRING}

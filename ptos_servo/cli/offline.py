@@ -138,8 +138,8 @@ def run_step(args: argparse.Namespace) -> int:
 def run_table2(args: argparse.Namespace) -> int:
     from ptos_servo.core.experiments import other_observer, table2_rows
 
-    rows = [row.as_dict(args.compare_observers)
-            for row in table2_rows(args.observer, args.compare_observers)]
+    table = table2_rows(args.observer, args.compare_observers)
+    rows = [row.as_dict(args.compare_observers) for row in table]
     if args.json:
         for row in rows:
             print(json.dumps({"observer": args.observer, **row}))
@@ -148,9 +148,9 @@ def run_table2(args: argparse.Namespace) -> int:
     print(f"Table 2: settling time [s] into +-2 % (observer {args.observer!r}"
           + (f", *_other_observer: {other_observer(args.observer)!r})" if args.compare_observers else ")"))
     print(f"{'target':>8s} " + " ".join(f"{c:>{max(10, len(c))}s}" for c in columns))
-    for row in rows:
+    for entry, row in zip(table, rows):
         cells = [f"{_cell(row[c], '.4f'):>{max(10, len(c))}s}" for c in columns]
-        print(f"{row['target'] / math.pi:6.0f}pi " + " ".join(cells))
+        print(f"{entry.target / math.pi:6.0f}pi " + " ".join(cells))
     return 0
 
 

@@ -20,7 +20,7 @@ cycles, so a cycle never sees half an update.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, is_dataclass
+from dataclasses import fields, is_dataclass
 from typing import Any, Generic, Mapping, TypeVar
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -42,18 +42,6 @@ _GROUPS_ATTRIBUTE = "_ptos_parameter_groups"
 #: Parameters rclpy itself may take from overrides without a DataclassParameters declaring
 #: them (use_sim_time is declared by the node's TimeSource; QoS overrides by publishers).
 _RCLPY_PREFIXES: tuple[str, ...] = ("qos_overrides.",)
-
-
-@dataclass(frozen=True)
-class Spec:
-    """How one field appears as a ROS parameter (legacy: use spec_field in the dataclass;
-    this goes once no node passes a ``specs`` dict any more)."""
-
-    description: str
-    unit: str = ""
-    low: float | None = None
-    high: float | None = None
-    read_only: bool = False
 
 
 def leaves(instance: Any, prefix: str = "") -> dict[str, Any]:
@@ -86,28 +74,20 @@ def build(cls: type[D], flat: Mapping[str, Any], prefix: str = "") -> D:
         raise ParameterError(str(exc)) from exc
 
 
-def _descriptor(name: str, value: Any, spec: Spec | FieldSpec) -> ParameterDescriptor:
+def _descriptor(name: str, spec: FieldSpec) -> ParameterDescriptor:
+    """The ROS descriptor of one field: description with the unit, read-only, the range
+    (closed, as ROS ranges are) and the exact allowed range in ``additional_constraints``."""
     unit = f" [{spec.unit}]" if spec.unit else ""
     descriptor = ParameterDescriptor(name=name, description=spec.description + unit,
                                      read_only=spec.read_only)
-    if isinstance(spec, FieldSpec):
-        descriptor.additional_constraints = allowed_text(spec)
-        if spec.kind == "float" and math.isfinite(spec.low) and (
-                math.isfinite(spec.high) or spec.allow_inf):  # [low, inf]: rclpy accepts inf
-            descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
-        elif spec.kind == "int" and spec.bounded:
-            descriptor.integer_range = [
-                IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
-        return descriptor
-    low, high = spec.low, spec.high
-    if low is None or high is None:
-        return descriptor
-    if isinstance(value, float) and math.isfinite(value):
+    descriptor.additional_constraints = allowed_text(spec)
+    if spec.kind == "float" and math.isfinite(spec.low) and (
+            math.isfinite(spec.high) or spec.allow_inf):  # [low, inf]: rclpy accepts inf
         descriptor.floating_point_range = [
-            FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
-    elif isinstance(value, int) and not isinstance(value, bool):
-        descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+            FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    elif spec.kind == "int" and spec.bounded:
+        descriptor.integer_range = [
+            IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
     return descriptor
 
 
@@ -145,29 +125,21 @@ class DataclassParameters(Generic[D]):
     Args:
         node: the node to declare on.
         cls: a frozen dataclass whose ``__post_init__`` validates (all fields defaulted).
-        specs: description/unit/range/read-only of each dotted field name; default (and
-            the way forward): the :class:`~ptos_servo.validation.FieldSpec` of each field,
-            declared once with :func:`~ptos_servo.validation.spec_field`.
         prefix: a name prefix for all parameters ("" for none).
 
     Raises:
         ParameterError: the start-up values (defaults + overrides) are invalid.
     """
 
-    def __init__(self, node: Node, cls: type[D], specs: Mapping[str, Spec | FieldSpec] | None = None,
-                 prefix: str = "") -> None:
+    def __init__(self, node: Node, cls: type[D], prefix: str = "") -> None:
         self._cls = cls
-        if specs is None:  # the one definition: the dataclass fields' own FieldSpecs
-            specs = field_specs(cls)
+        specs = field_specs(cls)  # the one definition: each field's own FieldSpec
         self._prefix = prefix
         defaults = leaves(cls())
-        missing = sorted(set(defaults) - set(specs))
-        if missing:
-            raise ParameterError(f"no parameter description for {missing}")
         values: dict[str, Any] = {}
         for name, default in defaults.items():
             full = prefix + name
-            declared = node.declare_parameter(full, default, _descriptor(full, default, specs[name]))
+            declared = node.declare_parameter(full, default, _descriptor(full, specs[name]))
             values[name] = declared.value
         self._values = values
         self.value: D = build(cls, values)

@@ -8,7 +8,7 @@ set-points, in a caller's rclpy context. Every wait is bounded:
 from __future__ import annotations
 
 import time
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -40,7 +40,7 @@ class LoopProbe:
                                    (MotorState, "motor_state", self.motor)):
             self._subscribe(kind, topic, store)
         self.setpoint_pub = self.node.create_publisher(Float64, "setpoint", 10)
-        self._encoder_pub = None  # created on demand: a second encoder source is a fault
+        self._encoder_pub: Any = None  # created on demand: a second encoder source is a fault
         self._float = Float64
 
     @property
@@ -73,7 +73,7 @@ class LoopProbe:
         """Append (receive time, message) to ``store``; a callback also takes whatever else
         waits on the topic: a lockstep loop runs faster than real time, and one executor
         wake-up per message fell behind on a loaded machine until the history overflowed."""
-        subscription = None
+        subscription: Any = None
 
         def callback(msg) -> None:
             store.append((time.monotonic(), msg))

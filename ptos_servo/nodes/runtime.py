@@ -115,7 +115,7 @@ def spin_node(make_node: Callable[[], StoppableNode], ros_args: Sequence[str] = 
                 print(f"ptos: error: {exc}", file=sys.stderr)
                 return 2
             executor = make_executor(executor_kind)
-            executor.add_node(node)  # type: ignore[arg-type]  # a StoppableNode is an rclpy Node
+            executor.add_node(node)
             try:
                 spin_until(executor, lambda: stop.is_set() or not rclpy.ok())
                 _controlled_stop(node, executor, rclpy.ok)
