@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import re
-import sys
 from pathlib import Path
 from typing import Sequence
 
@@ -80,9 +79,3 @@ def _run(node_class: str, args: argparse.Namespace) -> int:
         # rclpy.init refused the ROS arguments (a -p rule, a parameter file rcl cannot take)
         raise ParameterError(re.sub(r", at \S+:\d+", "", message)) from None
 
-
-def entry(name: str) -> int:
-    """Console-script entry (``ros2 run ptos_servo NAME ...``): ``ptos NAME ...``."""
-    from ptos_servo.cli.main import main
-
-    return main([name, *sys.argv[1:]])
