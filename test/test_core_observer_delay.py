@@ -68,7 +68,7 @@ def _ramp_errors(params, tau, n=400, c=20.0):
     plant = DoubleIntegrator(b=params.b)
     plant.reset()
     obs = ExtendedStateObserver(params, 0.0)
-    u_prev = u_older = 0.0
+    u_prev = 0.0
     for k in range(n):
         obs.update(plant.encoder_position(), u_prev)
         err = (obs.v_hat - plant.speed, obs.d_hat - plant.disturbance)

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -84,7 +84,7 @@ class Scenario:
         """The plant's b [rad/(s^2 A)]."""
         return self.b_plant if self.b_plant > 0.0 else self.params.b
 
-    def with_(self, **changes: object) -> "Scenario":
+    def with_(self, **changes: Any) -> "Scenario":
         """A copy with some fields changed."""
         return replace(self, **changes)
 

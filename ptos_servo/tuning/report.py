@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ptos_servo.core.params import YAML_SECTION, PtosParams
+from ptos_servo.core.params import YAML_NODE, PtosParams
+from ptos_servo.paramfile import PARAMETERS_KEY
 from ptos_servo.tuning.scenarios import Evaluation
 from ptos_servo.tuning.tuner import TuneResult, tuned_names
 
@@ -27,9 +28,7 @@ def write_params(params: PtosParams, path: Path, comment: str = "") -> Path:
     import yaml
 
     values = {f.name: getattr(params, f.name) for f in fields(params)}
-    document: dict = values
-    for key in reversed(YAML_SECTION):
-        document = {key: document}
+    document = {YAML_NODE: {PARAMETERS_KEY: values}}
     text = yaml.safe_dump(document, sort_keys=False)
     header = "".join(f"# {line}\n" for line in comment.splitlines())
     path.write_text(header + text, encoding="utf-8")

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 from scipy.optimize import minimize
@@ -79,9 +79,9 @@ def tune(
     x0 = np.log([min(max(getattr(start, n), lo), hi) for n, (lo, hi) in zip(names, bounds)])
     t0 = time.monotonic()
     start_eval = evaluate(start, scenario_set)
-    best = {"objective": start_eval.penalised_objective(), "params": start, "eval": start_eval}
+    best: dict[str, Any] = {"objective": start_eval.penalised_objective(), "params": start, "eval": start_eval}
     count = {"n": 1}
-    history = [(1, best["objective"])]
+    history: list[tuple[int, float]] = [(1, best["objective"])]
 
     def params_of(x: np.ndarray) -> PtosParams:
         values = {n: float(min(max(math.exp(v), lo), hi)) for n, v, (lo, hi) in zip(names, x, bounds)}
