@@ -11,17 +11,31 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 PTOS_CONFIG = REPO / "config" / "ptos_paper.yaml"
 PMSM_CONFIG = REPO / "config" / "pmsm_60cb020c.yaml"
 CONFIG_ARGS = ["--config", str(PTOS_CONFIG), "--config", str(PMSM_CONFIG)]
+#: controller parameters of realtime tests not about the encoder timeout or the following
+#: error: a realtime loop of Python processes on this loaded 2-core machine stalls past the
+#: default 20 ms now and then (100-500 ms seen at a load of 20), and the timeout or the
+#: following error such a stall causes latches (issue 11)
+SLACK = ("encoder_timeout:=0.5", "following_error_window:=.inf")
 
 
 def ptos_node_argv(name: str, *params: str) -> list[str]:
     """argv of ``ptos NAME --config ... --ros-args -p P ...``."""
     ros = [w for p in params for w in ("-p", p)]
     return [sys.executable, "-m", "ptos_servo.cli.main", name, *CONFIG_ARGS, "--ros-args", *ros]
+
+
+@pytest.fixture
+def probe(ros_context):
+    """A :class:`Probe` on the test's context, closed afterwards (import it into a test)."""
+    p = Probe(ros_context)
+    yield p
+    p.close()
 
 
 class Probe:

@@ -10,23 +10,12 @@ import sys
 import time
 
 import pytest
-from ros_probe import Probe, ptos_node_argv
+from ros_probe import SLACK, Probe, probe, ptos_node_argv  # noqa: F401 (fixture)
 
 pytestmark = pytest.mark.ros
 
 FAULT, HOLD, QUICK_STOP, DISABLED = 4, 3, 5, 6
 DI = ("plant:=double_integrator", "motor_state_rate:=500.0")
-#: a realtime loop of Python processes on this loaded 2-core machine stalls past the default
-#: 20 ms now and then (100-500 ms seen at a load of 20), and an encoder timeout or the
-#: following error a stall causes latches: tests not about those faults allow for the stalls
-SLACK = ("encoder_timeout:=0.5", "following_error_window:=.inf")
-
-
-@pytest.fixture
-def probe(ros_context):
-    p = Probe(ros_context)
-    yield p
-    p.close()
 
 
 def wait_holding(probe: Probe, since: int = 0, timeout: float = 30.0) -> None:

@@ -8,24 +8,13 @@ import signal
 import time
 
 import pytest
-from ros_probe import PMSM_CONFIG, PTOS_CONFIG, Probe, ptos_node_argv
+from ros_probe import PMSM_CONFIG, PTOS_CONFIG, SLACK, probe, ptos_node_argv  # noqa: F401 (fixture)
 
 pytestmark = pytest.mark.ros
 
 PLANT = "pmsm"
 FAULT = 4
 TIMEOUT = 0.02  # the controller's default encoder_timeout [s]
-#: a realtime loop of Python processes on this loaded 2-core machine stalls past 20 ms now and
-#: then (100-500 ms seen at a load of 20), and an encoder timeout or the following error a
-#: stall causes latches (issue 11): tests not about those faults allow for the stalls
-SLACK = ("encoder_timeout:=0.5", "following_error_window:=.inf")
-
-
-@pytest.fixture
-def probe(ros_context):
-    p = Probe(ros_context)
-    yield p
-    p.close()
 
 
 def offline_settling(target: float) -> float:
