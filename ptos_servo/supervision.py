@@ -100,7 +100,7 @@ class SupervisionParams:
         0.5, "|v_hat| below this (with |e| <= y_l) ends a quick stop", "rad/s",
         low=0.0, high=1e3, low_open=True)
     log_interval: float = spec_field(
-        1.0, "repeated log lines (set-points, clamps, refusals) at most once per interval",
+        1.0, "repeated log lines (set-points, clamps, refusals): at most 5 per interval",
         "s", low=0.0, high=3600.0)
 
     def __post_init__(self) -> None:

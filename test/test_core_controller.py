@@ -30,8 +30,11 @@ def _move(target, duration=1.0, d=0.0, b_plant=1120.0, **params):
 
 
 def test_mode_values_match_controller_state_msg():
+    from ptos_servo.drive.state import MODE_DISABLED, MODE_QUICK_STOP
+
     constants = dict(re.findall(r"uint8 MODE_(\w+)=(\d+)", MSG.read_text()))
-    assert {k: int(v) for k, v in constants.items()} == {m.name: m.value for m in Mode}
+    drive = {"QUICK_STOP": MODE_QUICK_STOP, "DISABLED": MODE_DISABLED}  # the drive's own modes
+    assert {k: int(v) for k, v in constants.items()} == {m.name: m.value for m in Mode} | drive
 
 
 @pytest.mark.parametrize("e", [0.3, -1.0, 1.2, 5.0, -40.0])

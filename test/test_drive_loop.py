@@ -377,7 +377,7 @@ def test_target_outside_limits_is_clamped_with_a_rate_limited_warning() -> None:
     for _ in range(100):
         rig.loop.setpoint(60.0, 0.0)
     warnings = [t for level, t in rig.log.lines if level == "warning"]
-    assert len(warnings) == 1 and "clamped to 5.0" in warnings[0]
+    assert len(warnings) == 5 and "clamped to 5.0" in warnings[0]  # a burst of 5, then quiet
     assert rig.loop.setpoint(math.nan, 0.0) == 5.0  # non-finite: rejected, target kept
 
 
@@ -400,14 +400,23 @@ def test_a_setpoint_flood_logs_a_line_a_second() -> None:
     for k in range(10_000):  # 10,000 set-points in one second
         rig.loop.setpoint(1.0 + 1e-4 * k, k * 1e-4)
     targets = [t for level, t in rig.log.lines if t.startswith("target")]
-    assert len(targets) == 1 and rig.loop.target == pytest.approx(1.9999)
+    assert len(targets) == 5 and rig.loop.target == pytest.approx(1.9999)
     rig.loop.setpoint(0.5, 1.0)
-    assert rig.log.lines[-1][1].endswith("(9999 similar lines suppressed)")
+    assert rig.log.lines[-1][1].endswith("(9995 similar lines suppressed)")
+
+
+def test_a_short_sequence_of_setpoints_is_logged_in_full() -> None:
+    rig = Rig()
+    for k, r in enumerate((3.1416, 0.0, -3.1416)):
+        rig.loop.setpoint(r, 0.3 * k)
+    assert [t for _, t in rig.log.lines] == ["target 3.1416 rad", "target 0.0 rad", "target -3.1416 rad"]
 
 
 def test_rate_limited_log_per_key() -> None:
     log = Log()
-    r = RateLimitedLog(log, 1.0)
-    assert r.say("a", "info", "x", 0.0) and not r.say("a", "info", "x", 0.5)
+    r = RateLimitedLog(log, 1.0, burst=2)
+    assert r.say("a", "info", "x", 0.0) and r.say("a", "info", "x", 0.1)
+    assert not r.say("a", "info", "x", 0.5)
     assert r.say("b", "error", "y", 0.5) and r.say("a", "info", "x", 1.0)
-    assert log.lines == [("info", "x"), ("error", "y"), ("info", "x (1 similar lines suppressed)")]
+    assert log.lines == [("info", "x"), ("info", "x"), ("error", "y"),
+                         ("info", "x (1 similar lines suppressed)")]

@@ -215,4 +215,4 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) 
     processes.stop(controller)
     log = controller.log_path.read_text()
     targets = log.count("] [controller]: target ")
-    assert 1 <= targets <= 5, log  # 10,000 set-points, a line per log_interval
+    assert 1 <= targets <= 15, log  # 10,000 set-points: a burst of 5 lines per log_interval

@@ -1,4 +1,4 @@
-"""Log lines at most once per interval and key, on the loop's own time (pure).
+"""Log lines at most a few per interval and key, on the loop's own time (pure).
 
 A flood of set-points (10,000 a second) must not flood the log: writing a line costs far
 more than a control sample. Suppressed repeats are counted and the count is reported with
@@ -7,6 +7,7 @@ the next line of the same key.
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Protocol
 
 
@@ -34,27 +35,33 @@ class NullLogger:
 
 
 class RateLimitedLog:
-    """``say(key, level, text, now)`` logs at most once per ``interval`` [s] for each key.
+    """``say(key, level, text, now)`` logs at most ``burst`` lines per ``interval`` [s] of
+    each key: a few set-points in a row are all logged, a flood gives ``burst`` lines a
+    second.
 
     Args:
         logger: where lines go.
-        interval: shortest time between two lines of one key [s]; 0 logs every line.
+        interval: the window [s]; 0 logs every line.
+        burst: lines of one key allowed within one window.
     """
 
-    def __init__(self, logger: Logger, interval: float) -> None:
+    def __init__(self, logger: Logger, interval: float, burst: int = 5) -> None:
         self.logger = logger
         self.interval = float(interval)
-        self._last: dict[str, float] = {}
+        self.burst = int(burst)
+        self._times: dict[str, deque[float]] = {}
         self._suppressed: dict[str, int] = {}
 
     def say(self, key: str, level: str, text: str, now: float) -> bool:
-        """Log ``text`` at ``level`` (info/warning/error) unless ``key`` was logged less than
-        ``interval`` ago; returns True when it was logged."""
-        last = self._last.get(key)
-        if last is not None and now - last < self.interval:
+        """Log ``text`` at ``level`` (info/warning/error) unless ``key`` already had ``burst``
+        lines in the last ``interval``; returns True when it was logged."""
+        times = self._times.get(key)
+        if times is None:
+            times = self._times[key] = deque(maxlen=self.burst)
+        if len(times) == times.maxlen and now - times[0] < self.interval:
             self._suppressed[key] = self._suppressed.get(key, 0) + 1
             return False
-        self._last[key] = now
+        times.append(now)
         skipped = self._suppressed.pop(key, 0)
         if skipped:
             text = f"{text} ({skipped} similar lines suppressed)"
