@@ -174,7 +174,7 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) 
 
     controller = processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true"))
     processes.start("simulator", ptos_node_argv("simulator", *DI, "mode:=lockstep",
-                                                "lockstep_start_delay:=0.2"))
+                                                "lockstep_start_delay:=0.2", "lockstep_timeout:=10.0"))
     wait_holding(probe)
 
     def key(m):

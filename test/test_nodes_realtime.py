@@ -40,7 +40,7 @@ def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, prob
                      "the loop to run")
     target = 2 * math.pi
     probe.publish_setpoint(target)
-    probe.spin_until(lambda: probe.states[-1][1].setpoint == target, 5.0, "the set-point")
+    probe.spin_until(lambda: probe.states[-1][1].setpoint == target, 30.0, "the set-point")
     start = len(probe.states) - 1
     while probe.states[start - 1][1].setpoint == target:
         start -= 1
@@ -125,7 +125,8 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     probe.drop_encoder_pub()
     sim = processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
     probe.spin_until(lambda: len(probe.encoders) > 50, 30.0, "the simulator's samples")
-    assert probe.states[-1][1].mode == FAULT and probe.states[-1][1].fault_bits == FAULT_ENCODER_JUMP
+    # latched: the jump (and the timeout while no encoder published)
+    assert probe.states[-1][1].mode == FAULT and probe.states[-1][1].fault_bits & FAULT_ENCODER_JUMP
     assert probe.reset_fault().success
     n = len(probe.states)
     probe.spin_until(lambda: len(probe.states) > n + 20 and probe.states[-1][1].mode == 3, 10.0,

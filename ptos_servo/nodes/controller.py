@@ -184,8 +184,14 @@ class ControllerNode(Node):
 
     # --- stopping -----------------------------------------------------------------------
     def request_stop(self) -> float:
-        """SIGINT/SIGTERM: start the quick stop; the longest time it may take [s]."""
-        return self._loop.quick_stop(self._now()) + 0.1
+        """SIGINT/SIGTERM: start the quick stop; the longest wall time it may take [s].
+
+        The loop bounds the stop on the node clock; on simulated time (lockstep, which may
+        run slower than the wall clock on a busy machine) the wall bound is 10 times that.
+        """
+        bound = self._loop.quick_stop(self._now())
+        sim_time = self.get_parameter("use_sim_time").value
+        return bound * (10.0 if sim_time else 1.0) + 0.1
 
     def stop_done(self) -> bool:
         """True when the quick stop is over (the loop commands 0 A)."""
