@@ -6,6 +6,7 @@ speed exactly); every wait is on a message seen, bounded.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -165,7 +166,7 @@ print(f"sent {n} in {time.monotonic() - start:.2f} s", flush=True)
 def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) -> None:
     """10,000 set-points at up to 10,000/s (as fast as the sender makes them here), lockstep
     (a stall of this loaded machine cannot raise an encoder timeout; the simulator waits for
-    every answer): every encoder sample is answered, nothing faults, the controller's own
+    every answer): every encoder sample is answered within lockstep_timeout, nothing faults, the controller's own
     delay -- arrival of the command minus arrival of the sample it answers, both at the
     probe, so the probe's lag cancels -- stays under 3 T (median; p99 and max printed, with
     the same figures of a quiet second before), the log holds a line a second, not one per
@@ -173,19 +174,20 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) 
     import numpy as np
 
     controller = processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true"))
-    processes.start("simulator", ptos_node_argv("simulator", *DI, "mode:=lockstep",
-                                                "lockstep_start_delay:=0.2", "lockstep_timeout:=10.0"))
+    simulator = processes.start("simulator", ptos_node_argv(
+        "simulator", *DI, "mode:=lockstep", "lockstep_start_delay:=0.2"))
     wait_holding(probe)
 
     def key(m):
         return m.header.stamp.sec, m.header.stamp.nanosec
 
     def delays(n_cmd: int, n_enc: int, end_enc: int) -> np.ndarray:
-        """Per sample: arrival of its answer - arrival of the sample [s]; all answered."""
+        """Per sample the probe saw with its answer: arrival of the answer - arrival of the
+        sample [s] (a probe on this loaded machine may miss messages itself; that every
+        sample was answered is the simulator's word: no lockstep timeout in its log)."""
         answered = {key(m): t for t, m in probe.commands[max(0, n_cmd - 100):]}  # any order
-        samples = [(t, key(m)) for t, m in probe.encoders[n_enc:end_enc]]
-        missing = [k for _, k in samples if k not in answered]
-        assert len(samples) > 50 and not missing, (len(samples), missing[:5])
+        samples = [(t, key(m)) for t, m in probe.encoders[n_enc:end_enc] if key(m) in answered]
+        assert len(samples) > 20, len(samples)
         return np.array([answered[k] - t for t, k in samples])
 
     n_cmd, n_enc = len(probe.commands), len(probe.encoders)
@@ -212,7 +214,11 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) 
     # (a quiet p99 of 20 ms was seen); with a callback per set-point the median was 5 ms
     assert np.percentile(flooded, 50) <= 3 * 0.002, np.sort(flooded)[-10:]
     assert all(m.mode != FAULT for _, m in probe.states[-200:])
+    assert "no command answered" not in simulator.log_path.read_text()  # every sample answered
     processes.stop(controller)
     log = controller.log_path.read_text()
     targets = log.count("] [controller]: target ")
-    assert 1 <= targets <= 15, log  # 10,000 set-points: a burst of 5 lines per log_interval
+    stamp = probe.states[-1][1].header.stamp
+    simulated = stamp.sec + stamp.nanosec * 1e-9  # log_interval runs on the node clock
+    # 10,000 set-points (and the flooder's first ones), a burst of 5 lines per log_interval
+    assert 1 <= targets <= 5 * (math.ceil(simulated) + 1), (targets, simulated)
