@@ -9,6 +9,7 @@ import random
 import pytest
 
 from ptos_servo.errors import ParameterError
+from ptos_servo.validation import field_specs
 from ptos_sim.command import BURST_QUIET, BURST_REPEAT, BurstLog, CurrentLimit
 from ptos_sim.params import PmsmConfig
 from ptos_sim.pmsm import PmsmPlant
@@ -24,6 +25,8 @@ PMSM_OVERSHOOT = 0.10
 
 def test_default_limit_is_the_assumed_peak_of_the_paper_motor() -> None:
     assert LIMIT == pytest.approx(3 * 0.9)  # ASSUMED: 3 x rated 0.9 A of the 60CB020C
+    spec = field_specs(SimulatorSettings)["current_limit"]
+    assert (spec.unit, spec.low, spec.low_open, spec.high, spec.read_only) == ("A", 0.0, True, 100.0, True)
     with pytest.raises(ParameterError, match="current_limit"):
         SimulatorSettings(current_limit=0.0)
     with pytest.raises(ParameterError, match="current_limit"):
