@@ -6,6 +6,8 @@ import argparse
 import time
 from pathlib import Path
 
+from ptos_servo.errors import PtosError
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("replay", help="republish a bag (directory, split or .mcap)")
@@ -27,7 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="then start only once each TOPIC has N subscribers (matched by a "
                              "replayed topic's publisher, else in the graph), e.g. setpoint=2")
     parser.add_argument("--wait", type=float, default=30.0, metavar="S",
-                        help="longest wait for --wait-subscribers [s] (default 30)")
+                        help="longest wait for --wait-subscribers, and at the end for reliable "
+                             "subscribers to acknowledge every message [s] (default 30)")
     parser.add_argument("--to-end", action="store_true",
                         help="last as long as the whole bag (its last message of any topic), "
                              "not only until the last replayed message")
@@ -66,8 +69,8 @@ def run(args: argparse.Namespace) -> int:
         begin = time.monotonic()
         stats = node.play(rate=args.rate, start_offset=args.start_offset, loop=args.loop,
                           clock_hz=args.clock, to_end=args.to_end, stop=stop)
-        if not node.wait_for_acked(timeout=5.0):  # reliable readers hold every message
-            print("ptos replay: warning: not every message acknowledged within 5 s", flush=True)
+        if not stop.is_set() and not node.wait_for_acked(timeout=args.wait):
+            raise PtosError(f"subscribers did not acknowledge every message within {args.wait} s")
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
