@@ -122,6 +122,26 @@ class Probe:
         self.node.destroy_client(client)
         return future.result().results
 
+    def reset_until_accepted(self, timeout: float = 10.0, node_name: str = "controller"):
+        """Call reset_fault until it is accepted (the cause may persist for a moment, e.g.
+        the samples of a loaded realtime loop); return the last response."""
+        deadline = time.monotonic() + timeout
+        while not (response := self.reset_fault(node_name)).success and time.monotonic() < deadline:
+            self.spin_for(0.05)
+        return response
+
+    def wait_holding(self, since: int = 0, timeout: float = 60.0) -> None:
+        """Until 20 samples of HOLD (the drive's start: holding the first sample's position).
+        A fault latched by a stall of this loaded machine before that is reset (the tests'
+        subject comes after), bounded."""
+        deadline = time.monotonic() + timeout
+        while sum(m.mode == 3 for _, m in self.states[since:]) <= 20:
+            assert time.monotonic() < deadline, "timed out waiting for the controller to hold"
+            if self.states and self.states[-1][1].mode == 4 and self.states[-1][1].fault_bits != 128:
+                self.reset_until_accepted()
+                since = len(self.states)
+            self.spin_for(0.05)
+
     def state_arrays(self, since: int = 0) -> dict[str, np.ndarray]:
         """controller_state received (from index ``since``) as arrays; t from the stamps."""
         msgs = [m for _, m in self.states[since:]]

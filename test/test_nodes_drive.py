@@ -11,18 +11,12 @@ import sys
 import time
 
 import pytest
-from ros_probe import SLACK, Probe, probe, ptos_node_argv  # noqa: F401 (fixture)
+from ros_probe import SLACK, probe, ptos_node_argv  # noqa: F401 (fixture)
 
 pytestmark = pytest.mark.ros
 
 FAULT, HOLD, QUICK_STOP, DISABLED = 4, 3, 5, 6
 DI = ("plant:=double_integrator", "motor_state_rate:=500.0")
-
-
-def wait_holding(probe: Probe, since: int = 0, timeout: float = 30.0) -> None:
-    """Until 20 samples of HOLD (the drive's start: holding the first sample's position)."""
-    probe.spin_until(lambda: sum(m.mode == HOLD for _, m in probe.states[since:]) > 20, timeout,
-                     "the controller holding on the simulator's samples")
 
 
 def test_no_encoder_from_the_start_is_a_visible_fault_without_commands(processes, probe) -> None:
@@ -43,7 +37,7 @@ def test_a_second_publisher_on_encoder_latches_until_it_is_gone(processes, probe
 
     processes.start("controller", ptos_node_argv("controller", *SLACK))
     processes.start("simulator", ptos_node_argv("simulator", *DI))
-    wait_holding(probe)
+    probe.wait_holding()
     probe.encoder_pub  # a second source appears (it need not even publish)
     n = len(probe.states)
     probe.spin_until(lambda: any(m.fault_bits & FAULT_MULTIPLE_SOURCES for _, m in probe.states[n:]),
@@ -54,11 +48,9 @@ def test_a_second_publisher_on_encoder_latches_until_it_is_gone(processes, probe
     response = probe.reset_fault()
     assert not response.success and "more than one publisher" in response.message
     probe.drop_encoder_pub()
-    deadline = time.monotonic() + 10.0
-    while not (response := probe.reset_fault()).success and time.monotonic() < deadline:
-        probe.spin_for(0.05)  # until the controller saw the publisher go
+    response = probe.reset_until_accepted()  # once the controller saw the publisher go
     assert response.success, response.message
-    wait_holding(probe, len(probe.states))
+    probe.wait_holding(len(probe.states))
 
 
 def test_frozen_encoder_with_a_far_target_faults(processes, probe) -> None:
@@ -110,7 +102,7 @@ def test_quick_stop_on_sigint_brakes_to_rest_before_0_A(processes, probe) -> Non
         "controller", "use_sim_time:=true", "v_max:=150.0"))
     processes.start("simulator", ptos_node_argv("simulator", *DI, "mode:=lockstep",
                                                 "lockstep_start_delay:=0.2", "lockstep_timeout:=0.1"))
-    wait_holding(probe)
+    probe.wait_holding()
     probe.publish_setpoint(900.0)
     probe.spin_until(lambda: probe.motor and probe.motor[-1][1].speed > 140.0, 30.0, "140 rad/s")
     stopped_at = len(probe.motor)
@@ -176,7 +168,7 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) 
     controller = processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true"))
     simulator = processes.start("simulator", ptos_node_argv(
         "simulator", *DI, "mode:=lockstep", "lockstep_start_delay:=0.2"))
-    wait_holding(probe)
+    probe.wait_holding()
 
     def key(m):
         return m.header.stamp.sec, m.header.stamp.nanosec

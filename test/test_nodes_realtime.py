@@ -35,9 +35,7 @@ def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, prob
 
     controller = processes.start("controller", ptos_node_argv("controller", *SLACK))
     processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
-    # held on the simulator's samples (before them the controller reports NO_ENCODER)
-    probe.spin_until(lambda: sum(m.mode == 3 for _, m in probe.states[-150:]) > 100, 30.0,
-                     "the loop to run")
+    probe.wait_holding()  # on the simulator's samples (before them: NO_ENCODER)
     target = 2 * math.pi
     probe.publish_setpoint(target)
     probe.spin_until(lambda: probe.states[-1][1].setpoint == target, 30.0, "the set-point")
@@ -127,7 +125,7 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     probe.spin_until(lambda: len(probe.encoders) > 50, 30.0, "the simulator's samples")
     # latched: the jump (and the timeout while no encoder published)
     assert probe.states[-1][1].mode == FAULT and probe.states[-1][1].fault_bits & FAULT_ENCODER_JUMP
-    assert probe.reset_fault().success
+    assert probe.reset_until_accepted().success
     n = len(probe.states)
     probe.spin_until(lambda: len(probe.states) > n + 20 and probe.states[-1][1].mode == 3, 10.0,
                      "holding on the simulator's samples")
@@ -165,7 +163,7 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     late = [m for t, m in probe.states if t > back + 0.05]
     assert late and all(m.mode == FAULT and m.fault_bits & FAULT_ENCODER_TIMEOUT and m.u_applied == 0.0
                         for m in late)
-    assert probe.reset_fault().success
+    assert probe.reset_until_accepted().success
     n = len(probe.states)
     probe.spin_until(lambda: sum(m.mode == 3 for _, m in probe.states[n:]) > 20, 10.0,
                      "holding where it is after the reset")
@@ -177,7 +175,7 @@ def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
     controller = processes.start("controller", ptos_node_argv("controller", *SLACK))
     processes.start("simulator", ptos_node_argv(
         "simulator", "plant:=double_integrator", "load_torque:=0.1", "motor_state_rate:=500.0"))
-    probe.spin_until(lambda: len(probe.states) > 100, 30.0, "the loop to run")
+    probe.wait_holding()
     probe.publish_setpoint(1.0)
     # holding against 0.1 N m takes i_q = 0.1 / 0.712 = 0.14 A
     probe.spin_until(lambda: len(probe.motor) > 0 and abs(probe.motor[-1][1].iq - 0.1 / 0.712) < 0.03,

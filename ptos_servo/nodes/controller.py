@@ -96,7 +96,8 @@ class ControllerNode(Node):
         events = SubscriptionEventCallbacks(matched=self._on_matched)
         self._encoder_sub = self.create_subscription(
             JointState, "encoder", self._on_encoder, 10, event_callbacks=events)
-        self._loop.set_sources(self.count_publishers(self._encoder_sub.topic_name))
+        self._sources = self.count_publishers(self._encoder_sub.topic_name)
+        self._loop.set_sources(self._sources)
         self.create_service(Trigger, "~/reset_fault", self._on_reset_fault)
         self._sample_triggered = safety.trigger == "sample"
         self.create_timer(params.T, self._on_watchdog if self._sample_triggered else self._on_timer)
@@ -110,6 +111,7 @@ class ControllerNode(Node):
     # --- inputs -------------------------------------------------------------------------
     def _on_matched(self, info) -> None:
         """Publishers matched on ``encoder`` (current_count) changed."""
+        self._sources = info.current_count
         self._loop.set_sources(info.current_count)
 
     def _take_setpoint(self, now: float) -> None:
@@ -134,6 +136,8 @@ class ControllerNode(Node):
             self._publish(msg.header.stamp, self._loop.cycle(now))
 
     def _on_reset_fault(self, _request: Trigger.Request, response: Trigger.Response):
+        # the graph's count too: a matched event can lag behind a publisher that went
+        self._loop.set_sources(min(self._sources, self.count_publishers(self._encoder_sub.topic_name)))
         response.success, response.message = self._loop.reset_fault(self._now())
         return response
 
