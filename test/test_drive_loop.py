@@ -351,9 +351,8 @@ def test_quick_stop_brakes_to_rest_then_0_A_where_coasting_would_run_on() -> Non
 def test_quick_stop_at_rest_is_done_within_a_few_samples_and_a_fault_stays_0_A() -> None:
     rig = Rig()
     rig.run(0.05)
-    rig.loop.quick_stop(rig.t)
-    rig.run(0.02)
-    assert rig.loop.stop_done()
+    assert rig.loop.quick_stop(rig.t) == 0.0  # at rest: 0 A at once
+    assert rig.loop.stop_done() and rig.step().mode == MODE_DISABLED
     faulted = Rig()
     faulted.run(0.02)
     faulted.step(encoder=lambda y: math.nan)

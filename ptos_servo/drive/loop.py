@@ -322,12 +322,14 @@ class ControlLoop:
         ENABLED and moving: the target becomes the stopping point y + v_hat |v_hat| /
         (2 b alpha u_max) (clamped to the soft limits), the PTOS law brakes to it, and the
         stop ends when |v_hat| < standstill_speed with |e| <= y_l for REST_SAMPLES
-        samples, or at ``quick_stop_time``. In any other state there is nothing to brake:
-        0 A at once (a FAULT stays a FAULT).
+        samples, or at ``quick_stop_time``. At rest already (|v_hat| < standstill_speed) or in
+        any other state there is nothing to brake: 0 A at once (a FAULT stays a FAULT).
         """
         if self._state is DriveState.QUICK_STOP:
             return max(0.0, self._stop_deadline - now)
-        if self._state is not DriveState.ENABLED or self._sample is None or self._target is None:
+        at_rest = abs(self._v_hat) < self._sup.standstill_speed
+        if (self._state is not DriveState.ENABLED or self._sample is None or self._target is None
+                or at_rest):  # nothing to brake: 0 A at once
             if self._state is not DriveState.FAULT:
                 self._finish_stop(now)
             return 0.0

@@ -113,6 +113,7 @@ class ControllerNode(Node):
         """Publishers matched on ``encoder`` (current_count) changed."""
         self._sources = info.current_count
         self._loop.set_sources(info.current_count)
+        self.get_logger().info(f"encoder publishers: {info.current_count}")
 
     def _take_setpoint(self, now: float) -> None:
         """The set-points that arrived since the last cycle (the latest SETPOINT_DEPTH), in
@@ -191,11 +192,11 @@ class ControllerNode(Node):
         """SIGINT/SIGTERM: start the quick stop; the longest wall time it may take [s].
 
         The loop bounds the stop on the node clock; on simulated time (lockstep, which may
-        run slower than the wall clock on a busy machine) the wall bound is 10 times that.
+        run slower than the wall clock on a busy machine) the wall bound is 3 times that.
         """
         bound = self._loop.quick_stop(self._now())
         sim_time = self.get_parameter("use_sim_time").value
-        return bound * (10.0 if sim_time else 1.0) + 0.1
+        return bound * (3.0 if sim_time else 1.0) + 0.1
 
     def stop_done(self) -> bool:
         """True when the quick stop is over (the loop commands 0 A)."""
