@@ -14,7 +14,9 @@ pytestmark = pytest.mark.ros
 
 PLANT = "pmsm"
 FAULT = 4
-TIMEOUT = 0.02  # the controller's default encoder_timeout [s]
+#: the encoder timeout of the restart test [s]: the default 20 ms latches at this loaded
+#: machine's stalls (issue 11) before the simulator is killed; the detection bound is the same
+TIMEOUT = 0.1
 
 
 def offline_settling(target: float) -> float:
