@@ -152,7 +152,20 @@ class ControllerNode(Node):
         elif self._loop.has_sample:
             self._publish(self._stamp, self._loop.cycle(now))
 
+    def _drain_encoder(self) -> None:
+        """Process samples already waiting in the encoder reader: when this node itself was
+        held up (a busy machine), the watchdog must not call its own delay an encoder
+        timeout while the samples sit in the queue behind it."""
+        handle = self._encoder_sub.handle
+        while True:
+            with handle:
+                taken = handle.take_message(JointState, False)
+            if taken is None:
+                return
+            self._on_encoder(taken[0])
+
     def _on_watchdog(self) -> None:
+        self._drain_encoder()
         now = self._now()
         self._apply_pending(now)
         if not self._loop.has_sample:
