@@ -61,7 +61,7 @@ def measure(ctx, mode: str, plant: str, executor: str, seconds: float) -> None:
             "iq_command",
             lambda m: arrivals.setdefault((m.header.stamp.sec, m.header.stamp.nanosec),
                                           clock.now().nanoseconds * 1e-9), 1000)
-        probe.spin_until(lambda: len(probe.states) > 100, 60.0, "the loop to run")
+        probe.wait_holding()  # the loop runs: the controller holds (NO_ENCODER states came before)
         # a square wave keeps the loop busy (PTOS, HOLD, saturation)
         for k in range(int(seconds / 0.5)):
             probe.publish_setpoint(2 * math.pi if k % 2 == 0 else 0.0)

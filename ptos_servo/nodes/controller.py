@@ -83,7 +83,8 @@ class ControllerNode(Node):
         events = SubscriptionEventCallbacks(matched=self._on_matched)
         self._encoder_sub = self.create_subscription(
             JointState, "encoder", self._on_encoder, 10, event_callbacks=events)
-        self._loop.set_sources(self.count_publishers(self._encoder_sub.topic_name))
+        self._sources = self.count_publishers(self._encoder_sub.topic_name)
+        self._loop.set_sources(self._sources)
         self.create_service(Trigger, "~/reset_fault", self._on_reset_fault)
         self._sample_triggered = safety.trigger == "sample"
         self.create_timer(params.T, self._on_watchdog if self._sample_triggered else self._on_timer)
@@ -97,7 +98,9 @@ class ControllerNode(Node):
     # --- inputs -------------------------------------------------------------------------
     def _on_matched(self, info) -> None:
         """Publishers matched on ``encoder`` (current_count) changed."""
+        self._sources = info.current_count
         self._loop.set_sources(info.current_count)
+        self.get_logger().info(f"encoder publishers: {info.current_count}")
 
     def _take_setpoint(self, now: float) -> None:
         """The set-points that arrived since the last cycle (the latest SETPOINT_DEPTH), in
@@ -121,6 +124,8 @@ class ControllerNode(Node):
             self._publish(msg.header.stamp, self._loop.cycle(now))
 
     def _on_reset_fault(self, _request: Trigger.Request, response: Trigger.Response):
+        # the graph's count too: a matched event can lag behind a publisher that went
+        self._loop.set_sources(min(self._sources, self.count_publishers(self._encoder_sub.topic_name)))
         response.success, response.message = self._loop.reset_fault(self._now())
         return response
 
@@ -134,7 +139,20 @@ class ControllerNode(Node):
         elif self._loop.has_sample:
             self._publish(self._stamp, self._loop.cycle(now))
 
+    def _drain_encoder(self) -> None:
+        """Process samples already waiting in the encoder reader: when this node itself was
+        held up (a busy machine), the watchdog must not call its own delay an encoder
+        timeout while the samples sit in the queue behind it."""
+        handle = self._encoder_sub.handle
+        while True:
+            with handle:
+                taken = handle.take_message(JointState, False)
+            if taken is None:
+                return
+            self._on_encoder(taken[0])
+
     def _on_watchdog(self) -> None:
+        self._drain_encoder()
         now = self._now()
         self._apply_pending(now)
         if not self._loop.has_sample:
@@ -174,11 +192,11 @@ class ControllerNode(Node):
         """SIGINT/SIGTERM: start the quick stop; the longest wall time it may take [s].
 
         The loop bounds the stop on the node clock; on simulated time (lockstep, which may
-        run slower than the wall clock on a busy machine) the wall bound is 10 times that.
+        run slower than the wall clock on a busy machine) the wall bound is 3 times that.
         """
         bound = self._loop.quick_stop(self._now())
         sim_time = self.get_parameter("use_sim_time").value
-        return bound * (10.0 if sim_time else 1.0) + 0.1
+        return bound * (3.0 if sim_time else 1.0) + 0.1
 
     def stop_done(self) -> bool:
         """True when the quick stop is over (the loop commands 0 A)."""

@@ -117,6 +117,32 @@ class LoopProbe:
         self.node.destroy_client(client)
         return future.result().results
 
+    def reset_until_accepted(self, timeout: float = 10.0, node_name: str = "controller"):
+        """Call reset_fault until it is accepted (the cause may persist for a moment, e.g.
+        the samples of a loaded realtime loop), bounded by ``timeout`` [s]; return the last
+        response."""
+        deadline = time.monotonic() + timeout
+        while not (response := self.reset_fault(node_name)).success and time.monotonic() < deadline:
+            self.spin_for(0.05)
+        return response
+
+    def wait_holding(self, since: int = 0, timeout: float = 60.0) -> None:
+        """Until 20 samples of HOLD (the drive's start: holding the first sample's position).
+        A fault latched before that by a stall of a loaded machine (not the caller's subject,
+        which comes after) is reset; bounded by ``timeout`` [s]."""
+        from ptos_servo.drive.state import MODE_FAULT, MODE_HOLD
+        from ptos_servo.supervision import FAULT_NO_ENCODER
+
+        deadline = time.monotonic() + timeout
+        while sum(m.mode == MODE_HOLD for _, m in self.states[since:]) <= 20:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"timed out after {timeout} s waiting for the controller to hold")
+            last = self.states[-1][1] if self.states else None
+            if last is not None and last.mode == MODE_FAULT and last.fault_bits != FAULT_NO_ENCODER:
+                self.reset_until_accepted()
+                since = len(self.states)
+            self.spin_for(0.05)
+
     def state_arrays(self, since: int = 0) -> dict[str, np.ndarray]:
         """controller_state received (from index ``since``) as arrays; t from the stamps."""
         msgs = [m for _, m in self.states[since:]]
