@@ -19,13 +19,12 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from dataclasses import fields, is_dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
 from ptos_servo.core.params import PtosParams
 from ptos_servo.supervision import SupervisionParams
-from ptos_servo.validation import FieldSpec, field_specs
+from ptos_servo.validation import FieldSpec, field_specs, leaves
 from ptos_sim.params import PmsmConfig
 from ptos_sim.stepping import SimulatorSettings
 
@@ -74,17 +73,6 @@ def default_text(value: Any) -> str:
     return str(value)
 
 
-def _defaults(instance: Any, prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for f in fields(instance):
-        value = getattr(instance, f.name)
-        if is_dataclass(value):
-            out.update(_defaults(value, f"{prefix}{f.name}."))
-        else:
-            out[prefix + f.name] = value
-    return out
-
-
 def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
@@ -93,7 +81,7 @@ def rows(node: str) -> list[str]:
     """One table row per parameter of ``node``: node, name, unit, default, range, meaning."""
     out = []
     for cls in NODE_PARAMETERS[node]:
-        defaults = _defaults(cls())
+        defaults = leaves(cls())
         for name, spec in field_specs(cls).items():
             ro = " (RO)" if spec.read_only else ""
             cells = [f"`{name}`{ro}", spec.unit or "–", default_text(defaults[name]),

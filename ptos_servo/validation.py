@@ -170,3 +170,16 @@ def field_specs(cls: type, prefix: str = "") -> dict[str, FieldSpec]:
             raise TypeError(f"{cls.__name__}.{f.name} has no FieldSpec (use spec_field)")
         out.update(field_specs(nested, f"{prefix}{f.name}."))
     return out
+
+
+def leaves(instance: Any, prefix: str = "") -> dict[str, Any]:
+    """The flat ``{dotted.name: value}`` of a (nested) dataclass instance, named as
+    :func:`field_specs` names the fields."""
+    out: dict[str, Any] = {}
+    for f in fields(instance):
+        value = getattr(instance, f.name)
+        if is_dataclass(value):
+            out.update(leaves(value, f"{prefix}{f.name}."))
+        else:
+            out[prefix + f.name] = value
+    return out

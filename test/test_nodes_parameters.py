@@ -118,7 +118,7 @@ def _rclpy_parameters(context) -> set[str]:
 
 
 def _leaf_names(cls: type) -> list[str]:
-    from ptos_servo.nodes.parameters import leaves
+    from ptos_servo.validation import leaves
 
     return list(leaves(cls()))
 

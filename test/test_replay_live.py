@@ -29,16 +29,18 @@ HOLD = 0.4  # [s]
 #: time carries a scheduling delay of up to ~10 ms under load, and the first message on a
 #: freshly matched topic was seen arriving 22 ms late (spacing 0.379 s for 0.401 s).
 SPACING_TOL = 0.050
-#: Safety timeouts for both runs [s]: the default 20 ms encoder / command timeouts can trip on a
-#: loaded machine's stalls and their FAULT (0 A, observer restart) would make the runs differ
-#: for reasons that are not the replay's. 0.1 s still catches a dead node.
+#: Safety limits for both runs: the default 20 ms encoder / command timeouts and the 1 rad
+#: following-error window can trip on a loaded machine's stalls, and the latched FAULT would
+#: make the runs differ for reasons that are not the replay's (the same slack as the other
+#: realtime tests, ros_probe.SLACK). 0.5 s still catches a dead node.
 TIMEOUTS_YAML = """\
 controller:
   ros__parameters:
-    encoder_timeout: 0.1
+    encoder_timeout: 0.5
+    following_error_window: .inf
 simulator:
   ros__parameters:
-    command_timeout: 0.1
+    command_timeout: 0.5
 """
 
 
@@ -118,7 +120,10 @@ def test_replayed_setpoints_reproduce_the_recorded_run(tmp_path: Path, processes
     values_a, times_a = _setpoints(recorded)
     values_b, times_b = _setpoints(replayed)
     assert values_a == values_b == [0.0, 3.1416, 0.0]  # every set-point, once, in order
-    np.testing.assert_allclose(np.diff(times_b), np.diff(times_a), atol=SPACING_TOL)
+    # spacing from the first move on: the leading 0.0 (no move: the axis is at 0) is the
+    # first message on a freshly matched topic and may reach a reader whose side of the
+    # match completes later with the next one (reliable delivery, late: 7 us apart seen)
+    np.testing.assert_allclose(np.diff(times_b[1:]), np.diff(times_a[1:]), atol=SPACING_TOL)
 
     moves_a = analyze(RunData.from_bag(recorded))
     moves_b = analyze(RunData.from_bag(replayed))

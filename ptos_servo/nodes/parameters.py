@@ -31,7 +31,7 @@ from rclpy.parameter import Parameter
 from ptos_servo.errors import ParameterError
 from ptos_servo.paramdoc import allowed_text
 from ptos_servo.paramfile import unknown_names
-from ptos_servo.validation import FieldSpec, field_specs
+from ptos_servo.validation import FieldSpec, field_specs, leaves
 
 D = TypeVar("D")
 
@@ -42,18 +42,6 @@ _GROUPS_ATTRIBUTE = "_ptos_parameter_groups"
 #: Parameters rclpy itself may take from overrides without a DataclassParameters declaring
 #: them (use_sim_time is declared by the node's TimeSource; QoS overrides by publishers).
 _RCLPY_PREFIXES: tuple[str, ...] = ("qos_overrides.",)
-
-
-def leaves(instance: Any, prefix: str = "") -> dict[str, Any]:
-    """The flat ``{dotted.name: value}`` of a (nested) dataclass instance."""
-    out: dict[str, Any] = {}
-    for f in fields(instance):
-        value = getattr(instance, f.name)
-        if is_dataclass(value):
-            out.update(leaves(value, f"{prefix}{f.name}."))
-        else:
-            out[prefix + f.name] = value
-    return out
 
 
 def build(cls: type[D], flat: Mapping[str, Any], prefix: str = "") -> D:
