@@ -16,10 +16,8 @@ time: fault ``FAULT_LOCKSTEP_TIMEOUT`` and a step with 0 A (the run does not han
 Start: once the graph shows ``lockstep_subscribers`` encoder subscribers and an
 ``iq_command`` publisher for ``lockstep_start_delay`` of wall time, sample 0 is
 published. With ``setpoint_period`` the sample of each instant a set-point is due is held
-back until the set-point driver has released that set-point (``setpoint_released``, which
-the driver publishes only once every subscriber of ``setpoint`` -- the controller -- has
-acknowledged it, so it is in the controller's reader when the sample arrives) or
-``lockstep_timeout`` passed, so the controller steps with it at exactly that sample; at ``stop_time`` /clock is published once
+back until the simulator has seen that set-point (or ``lockstep_timeout`` passed), so the
+controller steps with it at exactly that sample; at ``stop_time`` /clock is published once
 more and the run ends (:class:`~ptos_sim.stepping.LockstepSchedule`).
 """
 
@@ -31,11 +29,6 @@ from ptos_sim.plant import Plant
 from ptos_sim.sampling import StepOutput, Strategy
 from ptos_sim.stepping import (FAULT_LOCKSTEP_TIMEOUT, CommandHold, LockstepGate,
                                LockstepSchedule, SimulatorSettings)
-
-#: Lockstep set-point barrier: the set-point driver publishes each set-point here too, once
-#: every subscriber of ``setpoint`` (the controller) has acknowledged it
-#: (``ptos setpoint --release-topic``); the held sample waits for it.
-RELEASE_TOPIC = "setpoint_released"
 
 
 class LockstepStrategy(Strategy):
@@ -88,12 +81,13 @@ class LockstepStrategy(Strategy):
         return out
 
     def setpoint(self, wall: float) -> StepOutput:
-        """A set-point was released (the controller holds it) at wall time ``wall`` [s]:
-        release the sample waiting for it."""
+        """A set-point was seen at wall time ``wall`` [s]: release the sample waiting for it
+        (after :data:`~ptos_sim.sampling.SETPOINT_SETTLE`, for the controller's copy)."""
         self._setpoints_seen += 1
         out = StepOutput()
         if self._held_since is not None and self._setpoints_seen >= self._due():
             self._release(wall, out)
+            out.settle = True
         return out
 
     def watch(self, wall: float, ready: Callable[[], bool]) -> StepOutput:

@@ -29,7 +29,6 @@ from pathlib import Path
 from ptos_servo.cli.arguments import PLANT_CHOICES, plant_argument
 from ptos_servo.errors import UserError
 from ptos_servo.workspace import default_configs
-from ptos_sim.lockstep import RELEASE_TOPIC
 
 #: Topics a run records with ``--record``.
 RECORD_TOPICS = ("setpoint", "encoder", "iq_command", "controller_state", "motor_state")
@@ -98,8 +97,7 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
         extra = ["--subscribers", str(1 + recording)]  # the controller and the recorder
         if lockstep:  # every set-point at its exact simulated instant, the run ends with them
             schedule = setpoint_schedule(words)
-            extra = ["--use-sim-time", "--subscribers", str(1 + recording),
-                     "--release-topic", RELEASE_TOPIC]
+            extra = ["--use-sim-time", "--subscribers", str(2 + recording)]
             simulator += ["-p", f"setpoint_period:={schedule_spacing(schedule)!r}",
                           "-p", f"stop_time:={schedule.end!r}"]
         out.append(("setpoint", ["setpoint", *words, *extra]))

@@ -31,12 +31,7 @@ def register(subparsers) -> None:
                         help="start once N subscribers are matched (default 1: the controller; "
                              "a lockstep run adds the simulator and a recorder)")
     parser.add_argument("--wait", type=float, default=30.0,
-                        help="longest wait for a subscriber, and for a set-point's "
-                             "acknowledgement with --release-topic [s] (default 30)")
-    parser.add_argument("--release-topic", metavar="TOPIC",
-                        help="after each set-point has been acknowledged by every subscriber "
-                             "(reliable QoS: it is in their readers), publish it on TOPIC too "
-                             "(a lockstep simulator waits for it before the sample it is due at)")
+                        help="longest wait for a subscriber [s] (default 30)")
     parser.set_defaults(handler=run)
 
 
@@ -65,14 +60,11 @@ def run(args: argparse.Namespace) -> int:
         node = rclpy.create_node("setpoint", parameter_overrides=[
             Parameter("use_sim_time", value=bool(args.use_sim_time))])
         publisher = node.create_publisher(Float64, "setpoint", 10)
-        release = (node.create_publisher(Float64, args.release_topic, 10)
-                   if args.release_topic else None)
         wall = rclpy.clock.Clock()
         give_up = wall.now() + Duration(seconds=args.wait)
         if args.subscribers < 1:
             raise PtosError(f"--subscribers {args.subscribers}: must be at least 1")
-        while (publisher.get_subscription_count() < args.subscribers
-               or (release is not None and release.get_subscription_count() < 1)):
+        while publisher.get_subscription_count() < args.subscribers:
             if wall.now() > give_up:
                 raise PtosError(f"no subscriber on {publisher.topic_name} after {args.wait} s")
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -84,10 +76,6 @@ def run(args: argparse.Namespace) -> int:
             while clock.now() < start + Duration(seconds=offset):
                 rclpy.spin_once(node, timeout_sec=0.002)
             publisher.publish(Float64(data=target))
-            if release is not None:  # the controller holds it: now its sample may come
-                if not publisher.wait_for_all_acked(Duration(seconds=args.wait)):
-                    raise PtosError(f"set-point {target} rad not acknowledged within {args.wait} s")
-                release.publish(Float64(data=target))
             node.get_logger().info(f"set-point {target} rad")
         while clock.now() < start + Duration(seconds=schedule.end):
             rclpy.spin_once(node, timeout_sec=0.002)

@@ -42,10 +42,10 @@ from ptos_servo.errors import ParameterError
 from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
 from ptos_servo.nodes.qos import LOOP_DEPTH
 from ptos_servo.supervision import FaultEdges
-from ptos_sim.lockstep import RELEASE_TOPIC, LockstepStrategy
+from ptos_sim.lockstep import LockstepStrategy
 from ptos_sim.params import PmsmConfig
 from ptos_sim.realtime import RealtimeStrategy
-from ptos_sim.sampling import Sample, StepOutput
+from ptos_sim.sampling import SETPOINT_SETTLE, Sample, StepOutput
 from ptos_sim.stepping import FAULT_NAMES, SimulatorSettings, make_plant
 
 
@@ -113,7 +113,7 @@ class SimulatorNode(Node):
 
     # --- carrying out a strategy's output -------------------------------------------------
     def _carry_out(self, out: StepOutput) -> None:
-        """Faults, log lines, /clock, sample: in that order (see ptos_sim.sampling)."""
+        """Faults, log lines, /clock, settle, sample: in that order (see ptos_sim.sampling)."""
         logger = self.get_logger()
         if out.faults is not None:
             self._edges.report(out.faults, logger, FAULT_NAMES)
@@ -125,6 +125,10 @@ class SimulatorNode(Node):
         if out.clock_ns is not None and self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=_stamp(out.clock_ns)))
         if out.sample is not None:
+            if out.settle:
+                # the controller gets the same set-point from the driver on its own path;
+                # give it that long to arrive before the sample it must be applied to
+                time.sleep(SETPOINT_SETTLE)
             self._publish(out.sample)
 
     def _publish(self, sample: Sample) -> None:
@@ -153,8 +157,7 @@ class SimulatorNode(Node):
         return strategy
 
     def _wire_lockstep(self, strategy: LockstepStrategy, s: SimulatorSettings) -> LockstepStrategy:
-        """iq_command (stamped answers), setpoint_released (with setpoint_period: the driver's
-        word that the controller holds the set-point) and a 10 ms watch
+        """iq_command (stamped answers), setpoint (with setpoint_period) and a 10 ms watch
         timer on wall time that starts the run and times out what does not come."""
         def on_command(msg: CurrentCommand) -> None:
             self._apply_pending()
@@ -173,7 +176,7 @@ class SimulatorNode(Node):
             self._carry_out(strategy.watch(self._wall(), ready))
 
         if s.setpoint_period:
-            self.create_subscription(Float64, RELEASE_TOPIC, on_setpoint, 10)
+            self.create_subscription(Float64, "setpoint", on_setpoint, 10)
         self.create_subscription(CurrentCommand, "iq_command", on_command, 10)
         self.create_timer(0.01, on_watch)
         return strategy
