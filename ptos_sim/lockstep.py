@@ -82,12 +82,12 @@ class LockstepStrategy(Strategy):
 
     def setpoint(self, wall: float) -> StepOutput:
         """A set-point was seen at wall time ``wall`` [s]: release the sample waiting for it
-        (after :data:`~ptos_sim.sampling.SETPOINT_SETTLE`, for the controller's copy)."""
+        (the controller's own copy may still be on its way: its sample waits for it on the
+        controller's side, ``setpoint_period`` of SupervisionParams)."""
         self._setpoints_seen += 1
         out = StepOutput()
         if self._held_since is not None and self._setpoints_seen >= self._due():
             self._release(wall, out)
-            out.settle = True
         return out
 
     def watch(self, wall: float, ready: Callable[[], bool]) -> StepOutput:

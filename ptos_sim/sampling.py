@@ -4,7 +4,7 @@ A strategy (:class:`~ptos_sim.realtime.RealtimeStrategy`,
 :class:`~ptos_sim.lockstep.LockstepStrategy`) owns the plant and every per-event decision;
 each event method returns a :class:`StepOutput` that the node carries out in this order:
 report ``faults`` (logged on their edges), log ``notes``, publish ``/clock`` at
-``clock_ns``, wait :data:`SETPOINT_SETTLE` if ``settle``, publish ``sample`` (encoder, and
+``clock_ns``, publish ``sample`` (encoder, and
 MotorState when it carries one). Times: ``*_ns`` are stamps [ns] on the node's clock
 (real time) or simulated time (lockstep); other times are seconds.
 """
@@ -17,12 +17,6 @@ from typing import Any, Mapping
 from ptos_sim.command import CurrentLimit
 from ptos_sim.plant import Plant
 from ptos_sim.stepping import SimulatorSettings
-
-#: Lockstep: wall time [s] between seeing a due set-point and publishing its sample, for
-#: the controller's copy of the set-point to arrive first (both leave the driver together;
-#: loopback delivery takes tens of microseconds).
-SETPOINT_SETTLE = 0.003
-
 
 @dataclass(frozen=True)
 class Note:
@@ -59,14 +53,12 @@ class StepOutput:
             (this event says nothing about faults).
         notes: log lines.
         clock_ns: lockstep: publish /clock showing this time [ns], or None.
-        settle: wait :data:`SETPOINT_SETTLE` before publishing the sample.
         sample: the encoder sample to publish, or None.
     """
 
     faults: int | None = None
     notes: list[Note] = field(default_factory=list)
     clock_ns: int | None = None
-    settle: bool = False
     sample: Sample | None = None
 
     def note(self, level: str, text: str | None) -> None:

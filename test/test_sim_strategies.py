@@ -187,11 +187,11 @@ def test_lockstep_setpoint_barriers_and_stop_time() -> None:
     out = started(sim)
     assert (out.clock_ns, out.sample) == (0, None)  # sample 0 waits for set-point 0
     out = sim.setpoint(0.25)
-    assert (out.sample.stamp_ns, out.settle) == (0, True)
+    assert out.sample.stamp_ns == 0
     wall = 0.25
     for k in range(4):
         out = sim.command(0.1, k * 2 * MS, wall)
-        assert out.sample.stamp_ns == (k + 1) * 2 * MS and not out.settle
+        assert out.sample.stamp_ns == (k + 1) * 2 * MS
     out = sim.command(0.1, 8 * MS, wall)
     assert (out.clock_ns, out.sample) == (10 * MS, None)  # waits for set-point 1
     assert sim.setpoint(0.26).sample.stamp_ns == 10 * MS

@@ -87,8 +87,9 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
         extra_topics = [t for t in args.replay_topics if replay and t not in RECORD_TOPICS]
         out.append(("recorder", ["record", str(args.record), "--topics", *RECORD_TOPICS,
                                  *extra_topics]))
-    out.append(("controller", ["controller", *files, "--ros-args", "-p",
-                               f"use_sim_time:={'true' if lockstep else 'false'}"]))
+    controller = ["controller", *files, "--ros-args", "-p",
+                  f"use_sim_time:={'true' if lockstep else 'false'}"]
+    out.append(("controller", controller))
     recording = args.record is not None
     simulator = ["simulator", *files, "--ros-args", "-p", f"mode:={args.mode}",
                  "-p", f"plant:={args.plant}"]
@@ -98,8 +99,9 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
         if lockstep:  # every set-point at its exact simulated instant, the run ends with them
             schedule = setpoint_schedule(words)
             extra = ["--use-sim-time", "--subscribers", str(2 + recording)]
-            simulator += ["-p", f"setpoint_period:={schedule_spacing(schedule)!r}",
-                          "-p", f"stop_time:={schedule.end!r}"]
+            spacing = f"setpoint_period:={schedule_spacing(schedule)!r}"
+            controller += ["-p", spacing]  # the controller's sample waits for it too
+            simulator += ["-p", spacing, "-p", f"stop_time:={schedule.end!r}"]
         out.append(("setpoint", ["setpoint", *words, *extra]))
     if lockstep:
         simulator += ["-p", f"lockstep_subscribers:={1 + recording}"]

@@ -29,6 +29,7 @@ beyond wiring is in :mod:`ptos_servo.drive`; all times come from the node clock,
 from __future__ import annotations
 
 import math
+import time
 
 from builtin_interfaces.msg import Time
 from ptos_msgs.msg import ControllerState, CurrentCommand
@@ -45,6 +46,9 @@ from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
 from ptos_servo.nodes.qos import LOOP_DEPTH
 from ptos_servo.supervision import SupervisionParams
 
+
+#: Lockstep with ``setpoint_period``: longest wall time a sample waits for its due set-point [s]
+SETPOINT_WAIT = 1.0
 
 #: set-points kept between two samples (older ones of a flood are dropped by the middleware)
 SETPOINT_DEPTH = 5
@@ -65,6 +69,7 @@ class ControllerNode(Node):
         params, safety = self._ptos.value, self._safety.value
         self._loop = ControlLoop(params, safety, self._now(), self.get_logger())
         self._stamp: Time | None = None  # of the last encoder sample
+        self._setpoints_taken = 0  # every set-point taken from the inbox (lockstep barrier)
         self._command = CurrentCommand()
         self._state = ControllerState()
         self._command_pub = self.create_publisher(CurrentCommand, "iq_command", LOOP_DEPTH)
@@ -111,7 +116,29 @@ class ControllerNode(Node):
                 taken = handle.take_message(Float64, False)
                 if taken is None:
                     return
+                self._setpoints_taken += 1
                 self._loop.setpoint(taken[0].data, now)
+
+    def _await_due_setpoints(self, stamp: Time) -> None:
+        """Lockstep (``setpoint_period`` > 0): the sample at a set-point's instant is used
+        only once that set-point is here (taken from the inbox as it arrives, at most
+        SETPOINT_WAIT of wall time), so it takes effect at exactly that sample, run after
+        run; the set-point driver publishes it when /clock shows its instant. The sample
+        count due by stamp t is floor(t / setpoint_period) + 1, as the simulator's schedule."""
+        period_ns = round(self._safety.value.setpoint_period * 1e9)
+        if period_ns <= 0:
+            return
+        due = (stamp.sec * 1_000_000_000 + stamp.nanosec) // period_ns + 1
+        deadline = time.monotonic() + SETPOINT_WAIT
+        while self._setpoints_taken < due:
+            if time.monotonic() > deadline:
+                self.get_logger().warning(
+                    f"lockstep: the set-point due at t = {_seconds(stamp):.6f} s did not arrive "
+                    f"within {SETPOINT_WAIT} s; going on without it")
+                self._setpoints_taken = due
+                return
+            time.sleep(0.0002)  # the message itself is the event; delivery takes ~0.1 ms
+            self._take_setpoint(self._now())
 
     def _on_encoder(self, msg: JointState) -> None:
         y = float(msg.position[0]) if len(msg.position) else math.nan
@@ -119,6 +146,7 @@ class ControllerNode(Node):
         self._stamp = msg.header.stamp
         self._apply_pending(now)
         self._take_setpoint(now)
+        self._await_due_setpoints(msg.header.stamp)
         self._loop.receive(y, _seconds(msg.header.stamp), now)
         if self._sample_triggered:
             self._publish(msg.header.stamp, self._loop.cycle(now))

@@ -45,7 +45,7 @@ from ptos_servo.supervision import FaultEdges
 from ptos_sim.lockstep import LockstepStrategy
 from ptos_sim.params import PmsmConfig
 from ptos_sim.realtime import RealtimeStrategy
-from ptos_sim.sampling import SETPOINT_SETTLE, Sample, StepOutput
+from ptos_sim.sampling import Sample, StepOutput
 from ptos_sim.stepping import FAULT_NAMES, SimulatorSettings, make_plant
 
 
@@ -113,7 +113,7 @@ class SimulatorNode(Node):
 
     # --- carrying out a strategy's output -------------------------------------------------
     def _carry_out(self, out: StepOutput) -> None:
-        """Faults, log lines, /clock, settle, sample: in that order (see ptos_sim.sampling)."""
+        """Faults, log lines, /clock, sample: in that order (see ptos_sim.sampling)."""
         logger = self.get_logger()
         if out.faults is not None:
             self._edges.report(out.faults, logger, FAULT_NAMES)
@@ -125,10 +125,6 @@ class SimulatorNode(Node):
         if out.clock_ns is not None and self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=_stamp(out.clock_ns)))
         if out.sample is not None:
-            if out.settle:
-                # the controller gets the same set-point from the driver on its own path;
-                # give it that long to arrive before the sample it must be applied to
-                time.sleep(SETPOINT_SETTLE)
             self._publish(out.sample)
 
     def _publish(self, sample: Sample) -> None:
