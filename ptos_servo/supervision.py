@@ -104,7 +104,7 @@ class SupervisionParams:
         "s", low=0.0, high=3600.0)
     setpoint_period: float = spec_field(
         0.0, "lockstep: a set-point is due at every multiple of this simulated time (0: none); "
-        "the sample at that instant waits for it (at most 1 s of wall time)", "s",
+        "the sample at that instant waits for it (at most 5 s of wall time)", "s",
         low=0.0, high=1e6, read_only=True)
 
     def __post_init__(self) -> None:

@@ -30,6 +30,11 @@ from ptos_sim.sampling import StepOutput, Strategy
 from ptos_sim.stepping import (FAULT_LOCKSTEP_TIMEOUT, CommandHold, LockstepGate,
                                LockstepSchedule, SimulatorSettings)
 
+#: A sample held for its set-point waits at most this many ``lockstep_timeout`` of wall time
+#: (the driver's discovery of its subscribers on a loaded machine takes longer than a
+#: command's answer; a set-point that never comes still does not hang the run)
+SETPOINT_TIMEOUT_FACTOR = 10
+
 
 class LockstepStrategy(Strategy):
     """Lockstep mode: one period per answered sample; /clock from the samples' stamps.
@@ -95,9 +100,11 @@ class LockstepStrategy(Strategy):
         shows the subscribers and a commander) has held for the start delay; time out an
         unanswered sample or a set-point that did not come."""
         out = StepOutput()
-        if self._held_since is not None and wall - self._held_since > self._gate.timeout:
+        if (self._held_since is not None
+                and wall - self._held_since > SETPOINT_TIMEOUT_FACTOR * self._gate.timeout):
             out.note("warning", f"lockstep: the set-point due at t = {self.time_ns * 1e-9:.6f} s "
-                                "did not arrive within lockstep_timeout; going on without it")
+                                f"did not arrive within {SETPOINT_TIMEOUT_FACTOR} x lockstep_timeout; "
+                                "going on without it")
             self._setpoints_seen = self._due()
             self._release(wall, out)
         elif self.ended:

@@ -48,7 +48,7 @@ from ptos_servo.supervision import SupervisionParams
 
 
 #: Lockstep with ``setpoint_period``: longest wall time a sample waits for its due set-point [s]
-SETPOINT_WAIT = 1.0
+SETPOINT_WAIT = 5.0
 
 #: set-points kept between two samples (older ones of a flood are dropped by the middleware)
 SETPOINT_DEPTH = 5

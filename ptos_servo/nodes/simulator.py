@@ -163,9 +163,11 @@ class SimulatorNode(Node):
             self._carry_out(strategy.setpoint(self._wall()))
 
         def ready() -> bool:
-            """The graph shows the encoder subscribers to wait for and an iq_command publisher."""
+            """The graph shows the encoder subscribers to wait for, an iq_command publisher and,
+            with set-point barriers, the set-point driver."""
             return (self.count_subscribers("encoder") >= s.lockstep_subscribers
-                    and self.count_publishers("iq_command") > 0)
+                    and self.count_publishers("iq_command") > 0
+                    and (not s.setpoint_period or self.count_publishers("setpoint") > 0))
 
         def on_watch() -> None:
             self._apply_pending()
