@@ -4,6 +4,7 @@
     ptos demo --only table2 fig9       a subset
     ptos demo --realtime               the nodes on the wall clock instead of lockstep
     ptos demo --out runs/mydemo        where to write (default: runs/demo-<date-time>)
+    ptos demo --only faults            the fault-injection campaign (not in the default set)
 
 Each run starts simulator, controller, set-point driver and recorder as separate nodes
 (``ptos run --record``). Per campaign it writes ``<out>/<campaign>/``: ``bags/`` (one MCAP
@@ -18,7 +19,9 @@ import argparse
 import time
 from pathlib import Path
 
-CAMPAIGN_NAMES = ("table2", "fig9", "fig10", "fig11_12", "fig14")
+CAMPAIGN_NAMES = ("table2", "fig9", "fig10", "fig11_12", "fig14", "faults")
+#: Campaigns run only when named with --only (the fault-injection runs take minutes).
+ON_REQUEST = ("faults",)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -26,7 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                    description=__doc__,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--only", nargs="+", choices=CAMPAIGN_NAMES, metavar="CAMPAIGN",
-                        help=f"campaigns to run (default: all of {', '.join(CAMPAIGN_NAMES)})")
+                        help=f"campaigns to run (default: all but {', '.join(ON_REQUEST)})")
     parser.add_argument("--realtime", action="store_true", help="run the nodes in real time, not lockstep")
     parser.add_argument("--out", type=Path, help="output folder (default: runs/demo-<date-time>)")
     parser.set_defaults(handler=run)
@@ -45,7 +48,10 @@ def run(args: argparse.Namespace) -> int:
         from ptos_servo.errors import UserError
 
         raise UserError(f"{out} exists and is not empty: choose another --out")
+    faults = bool(args.only) and "faults" in args.only
     mode = "realtime" if args.realtime else "lockstep"
+    if faults and not campaigns:
+        return _run_faults(out / "faults")
     total = sum(len(c.scenarios) for c in campaigns)
     print(f"ptos demo: {total} runs in {len(campaigns)} campaign(s), {mode}, into {out}", flush=True)
     started, done, all_checks, summaries = time.monotonic(), 0, [], {}
@@ -70,4 +76,16 @@ def run(args: argparse.Namespace) -> int:
     for item in all_checks:
         print(item.line())
     print(f"\nreport: {out / 'report.md'}   summary: {out}/<campaign>/summary.json")
-    return 0 if all(c.passed for c in all_checks) else 1
+    faults_ok = _run_faults(out / "faults") == 0 if faults else True
+    return 0 if all(c.passed for c in all_checks) and faults_ok else 1
+
+
+def _run_faults(out: Path) -> int:
+    """The fault-injection campaign (each case in its own mode): table printed, 1 on a FAIL."""
+    from ptos_servo.demo.fault_runner import run_campaign
+
+    print(f"ptos demo: fault injection into {out}", flush=True)
+    rows = run_campaign(out, progress=lambda line: print(line, flush=True))
+    print()
+    print((out / "report.md").read_text(encoding="utf-8"))
+    return 0 if all(passed for _, _, passed, _ in rows) else 1
