@@ -3,7 +3,7 @@
 Each case: recorder, controller, injector (:mod:`ptos_servo.nodes.fault_injector`) and
 simulator (double integrator) as separate processes in a ROS domain of this process's own,
 each case's parameter file beside its bag; the case ends when the injector exits (at the
-end of its simulated ``duration``), bounded by a wall-time limit. Writes
+end of its ``duration`` after the injection), bounded by a wall-time limit. Writes
 ``<out>/bags/<case>``, ``<out>/logs/<case>/``, ``<out>/report.md`` and
 ``<out>/summary.json``. No rclpy in this process.
 """
@@ -62,7 +62,7 @@ def run_case(case: FaultCase, out: Path, timeout: float = 120.0) -> Path:
     bag, log_dir = out / "bags" / case.name, out / "logs" / case.name
     if bag.exists():
         raise RunError(f"{bag} exists already: choose another output folder")
-    scenario = Scenario(case.name, case.name, "double_integrator", (), case.duration,
+    scenario = Scenario(case.name, case.name, "double_integrator", (), case.window,
                         controller=case.controller, simulator=case.simulator)
     params = write_parameters(scenario, out / "config" / f"{case.name}.yaml")
     argv = case_commands(case, params, bag)

@@ -49,14 +49,14 @@ class FaultInjectorParams:
     target: float = spec_field(2.0, "target of the move sent at move_at", "rad", low=-1e6, high=1e6)
     move_at: float = spec_field(0.1, "when the move's target is sent, after the first sample", "s",
                                 low=0.0, high=60.0)
-    inject_at: float = spec_field(0.3, "when the fault is injected, after the first sample", "s",
+    inject_at: float = spec_field(0.3, "when the fault is injected, after the controller took the target", "s",
                                   low=0.0, high=60.0)
     gap: float = spec_field(0.3, "silence: how long samples are dropped", "s", low=0.0, high=60.0)
     jump: float = spec_field(50.0, "jump: added to one relayed position", "rad", low=-1e6, high=1e6)
     stamp_back: float = spec_field(0.01, "stamp_back: one relayed stamp moved back by this", "s",
                                    low=0.0, high=10.0)
     iq: float = spec_field(1e9, "iq_command: the i_q* sent to the simulator", "A", low=-1e12, high=1e12)
-    duration: float = spec_field(1.0, "the injector exits this long after the first sample", "s",
+    duration: float = spec_field(1.0, "the injector exits this long after the injection", "s",
                                  low_open=0.0, high=600.0)
     controller_pid: int = spec_field(0, "quick_stop: the controller process to SIGINT", "1",
                                      low=0, high=2**31 - 1)
@@ -100,14 +100,9 @@ class FaultCase:
         return self.action in RELAYED
 
     @property
-    def duration(self) -> float:
-        """The injector's life from its first sample [s]."""
-        return float(self.injector["duration"])
-
-    @property
     def window(self) -> float:
         """How long after the injection the run is judged [s] (to the injector's end)."""
-        return self.duration - float(self.injector["inject_at"])
+        return float(self.injector["duration"])
 
 
 def _after(m: Measured, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -130,16 +125,20 @@ def _faulted_to_end(m: Measured, bits: int) -> tuple[bool, str]:
 
 
 def _check_silence(m: Measured, gap: float) -> tuple[bool, str]:
+    """Faulted (timeout) and latched; once the samples are back no current is commanded
+    (0 A throughout) and the rotor is not driven: it coasts, |speed| does not grow (the
+    double integrator is frictionless: 0 A mid-move leaves it at its speed)."""
     ok, why = _faulted_to_end(m, FAULT_ENCODER_TIMEOUT)
     if not ok:
         return ok, why
-    states, motor = _after(m, gap + 0.05)
-    if not np.any(states):
+    states, motor = _after(m, gap + 0.01)
+    if not np.any(states) or not np.any(motor):
         return False, "no controller_state after the samples returned"
-    moved = float(np.ptp(m.motor["angle"][motor])) if np.any(motor) else math.inf
-    if moved > 0.05 or np.any(np.abs(m.motor["iq"][motor]) > ZERO_CURRENT):
-        return False, f"the move resumed ({moved:.3f} rad after the samples returned)"
-    return True, f"stays faulted after the samples return, moved {moved:.1e} rad"
+    speed = np.abs(m.motor["speed"][motor])
+    driven = bool(np.any(np.abs(m.motor["iq"][motor]) > ZERO_CURRENT)) or speed.max() > speed[0] + 1e-6
+    if driven:
+        return False, "the move resumed after the samples returned"
+    return True, f"stays faulted after the samples return, 0 A (coasting at {speed[0]:.0f} rad/s)"
 
 
 def _check_no_encoder(m: Measured) -> tuple[bool, str]:
@@ -189,8 +188,9 @@ def _check_quick_stop(m: Measured) -> tuple[bool, str]:
     v_zero = abs(float(m.motor["speed"][at_zero]))
     expected = stopping_distance(abs(v0), PtosParams())
     ok = v_zero < 2.0 and abs(distance - expected) <= 0.1 * expected
-    return ok, (f"from {v0:.1f} rad/s: {v_zero:.2f} rad/s at 0 A after {distance:.2f} rad "
-                f"(PTOS stopping distance {expected:.2f} rad)")
+    braking = m.zero_time - m.fault_time
+    return ok, (f"from {v0:.1f} rad/s: {v_zero:.2f} rad/s at 0 A after {distance:.2f} rad in "
+                f"{1e3 * braking:.0f} ms (PTOS stopping distance {expected:.2f} rad)")
 
 
 def cases() -> tuple[FaultCase, ...]:
@@ -199,35 +199,34 @@ def cases() -> tuple[FaultCase, ...]:
     slack = {"encoder_timeout": 0.5, "following_error_window": math.inf}  # realtime stalls
     return (
         FaultCase("second_publisher", "FAULT multiple sources, 0 A, latched", "lockstep",
-                  {"action": "second_publisher", "inject_at": 0.3, "duration": 3.0},
+                  {"action": "second_publisher", "inject_at": 0.3, "duration": 2.5},
                   lambda m: _faulted_to_end(m, FAULT_MULTIPLE_SOURCES)),
-        FaultCase("encoder_silent", "FAULT timeout mid-move; stays faulted, no resumed move", "realtime",
-                  {"action": "silence", "target": 20.0, "inject_at": 0.15, "gap": 0.3, "duration": 1.0},
-                  lambda m: _check_silence(m, 0.3),
-                  controller={"encoder_timeout": 0.1, "following_error_window": math.inf}),
+        FaultCase("encoder_silent", "FAULT timeout mid-move; stays faulted, no resumed move", "lockstep",
+                  {"action": "silence", "target": 20.0, "inject_at": 0.1, "gap": 0.1, "duration": 0.3},
+                  lambda m: _check_silence(m, 0.1)),
         FaultCase("no_encoder", "FAULT no encoder from the start, never a command", "realtime",
                   {"action": "no_encoder", "move_at": 0.0, "inject_at": 0.0, "duration": 0.5},
                   _check_no_encoder, controller=slack),
         FaultCase("frozen_encoder", "FAULT stall / following error, then 0 A", "lockstep",
-                  {"action": "freeze", "target": 100.0, "inject_at": 0.05, "duration": 0.6},
+                  {"action": "freeze", "target": 100.0, "inject_at": 0.0, "duration": 0.5},
                   lambda m: _faulted_to_end(m, FAULT_STALL | FAULT_FOLLOWING_ERROR)),
         FaultCase("encoder_jump", "FAULT impossible jump, 0 A", "lockstep",
-                  {"action": "jump", "target": 20.0, "inject_at": 0.15, "duration": 0.5},
+                  {"action": "jump", "target": 20.0, "inject_at": 0.1, "duration": 0.3},
                   lambda m: _faulted_to_end(m, FAULT_ENCODER_JUMP)),
         FaultCase("stamp_backwards", "FAULT stamp not increasing, 0 A", "lockstep",
-                  {"action": "stamp_back", "target": 20.0, "inject_at": 0.15, "duration": 0.5},
+                  {"action": "stamp_back", "target": 20.0, "inject_at": 0.1, "duration": 0.3},
                   lambda m: _faulted_to_end(m, FAULT_ENCODER_STAMP)),
         FaultCase("iq_1e9", "clamped to current_limit (2.7 A) by the simulator", "realtime",
-                  {"action": "iq_command", "inject_at": 0.3, "duration": 0.6},
+                  {"action": "iq_command", "inject_at": 0.3, "duration": 0.3},
                   lambda m: _check_clamped(m, 2.7), controller=slack),
         FaultCase("nan_setpoint", "rejected, the axis holds", "lockstep",
-                  {"action": "nan_setpoint", "target": 2.0, "inject_at": 0.4, "duration": 0.7},
+                  {"action": "nan_setpoint", "target": 2.0, "inject_at": 0.3, "duration": 0.3},
                   lambda m: _check_nan(m, 2.0)),
         FaultCase("soft_limit", "target clamped to position_max = 20 rad, brakes to it", "lockstep",
-                  {"action": "none", "target": 50.0, "inject_at": 0.1, "duration": 0.8},
+                  {"action": "none", "target": 50.0, "inject_at": 0.0, "duration": 0.6},
                   lambda m: _check_soft_limit(m, 20.0), controller={"position_max": 20.0}),
         FaultCase("quick_stop", "SIGINT at 150 rad/s: QUICK_STOP, brakes to rest, then 0 A", "lockstep",
-                  {"action": "quick_stop", "target": 900.0, "inject_at": 0.3, "duration": 0.6},
+                  {"action": "quick_stop", "target": 900.0, "inject_at": 0.3, "duration": 1.0},
                   _check_quick_stop, controller={"v_max": 150.0}),
     )
 

@@ -6,7 +6,7 @@ target on ``setpoint`` at ``move_at`` and injects ``action`` at ``inject_at`` (b
 after its first sample), marking the instant on ``fault_injection`` (std_msgs/Header,
 stamp = the sample's stamp, frame_id = the action). For the relayed actions it republishes
 each sample on ``encoder_in`` (the controller's encoder, remapped), dropped, frozen, jumped
-or re-stamped as the action says. It exits ``duration`` after its first sample.
+or re-stamped as the action says. It exits ``duration`` [s] after the injection.
 
     python -m ptos_servo.nodes.fault_injector --ros-args -p action:=silence -p gap:=0.3
 """
@@ -46,6 +46,7 @@ class FaultInjector(Node):
         self.done = False
         self._t0: float | None = None
         self._moved = self._injected = False
+        self._injected_at = math.nan
         self._frozen: float | None = None
         self._last_stamp: Any = None
         self._marker = self.create_publisher(Header, "fault_injection", 10)
@@ -55,6 +56,8 @@ class FaultInjector(Node):
         self._extra: Any = None
         self._iq = self.create_publisher(CurrentCommand, "iq_command", 10) if self.p.action == "iq_command" else None
         self._settled = 0
+        self._r0 = math.nan
+        self._taken: float | None = None
         self.create_subscription(JointState, "encoder", self._on_sample, LOOP_DEPTH)
         self.create_subscription(ControllerState, "controller_state", self._on_state, LOOP_DEPTH)
 
@@ -63,6 +66,10 @@ class FaultInjector(Node):
         no encoder at all: any state)."""
         closed = self.p.action == "no_encoder" or msg.mode == ControllerState.MODE_HOLD
         self._settled = self._settled + 1 if closed else 0
+        if self._t0 is None:
+            self._r0 = msg.setpoint
+        elif self._moved and self._taken is None and msg.setpoint != self._r0:
+            self._taken = _seconds(msg.header.stamp)  # the controller took the target
 
     def _ready(self) -> bool:
         """The loop has been closed for SETTLE_SAMPLES states in a row (the controller's and
@@ -86,14 +93,17 @@ class FaultInjector(Node):
         if not self._moved and elapsed >= self.p.move_at:
             self._moved = True
             self._setpoint.publish(Float64(data=float(self.p.target)))
-        if not self._injected and elapsed >= self.p.inject_at:
-            self._injected = True
+        if self._moved and self._taken is None and self.p.action == "no_encoder":
+            self._taken = t  # no controller_state will show the target taken
+        if not self._injected and self._taken is not None and t - self._taken >= self.p.inject_at:
+            self._injected, self._injected_at = True, t
             self._marker.publish(Header(stamp=msg.header.stamp, frame_id=self.p.action))
             self._inject(msg)
+            self.get_logger().info(f"injected {self.p.action} at t = {t:.6f} s")
         drop = self.p.action == "no_encoder" or (
-            self.p.action == "silence" and self._injected and elapsed < self.p.inject_at + self.p.gap)
+            self.p.action == "silence" and self._injected and t < self._injected_at + self.p.gap)
         self._forward(msg, drop)
-        if elapsed >= self.p.duration:
+        if self._injected and t - self._injected_at >= self.p.duration:
             self.done = True
 
     def _inject(self, msg: JointState) -> None:
@@ -115,6 +125,7 @@ class FaultInjector(Node):
             self._setpoint.publish(Float64(data=math.nan))
         elif action == "quick_stop" and self.p.controller_pid > 0:
             os.kill(self.p.controller_pid, signal.SIGINT)
+            self.get_logger().info(f"SIGINT to the controller (pid {self.p.controller_pid})")
 
     def _forward(self, msg: JointState, drop: bool) -> None:
         if self._relay is None or drop:
