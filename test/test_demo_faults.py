@@ -15,7 +15,7 @@ from ptos_servo.demo.faults import cases
 
 pytestmark = pytest.mark.ros
 
-QUICK = ("second_publisher", "nan_setpoint", "quick_stop")
+QUICK = ("second_publisher", "encoder_silent", "nan_setpoint")
 
 
 def test_the_quickest_fault_cases_pass(tmp_path) -> None:
@@ -29,11 +29,11 @@ def test_the_quickest_fault_cases_pass(tmp_path) -> None:
         assert passed, (case.name, why, report)
         assert measured is not None and (tmp_path / "bags" / case.name).is_dir()
     by_name = {c.name: m for c, m, _, _ in rows}
-    # the reactions the table reports: a latched fault within a few samples of the second
-    # publisher being discovered; the quick stop brakes (i_q near -u_max) before 0 A
-    assert by_name["second_publisher"].fault_time is not None
-    stop = by_name["quick_stop"]
-    assert stop.peak_speed > 140.0 and stop.zero_time is not None and stop.zero_time > stop.fault_time
+    # lockstep: the encoder timeout (default 20 ms = 10 samples) latches at 10 samples of
+    # silence, give or take the sample the controller's watchdog runs on; 0 A at once
+    silent = by_name["encoder_silent"]
+    assert 0.016 <= silent.fault_time <= 0.026 and silent.zero_time - silent.fault_time <= 0.004
+    assert by_name["nan_setpoint"].fault_time is None  # rejected: no fault, no quick stop
     summary = json.loads((tmp_path / "summary.json").read_text(encoding="utf-8"))
     assert [s["case"] for s in summary] == list(QUICK) and all(s["passed"] for s in summary)
 

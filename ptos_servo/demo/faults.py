@@ -143,7 +143,7 @@ def _check_silence(m: Measured, gap: float) -> tuple[bool, str]:
 
 def _check_no_encoder(m: Measured) -> tuple[bool, str]:
     modes, bits = m.states["mode"], m.states["fault_bits"].astype(int)
-    if modes.size == 0 or not np.all(modes == MODE_FAULT) or not np.all(bits & FAULT_NO_ENCODER):
+    if modes.size < 50 or not np.all(modes == MODE_FAULT) or not np.all(bits & FAULT_NO_ENCODER):
         return False, "not FAULT (no encoder) throughout"
     if m.peak_current > ZERO_CURRENT or m.peak_speed > 0.0:
         return False, "the motor was commanded"
@@ -205,7 +205,7 @@ def cases() -> tuple[FaultCase, ...]:
                   {"action": "silence", "target": 20.0, "inject_at": 0.1, "gap": 0.1, "duration": 0.3},
                   lambda m: _check_silence(m, 0.1)),
         FaultCase("no_encoder", "FAULT no encoder from the start, never a command", "realtime",
-                  {"action": "no_encoder", "move_at": 0.0, "inject_at": 0.0, "duration": 0.5},
+                  {"action": "no_encoder", "move_at": 0.0, "inject_at": 0.0, "duration": 1.5},
                   _check_no_encoder, controller=slack),
         FaultCase("frozen_encoder", "FAULT stall / following error, then 0 A", "lockstep",
                   {"action": "freeze", "target": 100.0, "inject_at": 0.0, "duration": 0.5},
@@ -226,7 +226,7 @@ def cases() -> tuple[FaultCase, ...]:
                   {"action": "none", "target": 50.0, "inject_at": 0.0, "duration": 0.6},
                   lambda m: _check_soft_limit(m, 20.0), controller={"position_max": 20.0}),
         FaultCase("quick_stop", "SIGINT at 150 rad/s: QUICK_STOP, brakes to rest, then 0 A", "lockstep",
-                  {"action": "quick_stop", "target": 900.0, "inject_at": 0.3, "duration": 1.0},
+                  {"action": "quick_stop", "target": 900.0, "inject_at": 0.3, "duration": 0.5},
                   _check_quick_stop, controller={"v_max": 150.0}),
     )
 
