@@ -25,7 +25,14 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from ptos_servo.drive.state import MODE_FAULT, MODE_HOLD, MODE_QUICK_STOP
+from ptos_servo.supervision import (FAULT_ENCODER_JUMP, FAULT_ENCODER_STAMP, FAULT_ENCODER_TIMEOUT,
+                                    FAULT_FOLLOWING_ERROR, FAULT_MULTIPLE_SOURCES, FAULT_NO_ENCODER,
+                                    FAULT_STALL)
 from ptos_servo.validation import spec_field, validate_fields
+
+__all__ = ["MODE_FAULT", "MODE_HOLD", "FAULT_MULTIPLE_SOURCES", "FaultCase", "FaultInjectorParams",
+           "Measured", "cases", "measure", "table", "verdict"]
 
 #: Actions the injector knows (``FaultInjectorParams.action``).
 ACTIONS = ("none", "second_publisher", "silence", "no_encoder", "freeze", "jump", "stamp_back",
@@ -33,10 +40,6 @@ ACTIONS = ("none", "second_publisher", "silence", "no_encoder", "freeze", "jump"
 #: Actions that put the injector between the simulator's encoder and the controller.
 RELAYED = ("silence", "no_encoder", "freeze", "jump", "stamp_back")
 
-# controller_state modes and fault bits (msg_defs/msg/ControllerState.msg)
-MODE_HOLD, MODE_FAULT, MODE_QUICK_STOP, MODE_DISABLED = 3, 4, 5, 6
-FAULT_ENCODER_TIMEOUT, FAULT_ENCODER_JUMP, FAULT_ENCODER_STAMP = 1, 4, 8
-FAULT_MULTIPLE_SOURCES, FAULT_FOLLOWING_ERROR, FAULT_STALL, FAULT_NO_ENCODER = 16, 32, 64, 128
 #: |i_q| below this counts as 0 A [A] (the double integrator reports the applied i_q* exactly).
 ZERO_CURRENT = 1e-9
 
