@@ -61,6 +61,7 @@ def test_a_fault_must_stay_latched_and_reach_0_A() -> None:
     latched = _measured([H, F, F, F], [0, BIT, BIT, BIT], [1.0, 0.0, 0.0, 0.0], 0.002)
     assert not case.check(latched)[0]  # never 0 A for good (zero_time None)
     assert case.check(replace(latched, zero_time=0.002))[0]
+    assert not case.check(replace(latched, zero_time=0.1))[0]  # 0 A only long after the fault
     unlatched = _measured([H, F, H, H], [0, BIT, 0, 0], [1.0, 0.0, 0.0, 0.0], 0.002)
     assert not case.check(replace(unlatched, zero_time=0.002))[0]
     wrong_bit = _measured([H, F, F, F], [0, 1, 1, 1], [1.0, 0.0, 0.0, 0.0], 0.002)

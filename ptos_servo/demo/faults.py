@@ -42,6 +42,8 @@ RELAYED = ("silence", "no_encoder", "freeze", "jump", "stamp_back")
 
 #: |i_q| below this counts as 0 A [A] (the double integrator reports the applied i_q* exactly).
 ZERO_CURRENT = 1e-9
+#: A fault's 0 A must reach the motor within this of the FAULT state [s] (a few samples).
+ZERO_DELAY = 0.01
 
 
 @dataclass(frozen=True)
@@ -114,7 +116,8 @@ def _after(m: Measured, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _faulted_to_end(m: Measured, bits: int) -> tuple[bool, str]:
-    """A FAULT with one of ``bits`` after the injection, kept to the end, and 0 A."""
+    """A FAULT with one of ``bits`` after the injection, kept to the end, and 0 A from
+    within :data:`ZERO_DELAY` of it on."""
     after, _ = _after(m)
     modes = m.states["mode"][after]
     if m.fault_time is None or not m.fault_bits & bits:
@@ -122,8 +125,8 @@ def _faulted_to_end(m: Measured, bits: int) -> tuple[bool, str]:
     first = int(np.argmax(m.states["t"][after] >= m.fault_time))
     if not np.all(modes[first:] == MODE_FAULT):
         return False, "the fault did not stay latched"
-    if m.zero_time is None:
-        return False, "the current never went to 0 A for good"
+    if m.zero_time is None or m.zero_time - m.fault_time > ZERO_DELAY:
+        return False, "the current did not go to 0 A for good at the fault"
     return True, f"bits {m.fault_bits}"
 
 
