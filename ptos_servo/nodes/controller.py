@@ -147,7 +147,11 @@ class ControllerNode(Node):
         self._apply_pending(now)
         self._take_setpoint(now)
         self._await_due_setpoints(msg.header.stamp)
-        self._loop.receive(y, _seconds(msg.header.stamp), now)
+        stamp = _seconds(msg.header.stamp)
+        # received at the later of the node clock and the stamp: in lockstep the stamp is the
+        # simulated time itself, and /clock may reach this node after the sample it announces
+        # (a node clock lagging the samples is no encoder timeout when it catches up)
+        self._loop.receive(y, stamp, max(now, stamp))
         if self._sample_triggered:
             self._publish(msg.header.stamp, self._loop.cycle(now))
 
