@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from ptos_sim.lockstep import LockstepStrategy
+from ptos_sim.lockstep import SETPOINT_TIMEOUT_FACTOR, LockstepStrategy
 from ptos_sim.params import PmsmConfig
 from ptos_sim.realtime import RealtimeStrategy
 from ptos_sim.sampling import StepOutput
@@ -207,10 +207,11 @@ def test_lockstep_setpoint_barriers_and_stop_time() -> None:
 def test_lockstep_missing_setpoint_is_waited_for_lockstep_timeout() -> None:
     sim = lockstep(setpoint_period=0.01)
     started(sim)
-    assert sim.watch(0.69, lambda: True) == StepOutput()
-    out = sim.watch(0.71, lambda: True)
+    # held from 0.2 s; a set-point is waited for SETPOINT_TIMEOUT_FACTOR x lockstep_timeout
+    assert sim.watch(0.2 + SETPOINT_TIMEOUT_FACTOR * 0.5 - 0.01, lambda: True) == StepOutput()
+    out = sim.watch(0.2 + SETPOINT_TIMEOUT_FACTOR * 0.5 + 0.01, lambda: True)
     assert out.sample.stamp_ns == 0 and "did not arrive" in texts(out)[0]
-    assert sim.setpoint(0.72) == StepOutput()  # the late one counts, releases nothing
+    assert sim.setpoint(6.0) == StepOutput()  # the late one counts, releases nothing
 
 
 def test_lockstep_is_deterministic_on_the_pmsm() -> None:

@@ -163,14 +163,9 @@ class SimulatorNode(Node):
             self._carry_out(strategy.setpoint(self._wall()))
 
         def ready() -> bool:
-            """The graph shows the encoder subscribers to wait for (the controller and any
-            recorder), as many on iq_command (this node and the recorder) and one fewer on
-            controller_state (the recorder: a lockstep run is over too fast for a late
-            subscription), an iq_command publisher and, with set-point barriers, the driver."""
-            n = s.lockstep_subscribers
-            return (self.count_subscribers("encoder") >= n
-                    and self.count_subscribers("iq_command") >= n
-                    and self.count_subscribers("controller_state") >= n - 1
+            """The graph shows the encoder subscribers to wait for, an iq_command publisher and,
+            with set-point barriers, the set-point driver."""
+            return (self.count_subscribers("encoder") >= s.lockstep_subscribers
                     and self.count_publishers("iq_command") > 0
                     and (not s.setpoint_period or self.count_publishers("setpoint") > 0))
 
