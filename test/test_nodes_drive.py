@@ -73,19 +73,7 @@ def test_frozen_encoder_with_a_far_target_faults(processes, probe) -> None:
                          5.0, "the answer")
         probe.spin_for(0.002)
 
-    # the controller's iq_command writer may match the probe's reader after the first
-    # samples: send samples until one is answered (the answer is the event), bounded
-    deadline = time.monotonic() + 20.0
-    while True:
-        msg = JointState(name=["rotor"], position=[0.0])
-        msg.header.stamp = clock.now().to_msg()
-        probe.encoder_pub.publish(msg)
-        try:
-            probe.spin_until(lambda: any(c.header.stamp == msg.header.stamp
-                                         for _, c in probe.commands[-5:]), 0.1, "an answer")
-            break
-        except TimeoutError:
-            assert time.monotonic() < deadline, "the controller never answered a sample"
+    probe.await_first_answer()  # the controller's writers matched the probe's readers
     probe.publish_setpoint(100.0)
     start = time.monotonic()
     while probe.states[-1][1].setpoint != 100.0:

@@ -91,19 +91,7 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
 
     probe.spin_until(lambda: probe.encoder_pub.get_subscription_count() > 0, 30.0, "controller")
     probe.spin_until(lambda: probe.node.count_publishers("iq_command") > 0, 30.0, "iq_command")
-    # the controller's writers may match the probe's readers after the first samples: send
-    # samples until one is answered (the answer is the event), bounded
-    deadline = time.monotonic() + 20.0
-    while True:
-        warm = JointState(name=["rotor"], position=[0.0])
-        warm.header.stamp = clock.now().to_msg()
-        probe.encoder_pub.publish(warm)
-        try:
-            probe.spin_until(lambda: any(m.header.stamp == warm.header.stamp
-                                         for _, m in probe.states[-5:]), 0.1, "an answer")
-            break
-        except TimeoutError:
-            assert time.monotonic() < deadline, "the controller never answered a sample"
+    probe.await_first_answer()  # the controller's writers matched the probe's readers
     probe.publish_setpoint(60.0)  # outside the soft limit: clamped to it
     probe.spin_for(0.05)
     state, _ = sample(0.0)

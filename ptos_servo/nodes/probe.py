@@ -58,6 +58,26 @@ class LoopProbe:
             self.node.destroy_publisher(self._encoder_pub)
             self._encoder_pub = None
 
+    def await_first_answer(self, position: float = 0.0, timeout: float = 20.0) -> None:
+        """As the encoder: publish samples at ``position`` [rad], stamped on the probe's
+        clock, until the controller answers one on controller_state (its writers may match
+        the probe's readers only after the first samples); bounded by ``timeout`` [s]."""
+        from sensor_msgs.msg import JointState
+
+        clock = self.node.get_clock()
+        deadline = time.monotonic() + timeout
+        while True:
+            msg = JointState(name=["rotor"], position=[position])
+            msg.header.stamp = clock.now().to_msg()
+            self.encoder_pub.publish(msg)
+            try:
+                self.spin_until(lambda: any(m.header.stamp == msg.header.stamp
+                                            for _, m in self.states[-5:]), 0.1, "an answer")
+                return
+            except TimeoutError:
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"the controller answered no sample within {timeout} s") from None
+
     def reset_fault(self, node_name: str = "controller"):
         """Call /<node>/reset_fault (std_srvs/Trigger) (bounded waits); return the response."""
         from std_srvs.srv import Trigger
