@@ -13,9 +13,9 @@ its watchdog (:class:`~ptos_sim.stepping.CommandHold` on simulated time): a refu
 once it is older than ``command_timeout``. No answer within ``lockstep_timeout`` of wall
 time: fault ``FAULT_LOCKSTEP_TIMEOUT`` and a step with 0 A (the run does not hang).
 
-Start: once the graph shows ``lockstep_subscribers`` encoder subscribers and an
-``iq_command`` publisher for ``lockstep_start_delay`` of wall time, sample 0 is
-published. With ``setpoint_period`` the sample of each instant a set-point is due is held
+Start: once the graph shows ``lockstep_subscribers`` encoder subscribers, an
+``iq_command`` publisher and ``lockstep_recorders`` recorders on ``iq_command`` and
+``controller_state`` for ``lockstep_start_delay`` of wall time, sample 0 is published. With ``setpoint_period`` the sample of each instant a set-point is due is held
 back until the simulator has seen that set-point (or ``lockstep_timeout`` passed), so the
 controller steps with it at exactly that sample; at ``stop_time`` /clock is published once
 more and the run ends (:class:`~ptos_sim.stepping.LockstepSchedule`).

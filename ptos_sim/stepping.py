@@ -58,6 +58,9 @@ class SimulatorSettings:
             and the first sample, so late-joining nodes are ready [s].
         lockstep_subscribers: lockstep mode: encoder subscribers (the controller, a
             recorder, ...) to discover before the first sample.
+        lockstep_recorders: lockstep mode: recorders to discover on ``iq_command`` and
+            ``controller_state`` too before the first sample (a lockstep run can be over
+            before a late subscription).
         stop_time: lockstep mode: simulated time at which the run ends [s]: /clock shows it
             once more and no further sample is published (inf: never).
         setpoint_period: lockstep mode: a set-point is due at every multiple of this
@@ -88,6 +91,9 @@ class SimulatorSettings:
     lockstep_subscribers: int = spec_field(
         1, "lockstep: encoder subscribers to discover before t = 0", "1", low=1, high=100,
         read_only=True)
+    lockstep_recorders: int = spec_field(
+        0, "lockstep: recorders to discover on iq_command and controller_state before t = 0",
+        "1", low=0, high=100, read_only=True)
     stop_time: float = spec_field(math.inf, "lockstep: simulated time at which the run ends "
                                   "(.inf: never)", "s", low=0.0, allow_inf=True, read_only=True)
     setpoint_period: float = spec_field(

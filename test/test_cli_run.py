@@ -60,6 +60,9 @@ def test_lockstep_runs_record_identical_bags(tmp_path) -> None:
     assert sorted(first) == ["/controller_state", "/encoder", "/iq_command", "/motor_state", "/setpoint"]
     assert len(first["/encoder"]) == round(3 * 0.25 / 0.002)  # stop_time = end of the schedule
     assert len(first["/setpoint"]) == 3
+    # the recorder was subscribed before t = 0 (lockstep_recorders): every sample's answer
+    for topic in ("/iq_command", "/controller_state"):
+        assert len(first[topic]) >= len(first["/encoder"]), topic
     for topic in first:
         assert first[topic] == second[topic], topic
 
@@ -102,3 +105,13 @@ def test_plant_spellings_give_the_canonical_parameter(spelling) -> None:
     args = build_parser().parse_args(["run", "--plant", spelling, "--mode", "lockstep"])
     simulator = dict(run.commands(args))["simulator"]
     assert "plant:=double_integrator" in simulator
+    assert "lockstep_recorders:=0" in simulator
+
+
+def test_a_recorded_lockstep_run_waits_for_the_recorder(tmp_path) -> None:
+    from ptos_servo.cli import run
+    from ptos_servo.cli.main import build_parser
+
+    args = build_parser().parse_args(["run", "--mode", "lockstep", "--record", str(tmp_path / "b")])
+    simulator = dict(run.commands(args))["simulator"]
+    assert {"lockstep_subscribers:=2", "lockstep_recorders:=1"} <= set(simulator)

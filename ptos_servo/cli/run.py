@@ -104,7 +104,8 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
             simulator += ["-p", spacing, "-p", f"stop_time:={schedule.end!r}"]
         out.append(("setpoint", ["setpoint", *words, *extra]))
     if lockstep:
-        simulator += ["-p", f"lockstep_subscribers:={1 + recording}"]
+        simulator += ["-p", f"lockstep_subscribers:={1 + recording}",
+                      "-p", f"lockstep_recorders:={int(recording)}"]
     out.append(("simulator", simulator))
     if replay:
         out.append(("replay", replay_command(args.replay_setpoints, args.replay_topics,

@@ -44,6 +44,7 @@ def case_commands(case: FaultCase, params: Path, bag: Path) -> dict[str, list[st
     simulator = ptos_argv("simulator", *files, "--ros-args", "-p", f"mode:={case.mode}",
                           "-p", "plant:=double_integrator",
                           "-p", f"lockstep_subscribers:={2 + (not case.relayed)}",
+                          "-p", "lockstep_recorders:=1",
                           "-p", f"lockstep_timeout:={LOCKSTEP_TIMEOUT!r}")
     return {"recorder": ptos_argv("record", str(bag), "--topics", *TOPICS),
             "controller": controller, "simulator": simulator}

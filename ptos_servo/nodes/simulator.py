@@ -163,10 +163,14 @@ class SimulatorNode(Node):
             self._carry_out(strategy.setpoint(self._wall()))
 
         def ready() -> bool:
-            """The graph shows the encoder subscribers to wait for, an iq_command publisher and,
-            with set-point barriers, the set-point driver."""
+            """The graph shows the encoder subscribers to wait for, an iq_command publisher,
+            the recorders on the controller's topics (iq_command: this node too) and, with
+            set-point barriers, the set-point driver."""
+            recorders = s.lockstep_recorders
             return (self.count_subscribers("encoder") >= s.lockstep_subscribers
                     and self.count_publishers("iq_command") > 0
+                    and self.count_subscribers("iq_command") >= 1 + recorders
+                    and self.count_subscribers("controller_state") >= recorders
                     and (not s.setpoint_period or self.count_publishers("setpoint") > 0))
 
         def on_watch() -> None:
