@@ -25,6 +25,7 @@ from std_msgs.msg import Float64, Header
 
 from ptos_msgs.msg import ControllerState, CurrentCommand
 from ptos_servo.demo.faults import RELAYED, FaultInjectorParams
+from ptos_servo.nodes.draining import subscribe_draining
 from ptos_servo.nodes.parameters import DataclassParameters
 from ptos_servo.nodes.qos import LOOP_DEPTH
 
@@ -58,8 +59,10 @@ class FaultInjector(Node):
         self._settled = 0
         self._r0 = math.nan
         self._taken: float | None = None
-        self.create_subscription(JointState, "encoder", self._on_sample, LOOP_DEPTH)
-        self.create_subscription(ControllerState, "controller_state", self._on_state, LOOP_DEPTH)
+        # draining: one wake-up per burst, so the injector acts on the loop's present sample
+        # (one wake-up per message fell ~0.5 s of simulated time behind a loaded lockstep loop)
+        subscribe_draining(self, JointState, "encoder", self._on_sample, LOOP_DEPTH)
+        subscribe_draining(self, ControllerState, "controller_state", self._on_state, LOOP_DEPTH)
 
     def _on_state(self, msg: ControllerState) -> None:
         """Count the controller's states in a row that show the loop closed (HOLD; with

@@ -90,18 +90,12 @@ class LoopProbe:
         return future.result()
 
     def _subscribe(self, kind, topic: str, store: list) -> None:
-        """Append (receive time, message) to ``store``; a callback also takes whatever else
-        waits on the topic: a lockstep loop runs faster than real time, and one executor
-        wake-up per message fell behind on a loaded machine until the history overflowed."""
-        subscription: Any = None
+        """Append (receive time, message) to ``store``, draining the topic at each wake-up
+        (:mod:`ptos_servo.nodes.draining`: a lockstep loop runs faster than real time)."""
+        from ptos_servo.nodes.draining import subscribe_draining
 
-        def callback(msg) -> None:
-            store.append((time.monotonic(), msg))
-            with subscription.handle:
-                while (taken := subscription.handle.take_message(kind, False)):
-                    store.append((time.monotonic(), taken[0]))
-
-        subscription = self.node.create_subscription(kind, topic, callback, PROBE_DEPTH)
+        subscribe_draining(self.node, kind, topic, lambda m: store.append((time.monotonic(), m)),
+                           PROBE_DEPTH)
 
     def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
         """Spin until ``condition()``; TimeoutError naming ``what`` after ``timeout`` [s]."""
