@@ -75,3 +75,9 @@ def test_speed_limit_only_slows_and_invalid_input():
         band_entry_time(1.0, 1120.0, 1.5, 0.0)
     with pytest.raises(ParameterError):
         toc_time(1.0, -1.0, 1.5)
+    for d_load in (-0.1, 1.5):  # an aiding load, or one the drive cannot overcome
+        with pytest.raises(ParameterError, match="d_load"):
+            band_entry_time(1.0, 1120.0, 1.5, d_load=d_load)
+    # the loaded closed form at d_load -> 0 is the unloaded one
+    assert band_entry_time(math.pi, 1120.0, 1.5, d_load=1e-12) == pytest.approx(
+        band_entry_time(math.pi, 1120.0, 1.5), rel=1e-9)

@@ -12,7 +12,7 @@ from ptos_servo.core.params import PtosParams
 from ptos_servo.tuning.report import write_params, write_report
 from ptos_servo.tuning.robustness import draw, run_study
 from ptos_servo.tuning.robustness import write_report as write_robustness
-from ptos_servo.tuning.scenarios import ScenarioSet, evaluate, is_nominal, loaded_band_entry_time
+from ptos_servo.tuning.scenarios import ScenarioSet, evaluate, is_nominal
 from ptos_servo.tuning.tuner import tune
 
 PI = math.pi
@@ -38,7 +38,7 @@ def test_evaluation_scores_against_the_physical_limit():
 def test_loaded_limit_is_bang_bang_to_the_band_edge(theta, d):
     b, u_max = 1120.0, 1.5
     a1, a2 = b * (u_max - d), b * (u_max + d)
-    t = loaded_band_entry_time(theta, b, u_max, d)
+    t = band_entry_time(theta, b, u_max, d_load=d)
     delta = 0.02 * theta
     v_f = math.sqrt(4 * a2 * delta)  # the speed from which braking at a2 stops at the far edge
     # t = t1 + t2 with v_p = a1 t1, v_f = v_p - a2 t2, covering exactly theta - delta
@@ -48,9 +48,8 @@ def test_loaded_limit_is_bang_bang_to_the_band_edge(theta, d):
     assert t1 + t2 == pytest.approx(t, rel=1e-12)
     assert v_p**2 / (2 * a1) + (v_p**2 - v_f**2) / (2 * a2) == pytest.approx(theta - delta, rel=1e-12)
     assert t > band_entry_time(theta, b, u_max)
-    assert loaded_band_entry_time(theta, b, u_max, 0.0) == band_entry_time(theta, b, u_max)
     # a speed limit the unconstrained peak exceeds makes it longer
-    assert loaded_band_entry_time(theta, b, u_max, d, v_max=0.5 * v_p) > t
+    assert band_entry_time(theta, b, u_max, 0.5 * v_p, d_load=d) > t
 
 
 def test_tuner_improves_a_bad_start_within_a_bounded_time(tmp_path):

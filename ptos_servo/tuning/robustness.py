@@ -5,7 +5,7 @@ N scenarios drawn from ``numpy.random.default_rng(seed)``: target uniform over
 (0.64 N m on the PMSM, 0.9 A on the double integrator), encoder noise std ~ U[0, 2 counts]
 (seeded per scenario) on the rig's encoder, input delay ~ U[0, 0.7 ms]. Percentiles
 (5, 50, 95, 99, max) of settling time, settling ratio to the physical limit (load included,
-:func:`~ptos_servo.tuning.scenarios.loaded_band_entry_time`), overshoot,
+:func:`~ptos_servo.core.limits.band_entry_time` with the load), overshoot,
 steady-state error and speed excess; histograms. The report has no wall-clock content, so
 the same seed and parameters give the same report, byte for byte.
 """

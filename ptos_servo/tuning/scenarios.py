@@ -7,12 +7,8 @@ Figs. 10-14, d = -T_L/k_t < 0 on the double integrator), up to rated (0.64 N m, 
     rho = t_s / t_min
 
 with t_min the minimum time into the ±2 % band from rest with |u| <= u_max on the scenario's
-true plant and load (:func:`loaded_band_entry_time`; without load it is
-:func:`ptos_servo.core.limits.band_entry_time`). An opposing load d_L [A] leaves the
-acceleration a1 = b (u_max - d_L) and helps the braking, a2 = b (u_max + d_L): bang-bang to
-the near band edge p = theta - delta with a final speed v_f = min(sqrt(2 a2 (2 delta)), v_max)
-from which the axis still stops inside the band; peak v_p^2 = (p + v_f^2/(2 a2)) 2 a1 a2/(a1 + a2)
-and t = v_p/a1 + (v_p - v_f)/a2, with a coast at v_max when v_p > v_max. Constraints in every scenario: overshoot <= 2 % and speed excess over v_max <= 2 %,
+true plant and load (:func:`ptos_servo.core.limits.band_entry_time` with the opposing load
+d_L [A]: acceleration b (u_max - d_L), braking b (u_max + d_L)). Constraints in every scenario: overshoot <= 2 % and speed excess over v_max <= 2 %,
 and the move must settle within the run.
 """
 
@@ -68,26 +64,6 @@ class ScenarioSet:
     def duration(self, params: PtosParams) -> float:
         """Run length [s]: 1.8 times the slowest physical limit of the set plus 0.15 s."""
         return run_length(self.scenarios(params), self.plant)
-
-
-def loaded_band_entry_time(theta: float, b: float, u_max: float, d_load: float,
-                           v_max: float = math.inf, band: float = 0.02) -> float:
-    """Minimum time [s] into ±band·|theta| of theta from rest against an opposing load d_load [A]
-    (0 <= d_load < u_max): see the module docstring. Equals band_entry_time for d_load = 0."""
-    if d_load == 0.0:
-        return band_entry_time(theta, b, u_max, v_max, band)
-    a1, a2 = b * (u_max - d_load), b * (u_max + d_load)
-    theta = abs(theta)
-    delta = band * theta
-    p = theta - delta
-    v_f = min(math.sqrt(4.0 * a2 * delta), v_max)
-    if 2.0 * a1 * p <= v_f * v_f:
-        return math.sqrt(2.0 * p / a1)
-    v_p = math.sqrt((p + v_f * v_f / (2.0 * a2)) * 2.0 * a1 * a2 / (a1 + a2))
-    if v_p <= v_max:
-        return v_p / a1 + (v_p - v_f) / a2
-    coast = p - v_max**2 / (2.0 * a1) - (v_max**2 - v_f**2) / (2.0 * a2)
-    return v_max / a1 + (v_max - v_f) / a2 + coast / v_max
 
 
 def opposing_load(s: Scenario, plant: str) -> float:
@@ -153,8 +129,8 @@ class Evaluation:
 
 def limits(scenarios: Sequence[Scenario], plant: str) -> np.ndarray:
     """The physical limit t_min [s] of every scenario (load included)."""
-    return np.array([loaded_band_entry_time(s.target, s.plant_b, s.params.u_max, opposing_load(s, plant),
-                                            s.params.v_max) for s in scenarios])
+    return np.array([band_entry_time(s.target, s.plant_b, s.params.u_max, s.params.v_max,
+                                     d_load=opposing_load(s, plant)) for s in scenarios])
 
 
 def run_length(scenarios: Sequence[Scenario], plant: str) -> float:
