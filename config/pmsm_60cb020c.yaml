@@ -3,7 +3,7 @@
 # 220 V AC servo motor. psi = k_t / (1.5 p) and J = k_t / b are derived, not set.
 # The drive's peak current, SimulatorSettings.current_limit = 2.7 A (node parameter
 # current_limit; i_q* is clamped to +-2.7 A), is ASSUMED 3 x the rated 0.9 A.
-simulator:
+/**/simulator:  # any namespace (-r __ns:=/axis1 too)
   ros__parameters:
     motor:
       pole_pairs: 4          # pole pairs p

@@ -1,11 +1,12 @@
 # The paper's controller values (Cheng & Hu 2014, Section 5), SI units.
-# ROS 2 parameter-file layout: the controller node reads the same section.
+# ROS 2 parameter-file layout: the controller node reads the same section; the key
+# /**/controller applies to a node named controller in any namespace.
 # v_max: .inf disables the speed-regulation stage (the paper's Table 2 row "v_m = inf");
 # set it to 100.0 or 150.0 rad/s for the speed-constrained runs.
 # current_limit: the drive's current limit; u_max must not exceed it (also at run time).
 # The paper gives no peak current: ASSUMED 3 x rated = 3 x 0.9 A = 2.7 A, the rated current
 # being the rated torque over k_t, 0.64 N m / 0.712 N m/A = 0.9 A (read-only).
-controller:
+/**/controller:  # any namespace (-r __ns:=/axis1 too)
   ros__parameters:
     b: 1120.0        # plant gain k_t / J [rad/(s^2 A)]
     u_max: 1.5       # i_q limit [A]

@@ -12,6 +12,7 @@ for a YAML syntax error, the line and column.
 from __future__ import annotations
 
 import difflib
+import re
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -108,14 +109,75 @@ def load_parameter_file(path: str | Path) -> dict[str, Any]:
     return document
 
 
-def node_section(path: str | Path, node: str) -> Mapping[str, Any]:
-    """The ``<node>: ros__parameters:`` mapping of a parameter file.
+def section_key(node: str) -> str:
+    """The key a file written by this package gives ``node``'s section: ``/**/<node>``,
+    which applies in any namespace (``controller:`` alone is the root namespace's only)."""
+    return f"/**/{node}"
+
+
+def _pattern(key: str) -> re.Pattern[str]:
+    """The node names a section key applies to, as rcl matches them: a key is a fully
+    qualified node name (a leading ``/`` is implied), ``*`` stands for one name token and
+    ``/**`` for any number of namespace tokens, none included (``/**/controller`` matches
+    ``/controller`` and ``/axis1/controller``; ``/**`` alone every node)."""
+    parts = []
+    for token in key.strip("/").split("/"):
+        if token == "**":
+            parts.append("(/[^/]+)*")
+        elif token == "*":
+            parts.append("/[^/]+")
+        else:
+            parts.append("/" + re.escape(token))
+    return re.compile("".join(parts) + "$")
+
+
+def _sections(document: Mapping[Any, Any], trail: str = "") -> list[tuple[str, Mapping[str, Any]]]:
+    """Every (node key, parameters) of a document in file order; nested keys
+    (``axis1: controller: ros__parameters:``) are joined with ``/``."""
+    out: list[tuple[str, Mapping[str, Any]]] = []
+    for key, value in document.items():
+        if key == PARAMETERS_KEY:
+            if isinstance(value, Mapping):
+                out.append((trail or "/", value))
+        elif isinstance(value, Mapping):
+            out += _sections(value, f"{trail}/{str(key).strip('/')}")
+    return out
+
+
+def _merge(into: dict[str, Any], values: Mapping[str, Any]) -> None:
+    for name, value in values.items():
+        if isinstance(value, Mapping) and isinstance(into.get(name), dict):
+            _merge(into[name], value)
+        else:
+            into[name] = dict(value) if isinstance(value, Mapping) else value
+
+
+def node_parameters(document: Mapping[Any, Any], node: str, namespace: str = "/") -> dict[str, Any] | None:
+    """The parameters a parameter-file document gives node ``node`` in ``namespace``:
+    every section whose key matches the node's fully qualified name (:func:`_pattern`),
+    merged in file order (a later value wins), as rcl applies them; None when no section
+    matches."""
+    fqn = f"/{namespace.strip('/')}/{node}".replace("//", "/")
+    matching = [values for key, values in _sections(document) if _pattern(key).match(fqn)]
+    if not matching:
+        return None
+    merged: dict[str, Any] = {}
+    for values in matching:
+        _merge(merged, values)
+    return merged
+
+
+def node_section(path: str | Path, node: str, namespace: str = "/") -> Mapping[str, Any]:
+    """The parameters of ``node`` (in ``namespace``) in a parameter file: every matching
+    section merged (``controller:``, ``/**/controller:``, ``/**:``, ...; see
+    :func:`node_parameters`).
 
     Raises:
         ParameterError: the file is unreadable, malformed YAML, or has no such section.
     """
     document = _parse(Path(path))
-    section = document.get(node) if isinstance(document, Mapping) else None
-    if not isinstance(section, Mapping) or not isinstance(section.get(PARAMETERS_KEY), Mapping):
-        raise ParameterError(f"{path}: no '{node}.{PARAMETERS_KEY}' section")
-    return section[PARAMETERS_KEY]
+    section = node_parameters(document, node, namespace) if isinstance(document, Mapping) else None
+    if section is None:
+        raise ParameterError(f"{path}: no '{node}.{PARAMETERS_KEY}' section "
+                             f"(nor '{section_key(node)}.{PARAMETERS_KEY}')")
+    return section

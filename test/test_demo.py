@@ -17,6 +17,7 @@ from ptos_servo.demo.campaigns import all_campaigns
 from ptos_servo.demo.checks import check
 from ptos_servo.demo.report import ScenarioResult
 from ptos_servo.demo.runner import run_command, scenario_parameters
+from ptos_servo.paramfile import node_parameters
 
 PTOS = [sys.executable, "-m", "ptos_servo.cli.main"]
 
@@ -44,8 +45,8 @@ def test_scenario_parameters_override_the_paper_values() -> None:
     scenario = next(s for s in all_campaigns()["fig11_12"].scenarios
                     if s.simulator["load_torque"] == 0.24 and s.controller["v_max"] == 60.0)
     document = scenario_parameters(scenario)
-    controller = document["controller"]["ros__parameters"]
-    simulator = document["simulator"]["ros__parameters"]
+    controller = node_parameters(document, "controller")
+    simulator = node_parameters(document, "simulator")
     assert controller["v_max"] == 60.0 and controller["b"] == 1120.0 and controller["zeta"] == 0.8
     assert simulator["load_torque"] == 0.24 and simulator["motor"]["k_t"] == 0.712
     argv = run_command(scenario, Path("p.yaml"), Path("bag"), Path("logs"))

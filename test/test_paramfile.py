@@ -64,3 +64,35 @@ def test_unknown_names_suggest_the_nearest_known_name() -> None:
         "unknown parameter 'encoder_timout' (did you mean 'encoder_timeout'?)"
     assert unknown_names(["zzz", "motor.kt"], known) == \
         "unknown parameters 'motor.kt' (did you mean 'motor.k_t'?), 'zzz'"
+
+
+def test_sections_apply_as_rcl_matches_node_names(tmp_path: Path) -> None:
+    """``/**/controller`` applies in any namespace, ``controller`` only in the root one;
+    every matching section applies, a later one winning (rcl's rule)."""
+    from ptos_servo.paramfile import node_parameters
+
+    document = {"/**": {"ros__parameters": {"use_sim_time": True, "zeta": 0.5}},
+                "/**/controller": {"ros__parameters": {"zeta": 0.7, "motor": {"b": 1.0}}},
+                "controller": {"ros__parameters": {"y_l": 1.0}},
+                "/axis1": {"controller": {"ros__parameters": {"motor": {"k_t": 2.0}}}},
+                "/*/simulator": {"ros__parameters": {"plant": "pmsm"}}}
+    root = node_parameters(document, "controller")
+    assert root == {"use_sim_time": True, "zeta": 0.7, "motor": {"b": 1.0}, "y_l": 1.0}
+    axis1 = node_parameters(document, "controller", "/axis1")
+    assert axis1 == {"use_sim_time": True, "zeta": 0.7, "motor": {"b": 1.0, "k_t": 2.0}}
+    assert node_parameters(document, "controller", "/a/b") == {
+        "use_sim_time": True, "zeta": 0.7, "motor": {"b": 1.0}}
+    assert node_parameters(document, "simulator", "/axis2") == {
+        "use_sim_time": True, "zeta": 0.5, "plant": "pmsm"}
+    assert node_parameters(document, "simulator") == {"use_sim_time": True, "zeta": 0.5}
+    assert node_parameters({"controller": {"ros__parameters": {}}}, "simulator") is None
+    assert document["/**/controller"]["ros__parameters"]["motor"] == {"b": 1.0}  # not modified
+
+
+def test_the_shipped_files_apply_under_a_namespace() -> None:
+    from ptos_servo.paramfile import section_key
+
+    for name, node in (("ptos_paper.yaml", "controller"), ("pmsm_60cb020c.yaml", "simulator")):
+        assert section_key(node) in load_parameter_file(REPO / "config" / name)
+        assert node_section(REPO / "config" / name, node, "/axis1") == \
+            node_section(REPO / "config" / name, node)

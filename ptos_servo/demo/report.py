@@ -16,6 +16,7 @@ from ptos_servo.analysis.moves import Move, analyze, finite_or_none
 from ptos_servo.analysis.run_data import RunData
 from ptos_servo.demo.campaigns import Campaign, Scenario
 from ptos_servo.demo.runner import scenario_parameters
+from ptos_servo.paramfile import node_parameters
 
 
 @dataclass(frozen=True)
@@ -46,8 +47,8 @@ def limit_parameters(scenario: Scenario) -> tuple[float, float, float]:
     run, from the parameter file the run used: the controller's current limit u_max and
     speed limit v_max, the simulated motor's b (whatever b the controller assumes, Fig. 14)."""
     document = scenario_parameters(scenario)
-    controller = document["controller"]["ros__parameters"]
-    motor = document["simulator"]["ros__parameters"]["motor"]
+    controller = node_parameters(document, "controller") or {}
+    motor = (node_parameters(document, "simulator") or {})["motor"]
     return float(controller["u_max"]), float(motor["b"]), float(controller.get("v_max", math.inf))
 
 

@@ -21,6 +21,7 @@ import yaml
 
 from ptos_servo.demo.campaigns import Scenario
 from ptos_servo.errors import RunError
+from ptos_servo.paramfile import PARAMETERS_KEY, section_key
 from ptos_servo.processes import ProcessGroup, isolated_environment, ptos_argv
 from ptos_servo.workspace import DEFAULT_CONFIGS, config_dir
 #: Simulator settings of every demo run: motor state at every sample, for the dq figures.
@@ -53,7 +54,7 @@ def scenario_parameters(scenario: Scenario, base_dir: Path | None = None) -> dic
             document.update(yaml.safe_load(stream))
     for node, overrides in (("controller", scenario.controller),
                             ("simulator", {**RECORDING, **scenario.simulator})):
-        params = document.setdefault(node, {}).setdefault("ros__parameters", {})
+        params = document.setdefault(section_key(node), {}).setdefault(PARAMETERS_KEY, {})
         for name, value in overrides.items():
             _set_dotted(params, name, float(value))
     return document

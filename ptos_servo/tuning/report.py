@@ -1,6 +1,6 @@
 """Outputs of ``ptos tune``: the parameter file the controller loads, a report and figures.
 
-The parameter file is ROS-style (``controller: ros__parameters: {...}``), read back by
+The parameter file is ROS-style (``/**/controller: ros__parameters: {...}``), read back by
 :meth:`PtosParams.from_yaml` (and ``--params-file`` of the controller node). The report
 (markdown) compares the start (the paper's gains by default) with the tuned gains per target
 (nominal and worst-case settling [s], ratio to the physical limit) and per scenario, and
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ptos_servo.core.params import YAML_NODE, PtosParams
-from ptos_servo.paramfile import PARAMETERS_KEY
+from ptos_servo.paramfile import PARAMETERS_KEY, section_key
 from ptos_servo.tuning.scenarios import Evaluation
 from ptos_servo.tuning.tuner import TuneResult, tuned_names
 
@@ -28,7 +28,7 @@ def write_params(params: PtosParams, path: Path, comment: str = "") -> Path:
     import yaml
 
     values = {f.name: getattr(params, f.name) for f in fields(params)}
-    document = {YAML_NODE: {PARAMETERS_KEY: values}}
+    document = {section_key(YAML_NODE): {PARAMETERS_KEY: values}}
     text = yaml.safe_dump(document, sort_keys=False)
     header = "".join(f"# {line}\n" for line in comment.splitlines())
     path.write_text(header + text, encoding="utf-8")
