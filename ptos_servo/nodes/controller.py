@@ -1,12 +1,17 @@
 """The 500 Hz robust PTOS servo drive node: wiring of :class:`ptos_servo.drive.loop.ControlLoop`.
 
-Topics (relative names): subscribes ``encoder`` (sensor_msgs/JointState, position[0] [rad])
-and ``setpoint`` (std_msgs/Float64 [rad]; taken at each sample); publishes ``iq_command`` (ptos_msgs/CurrentCommand,
-stamped with the encoder sample it answers) and ``controller_state`` (ptos_msgs/ControllerState)
-every cycle. Service ``~/reset_fault`` (std_srvs/Trigger): leave a latched FAULT (refused with
+Topics (relative names): subscribes ``encoder`` (sensor_msgs/JointState: the position [rad]
+of the joint ``joint_name``, default the only or first one; a message without the named
+joint is no sample, see :mod:`ptos_servo.drive.joint`) and ``setpoint`` (std_msgs/Float64
+[rad]; taken at each sample); publishes ``iq_command`` (ptos_msgs/CurrentCommand, stamped
+with the encoder sample it answers) and ``controller_state`` (ptos_msgs/ControllerState)
+every cycle, and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) once a second of wall
+time (:mod:`ptos_servo.diagnostics`). ``encoder``, ``setpoint`` and ``iq_command`` take QoS
+overrides (``qos_overrides./<topic>.subscription|publisher.reliability|history|depth``). Service ``~/reset_fault`` (std_srvs/Trigger): leave a latched FAULT (refused with
 a reason while its cause persists); the axis then holds where it is. Parameters: the fields
-of :class:`~ptos_servo.core.params.PtosParams` and of
-:class:`~ptos_servo.supervision.SupervisionParams` (each defined once, with its FieldSpec).
+of :class:`~ptos_servo.core.params.PtosParams`, of
+:class:`~ptos_servo.supervision.SupervisionParams` and of
+:class:`~ptos_servo.drive.joint.EncoderInput` (each defined once, with its FieldSpec).
 
 Trigger (``trigger`` parameter, read-only):
 
@@ -41,10 +46,14 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from ptos_servo.core.params import PtosParams
+from ptos_servo.diagnostics import MODE_NOT_READY, FaultTimes, LoopHealth, Status, drive_status
+from ptos_servo.drive.joint import EncoderInput, JointSelector
 from ptos_servo.drive.loop import ControlLoop, LoopOutput
+from ptos_servo.drive.ratelimit import RateLimitedLog
+from ptos_servo.nodes.diagnostics import DiagnosticsPublisher, overridable, overridden_qos
 from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
 from ptos_servo.nodes.qos import LOOP_DEPTH
-from ptos_servo.supervision import SupervisionParams
+from ptos_servo.supervision import FAULT_NAMES, SupervisionParams
 
 
 #: Lockstep with ``setpoint_period``: longest wall time a sample waits for its due set-point [s]
@@ -61,10 +70,14 @@ def _seconds(stamp: Time) -> float:
 class ControllerNode(Node):
     """Robust PTOS position servo drive (500 Hz by default)."""
 
+    _last: LoopOutput | None  # the last output published (diagnostics)
+    _bits: int  # its fault bits
+
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
         self._ptos = DataclassParameters(self, PtosParams)
         self._safety = DataclassParameters(self, SupervisionParams)
+        self._input = DataclassParameters(self, EncoderInput)
         reject_undeclared(self)
         params, safety = self._ptos.value, self._safety.value
         self._loop = ControlLoop(params, safety, self._now(), self.get_logger())
@@ -72,7 +85,8 @@ class ControllerNode(Node):
         self._setpoints_taken = 0  # every set-point taken from the inbox (lockstep barrier)
         self._command = CurrentCommand()
         self._state = ControllerState()
-        self._command_pub = self.create_publisher(CurrentCommand, "iq_command", LOOP_DEPTH)
+        self._command_pub = self.create_publisher(CurrentCommand, "iq_command", LOOP_DEPTH,
+                                                  qos_overriding_options=overridable())
         self._state_pub = self.create_publisher(ControllerState, "controller_state", LOOP_DEPTH)
         # set-points are taken at each sample, not by a callback of their own: a flood of
         # them then costs the loop at most SETPOINT_DEPTH takes a sample, not one Python
@@ -84,10 +98,13 @@ class ControllerNode(Node):
                            context=self.context, use_global_arguments=False,
                            enable_rosout=False, start_parameter_services=False)
         self._setpoint_sub = self._inbox.create_subscription(
-            Float64, self.resolve_topic_name("setpoint"), lambda _msg: None, SETPOINT_DEPTH)
+            Float64, self.resolve_topic_name("setpoint"), lambda _msg: None,
+            overridden_qos(self, "setpoint", SETPOINT_DEPTH))
+        self._init_diagnostics(params, safety)
         events = SubscriptionEventCallbacks(matched=self._on_matched)
         self._encoder_sub = self.create_subscription(
-            JointState, "encoder", self._on_encoder, 10, event_callbacks=events)
+            JointState, "encoder", self._on_encoder, 10, event_callbacks=events,
+            qos_overriding_options=overridable())
         self._sources = self.count_publishers(self._encoder_sub.topic_name)
         self._loop.set_sources(self._sources)
         self.create_service(Trigger, "~/reset_fault", self._on_reset_fault)
@@ -141,8 +158,12 @@ class ControllerNode(Node):
             self._take_setpoint(self._now())
 
     def _on_encoder(self, msg: JointState) -> None:
-        y = float(msg.position[0]) if len(msg.position) else math.nan
         now = self._now()
+        y = self._joint.position(msg.name, msg.position, now)
+        if y is None:  # the joint is absent: no sample (the encoder timeout counts on)
+            self._health.rejected(time.monotonic())
+            return
+        self._sampled(msg.header.stamp)
         self._stamp = msg.header.stamp
         self._apply_pending(now)
         self._take_setpoint(now)
@@ -153,7 +174,9 @@ class ControllerNode(Node):
         # (a node clock lagging the samples is no encoder timeout when it catches up)
         self._loop.receive(y, stamp, max(now, stamp))
         if self._sample_triggered:
-            self._publish(msg.header.stamp, self._loop.cycle(now))
+            out = self._loop.cycle(now)
+            self._publish(msg.header.stamp, out)
+            self._commanded(out)
 
     def _on_reset_fault(self, _request: Trigger.Request, response: Trigger.Response):
         # the graph's count too: a matched event can lag behind a publisher that went
@@ -169,7 +192,9 @@ class ControllerNode(Node):
         if out is not None:
             self._publish(self.get_clock().now().to_msg(), out)
         elif self._loop.has_sample:
-            self._publish(self._stamp, self._loop.cycle(now))
+            out = self._loop.cycle(now)
+            self._publish(self._stamp, out)
+            self._commanded(out)
 
     def _drain_encoder(self) -> None:
         """Process samples already waiting in the encoder reader: when this node itself was
@@ -201,6 +226,10 @@ class ControllerNode(Node):
             self.get_logger().info(f"parameters applied: {params or ''} {safety or ''}")
 
     def _publish(self, stamp: Time, out: LoopOutput) -> None:
+        self._last = out
+        if out.fault_bits != self._bits:
+            self._bits = out.fault_bits
+            self._fault_times.update(out.fault_bits, self._now())
         if out.command:
             command = self._command
             command.header.stamp = stamp
@@ -218,6 +247,44 @@ class ControllerNode(Node):
         state.mode = out.mode
         state.fault_bits = out.fault_bits
         self._state_pub.publish(state)
+
+    # --- diagnostics and encoder joint (issue 12) ----------------------------------------
+    def _init_diagnostics(self, params: PtosParams, safety: SupervisionParams) -> None:
+        """The joint selection, the loop health and /diagnostics (1 Hz, wall time)."""
+        joint = self._input.value.joint_name
+        self._joint = JointSelector(joint, RateLimitedLog(self.get_logger(), safety.log_interval))
+        self._health = LoopHealth(params.T)
+        self._fault_times = FaultTimes()
+        self._bits = 0
+        self._last = None
+        self._sample_ref = 0.0  # system time [s] a command's latency is counted from
+        # lockstep: the stamps are simulated time; the latency counts from the arrival
+        self._stamp_is_wall = not self.get_parameter("use_sim_time").value
+        self._diagnostics = DiagnosticsPublisher(
+            self, f"{self.get_fully_qualified_name()}: servo drive", joint or "encoder",
+            self._diagnostic_status)
+
+    def _sampled(self, stamp: Time) -> None:
+        """An encoder sample arrived (loop health)."""
+        self._health.sample(time.monotonic())
+        self._sample_ref = _seconds(stamp) if self._stamp_is_wall else time.time()
+
+    def _commanded(self, out: LoopOutput) -> None:
+        """The command answering the last sample was published (loop health)."""
+        if out.command:
+            u_max = self._ptos.value.u_max
+            self._health.command(time.monotonic(), time.time() - self._sample_ref, out.u_applied,
+                                 abs(out.u_applied) >= u_max * (1.0 - 1e-9))
+
+    def _diagnostic_status(self) -> Status:
+        out, params = self._last, self._ptos.value
+        return drive_status(
+            mode=MODE_NOT_READY if out is None else out.mode, faults=self._fault_times,
+            summary=self._health.summary(time.monotonic()), names=FAULT_NAMES, period=params.T,
+            realtime=self._stamp_is_wall, d_hat=math.nan if out is None else out.d_hat,
+            u_max=params.u_max, current_limit=params.current_limit,
+            position=math.nan if out is None else out.position,
+            target=math.nan if out is None else out.setpoint, joint=self._input.value.joint_name)
 
     # --- stopping -----------------------------------------------------------------------
     def request_stop(self) -> float:

@@ -4,7 +4,11 @@ Topics (relative names): subscribes ``iq_command`` (ptos_msgs/CurrentCommand) an
 ``load_torque`` (std_msgs/Float64 [N m], steps of T_L); publishes ``encoder``
 (sensor_msgs/JointState, position[0] = encoder angle [rad]) every ``period`` and
 ``motor_state`` (ptos_msgs/MotorState: the true state, the drive's applied reference
-``iq_ref`` and its counts of clamped and refused commands) at ``motor_state_rate``. In
+``iq_ref`` and its counts of clamped and refused commands) at ``motor_state_rate``. Once a
+second of wall time it publishes its health on ``/diagnostics`` (samples, the round trip
+sample -> answering command, current-limit margin, the true disturbance;
+:mod:`ptos_servo.diagnostics`); ``encoder`` and ``iq_command`` take QoS overrides
+(``qos_overrides./<topic>.publisher|subscription.reliability|history|depth``). In
 lockstep mode it also publishes ``/clock`` (run the controller with ``use_sim_time:=true``).
 
 Every decision is the mode's strategy's (pure, unit-tested without DDS); this node only
@@ -28,7 +32,9 @@ Parameters: :class:`~ptos_sim.stepping.SimulatorSettings` and
 
 from __future__ import annotations
 
+import math
 import time
+from collections import OrderedDict
 from typing import Any
 
 from builtin_interfaces.msg import Time
@@ -38,7 +44,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from ptos_servo.diagnostics import FaultTimes, LoopHealth, Status, simulator_status
 from ptos_servo.errors import ParameterError
+from ptos_servo.nodes.diagnostics import DiagnosticsPublisher, overridable
 from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
 from ptos_servo.nodes.qos import LOOP_DEPTH
 from ptos_servo.supervision import FaultEdges
@@ -47,6 +55,10 @@ from ptos_sim.params import PmsmConfig
 from ptos_sim.realtime import RealtimeStrategy
 from ptos_sim.sampling import Sample, StepOutput
 from ptos_sim.stepping import FAULT_NAMES, SimulatorSettings, make_plant
+
+
+#: Published samples remembered for the round trip of their answers (a second at 500 Hz)
+SENT_KEPT = 500
 
 
 def _stamp(ns: int) -> Time:
@@ -72,7 +84,9 @@ class SimulatorNode(Node):
         plant.reset()
         self._edges = FaultEdges()
         self._encoder = JointState(name=["rotor"], position=[0.0])
-        self._encoder_pub = self.create_publisher(JointState, "encoder", LOOP_DEPTH)
+        self._encoder_pub = self.create_publisher(JointState, "encoder", LOOP_DEPTH,
+                                                  qos_overriding_options=overridable())
+        self._init_diagnostics(s)
         self._state_pub = self.create_publisher(MotorState, "motor_state", LOOP_DEPTH)
         self.create_subscription(Float64, "load_torque", self._on_load_torque, 10)
         self._clock_pub = self.create_publisher(Clock, "/clock", 10) if s.mode == "lockstep" else None
@@ -117,6 +131,7 @@ class SimulatorNode(Node):
         logger = self.get_logger()
         if out.faults is not None:
             self._edges.report(out.faults, logger, FAULT_NAMES)
+            self._fault_times.update(out.faults, self._clock_ns() * 1e-9)
         for note in out.notes:  # one call site per severity (rclpy requires it)
             if note.level == "warning":
                 logger.warning(note.text)
@@ -133,6 +148,7 @@ class SimulatorNode(Node):
         msg.header.stamp = stamp
         msg.position[0] = sample.position
         self._encoder_pub.publish(msg)
+        self._published(sample.stamp_ns)
         if sample.motor_state is not None:
             state = MotorState(**sample.motor_state)
             state.header.stamp = stamp
@@ -142,13 +158,15 @@ class SimulatorNode(Node):
     def _wire_realtime(self, strategy: RealtimeStrategy, s: SimulatorSettings) -> RealtimeStrategy:
         """iq_command and a timer every period, both on the node's clock."""
         def on_command(msg: CurrentCommand) -> None:
+            self._answered(msg)
             self._carry_out(strategy.command(msg.iq, self._clock_ns()))
 
         def on_tick() -> None:
             self._apply_pending()
             self._carry_out(strategy.tick(self._clock_ns()))
 
-        self.create_subscription(CurrentCommand, "iq_command", on_command, 10)
+        self.create_subscription(CurrentCommand, "iq_command", on_command, 10,
+                                 qos_overriding_options=overridable())
         self.create_timer(s.period, on_tick)
         return strategy
 
@@ -156,6 +174,7 @@ class SimulatorNode(Node):
         """iq_command (stamped answers), setpoint (with setpoint_period) and a 10 ms watch
         timer on wall time that starts the run and times out what does not come."""
         def on_command(msg: CurrentCommand) -> None:
+            self._answered(msg)
             self._apply_pending()
             self._carry_out(strategy.command(msg.iq, _ns(msg.header.stamp), self._wall()))
 
@@ -175,9 +194,48 @@ class SimulatorNode(Node):
 
         if s.setpoint_period:
             self.create_subscription(Float64, "setpoint", on_setpoint, 10)
-        self.create_subscription(CurrentCommand, "iq_command", on_command, 10)
+        self.create_subscription(CurrentCommand, "iq_command", on_command, 10,
+                                 qos_overriding_options=overridable())
         self.create_timer(0.01, on_watch)
         return strategy
+
+    # --- diagnostics (issue 12) -----------------------------------------------------------
+    def _init_diagnostics(self, s: SimulatorSettings) -> None:
+        """The loop health and /diagnostics (1 Hz, wall time)."""
+        self._health = LoopHealth(s.period)
+        self._fault_times = FaultTimes()
+        self._sent: OrderedDict[int, float] = OrderedDict()  # stamp [ns] -> wall time published
+        self._diagnostics = DiagnosticsPublisher(
+            self, f"{self.get_fully_qualified_name()}: motor simulator", f"simulated {s.plant}",
+            self._diagnostic_status)
+
+    def _published(self, stamp_ns: int) -> None:
+        """A sample was published (loop health; the round trip counts from here)."""
+        now = time.monotonic()
+        self._health.sample(now)
+        sent = self._sent
+        sent[stamp_ns] = now
+        if len(sent) > SENT_KEPT:
+            sent.popitem(last=False)
+
+    def _answered(self, msg: CurrentCommand) -> None:
+        """A command arrived: its round trip when it answers a sample published here."""
+        sent = self._sent.pop(_ns(msg.header.stamp), None)
+        if sent is not None:
+            now = time.monotonic()
+            limit = self._settings.value.current_limit
+            self._health.command(now, now - sent, msg.iq, math.isfinite(msg.iq) and abs(msg.iq) > limit)
+
+    def _diagnostic_status(self) -> Status:
+        s, strategy = self._settings.value, self._strategy
+        state = strategy.plant.state()
+        return simulator_status(
+            mode=s.mode, plant=s.plant, faults=self._fault_times,
+            summary=self._health.summary(time.monotonic()), names=FAULT_NAMES, period=s.period,
+            iq_ref=strategy.iq_ref, current_limit=s.current_limit,
+            disturbance=float(state.get("disturbance", math.nan)),
+            load_torque=float(state.get("load_torque", math.nan)),
+            clamped_total=strategy.limit.clamped, rejected_total=strategy.limit.rejected)
 
     def shutdown(self) -> None:
         """Nothing to hand over: the plant just stops being simulated."""

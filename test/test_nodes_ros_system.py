@@ -1,0 +1,218 @@
+"""The servo in a ROS system, over DDS: /diagnostics, joint selection, QoS overrides,
+parameter files under a namespace (controller, simulator and probe as separate processes;
+every wait is on a message or an event, bounded)."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from ros_probe import SLACK, probe, ptos_node_argv  # noqa: F401 (fixture)
+
+from ptos_servo.processes import ptos_argv
+
+pytestmark = pytest.mark.ros
+
+FAULT, HOLD = 4, 3
+DI = ("plant:=double_integrator", "motor_state_rate:=500.0")
+OK, WARN, ERROR = 0, 1, 2
+
+
+class Diagnostics:
+    """/diagnostics as the probe receives it: the statuses by name, latest last."""
+
+    def __init__(self, probe) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.statuses: dict[str, list] = {}
+        probe.node.create_subscription(DiagnosticArray, "/diagnostics", self._on, 50)
+        self.probe = probe
+
+    def _on(self, msg) -> None:
+        for status in msg.status:
+            self.statuses.setdefault(status.name, []).append(status)
+
+    def wait(self, name: str, condition, timeout: float, what: str):
+        """The first status of ``name`` (received from now on) for which ``condition``."""
+        start = len(self.statuses.get(name, []))
+        found: list = []
+
+        def seen() -> bool:
+            found[:] = [s for s in self.statuses.get(name, [])[start:] if condition(s)]
+            return bool(found)
+
+        self.probe.spin_until(seen, timeout, what)
+        return found[0]
+
+
+def values(status) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def level(status) -> int:
+    return status.level[0] if isinstance(status.level, bytes) else int(status.level)
+
+
+def test_diagnostics_report_a_latched_fault_with_its_first_time(processes, probe) -> None:
+    """The probe is the encoder, then goes silent: the encoder timeout latches, and
+    /diagnostics says ERROR with the fault, when it was raised, the mode and the loop health."""
+    from ptos_servo.supervision import FAULT_ENCODER_TIMEOUT
+
+    diagnostics = Diagnostics(probe)
+    processes.start("controller", ptos_node_argv("controller"))
+    name = "/controller: servo drive"
+    first = diagnostics.wait(name, lambda s: True, 30.0, "the controller's first diagnostics")
+    assert level(first) == ERROR and "no encoder sample since start" in first.message
+    assert values(first)["mode"] == "FAULT"  # NO_ENCODER is shown before the first sample
+    probe.await_first_answer(position=0.25)
+    probe.spin_until(lambda: any(m.fault_bits & FAULT_ENCODER_TIMEOUT for _, m in probe.states),
+                     10.0, "the encoder timeout")
+    raised = next(m for _, m in probe.states if m.fault_bits & FAULT_ENCODER_TIMEOUT)
+    t_raised = raised.header.stamp.sec + raised.header.stamp.nanosec * 1e-9
+    status = diagnostics.wait(name, lambda s: "encoder timeout" in s.message, 10.0,
+                              "ERROR: encoder timeout on /diagnostics")
+    kv = values(status)
+    assert level(status) == ERROR and status.message == "FAULT: encoder timeout"
+    assert kv["mode"] == "FAULT" and status.hardware_id == "encoder"
+    # raised on the node clock at the watchdog tick that published the fault state
+    first_raised = float(kv["fault: encoder timeout"].split("=")[1].split()[0])
+    assert abs(first_raised - t_raised) < 0.05, (kv, t_raised)
+    assert kv["position [rad]"] == "0.25" and kv["target [rad]"] == "0.25"
+    for key in ("samples (last 1 s)", "sample period p99 [ms]", "command latency p99 [ms]",
+                "disturbance estimate d_hat [A]", "current margin to current_limit [A]"):
+        assert key in kv
+    later = diagnostics.wait(name, lambda s: True, 10.0, "the next diagnostics")
+    assert values(later)["fault: encoder timeout"] == kv["fault: encoder timeout"]  # the first time
+    assert values(later)["samples (last 1 s)"] == "0"
+
+
+def test_diagnostics_of_a_running_loop_carry_d_hat_and_the_true_disturbance(processes, probe) -> None:
+    """Controller and simulator (double integrator, T_L = 0.24 N m): both report at 1 Hz;
+    the controller's d_hat is the simulator's true disturbance -T_L / k_t = -0.337 A."""
+    diagnostics = Diagnostics(probe)
+    processes.start("controller", ptos_node_argv("controller", *SLACK))
+    processes.start("simulator", ptos_node_argv("simulator", *DI, "load_torque:=0.24"))
+    probe.wait_holding()
+    drive = diagnostics.wait("/controller: servo drive",
+                             lambda s: values(s)["mode"] == "HOLD" and int(values(s)["samples (last 1 s)"]) > 100,
+                             20.0, "the controller holding, with samples, on /diagnostics")
+    sim = diagnostics.wait("/simulator: motor simulator",
+                           lambda s: int(values(s)["commands (last 1 s)"]) > 100, 20.0,
+                           "the simulator's diagnostics with answered samples")
+    d_true = -0.24 / 0.712
+    assert float(values(sim)["disturbance (true) [A]"]) == pytest.approx(d_true, rel=1e-3)
+    assert float(values(drive)["disturbance estimate d_hat [A]"]) == pytest.approx(d_true, rel=0.05)
+    assert level(drive) in (OK, WARN) and level(sim) in (OK, WARN)  # WARN: a loaded machine's timing
+    for status in (drive, sim):
+        kv = values(status)
+        assert float(kv["sample period p99 [ms]"]) > 0.0 and float(kv["command latency p99 [ms]"]) > 0.0
+    assert values(sim)["mode"] == "realtime" and sim.hardware_id == "simulated double_integrator"
+    # the peak |i_q| of the last second: at least the holding current |d|, at most u_max
+    margin = float(values(sim)["current limit margin [A]"])
+    assert 2.7 - 1.5 - 1e-3 <= margin <= 2.7 + d_true + 0.05
+
+
+def _joint_state(probe, names, positions):
+    from sensor_msgs.msg import JointState
+
+    msg = JointState(name=list(names), position=list(positions))
+    msg.header.stamp = probe.node.get_clock().now().to_msg()
+    return msg
+
+
+def test_joint_name_selects_the_joint_and_an_absent_joint_is_no_sample(processes, probe) -> None:
+    """A two-joint JointState drives from the named joint; messages without it keep nothing
+    alive: the encoder timeout latches although messages keep coming."""
+    from ptos_servo.supervision import FAULT_ENCODER_TIMEOUT
+
+    diagnostics = Diagnostics(probe)
+    processes.start("controller", ptos_node_argv("controller", "joint_name:=axis2",
+                                                 "encoder_timeout:=1.0"))
+    probe.spin_until(lambda: probe.encoder_pub.get_subscription_count() > 0, 30.0, "controller")
+    deadline = time.monotonic() + 30.0
+    while not any(m.mode == HOLD for _, m in probe.states):  # until the controller answers one
+        assert time.monotonic() < deadline, "the controller answered no sample"
+        probe.encoder_pub.publish(_joint_state(probe, ["axis1", "axis2"], [5.0, 1.25]))
+        probe.spin_for(0.05)
+    held = next(m for _, m in probe.states if m.mode == HOLD)
+    assert held.position == 1.25 and held.setpoint == 1.25  # axis2, not position[0]
+    n = len(probe.states)
+    sent = []
+    deadline = time.monotonic() + 20.0
+    while not any(m.fault_bits & FAULT_ENCODER_TIMEOUT for _, m in probe.states[n:]):
+        assert time.monotonic() < deadline, "no encoder timeout without the joint"
+        msg = _joint_state(probe, ["axis1"], [5.0])
+        sent.append(msg.header.stamp)
+        probe.encoder_pub.publish(msg)
+        probe.spin_for(0.005)
+    answered = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in probe.states[n:]}
+    assert not answered & {(s.sec, s.nanosec) for s in sent}  # none of them was a sample
+    assert all(m.position != 5.0 for _, m in probe.states)
+    status = diagnostics.wait("/controller: servo drive", lambda s: level(s) == ERROR, 10.0,
+                              "ERROR on /diagnostics")
+    assert "encoder timeout" in status.message and values(status)["encoder joint"] == "axis2"
+    assert status.hardware_id == "axis2"
+
+
+def test_a_best_effort_joint_states_driver_connects_only_with_the_qos_override(processes, probe) -> None:
+    """A JointState driver on /joint_states with the sensor-data QoS (best effort), the
+    controller remapped to it (``-r encoder:=/joint_states``): without an override the
+    controller's reliable subscription is incompatible (the publisher's event says so, and
+    nothing matches); with ``qos_overrides./joint_states.subscription.reliability:=best_effort``
+    the loop closes."""
+    from rclpy.event_handler import PublisherEventCallbacks
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+
+    incompatible: list = []
+    events = PublisherEventCallbacks(incompatible_qos=incompatible.append)
+    publisher = probe.node.create_publisher(JointState, "/joint_states", qos_profile_sensor_data,
+                                            event_callbacks=events)
+    remap = ("-r", "encoder:=/joint_states")
+    plain = processes.start("controller", [*ptos_node_argv("controller"), *remap])
+    probe.spin_until(lambda: bool(incompatible), 30.0, "the incompatible-QoS event")
+    assert "RELIABILITY" in incompatible[-1].last_policy_kind.name
+    assert probe.node.count_subscribers("/joint_states") == 1  # in the graph,
+    assert publisher.get_subscription_count() == 0  # yet not matched
+    assert processes.stop(plain, timeout=10.0) == 0
+    probe.spin_until(lambda: probe.node.count_subscribers("/joint_states") == 0, 20.0,
+                     "the controller gone")
+
+    processes.start("controller", [*ptos_node_argv(
+        "controller", "qos_overrides./joint_states.subscription.reliability:=best_effort"), *remap])
+    probe.spin_until(lambda: publisher.get_subscription_count() == 1, 30.0, "a matched controller")
+    deadline = time.monotonic() + 30.0
+    while True:  # a best-effort sample may be lost while the match completes: until answered
+        msg = _joint_state(probe, ["rotor"], [0.5])
+        publisher.publish(msg)
+        try:
+            probe.spin_until(lambda: any(m.header.stamp == msg.header.stamp for _, m in probe.states[-5:]),
+                             0.1, "an answer")
+            break
+        except TimeoutError:
+            assert time.monotonic() < deadline, "no answer to a best-effort encoder with the override"
+    answer = next(m for _, m in probe.states if m.header.stamp == msg.header.stamp)
+    assert answer.position == 0.5 and answer.mode == HOLD
+
+
+def test_the_parameter_files_apply_under_a_namespace(processes, probe, tmp_path) -> None:
+    """``-r __ns:=/axis1``: a file keyed ``/**/controller`` still applies (the shipped ones
+    are keyed so), and the diagnostics name the namespaced node."""
+    from rcl_interfaces.srv import GetParameters
+
+    from ptos_servo.workspace import default_configs
+
+    extra = tmp_path / "axis.yaml"
+    extra.write_text("/**/controller:\n  ros__parameters:\n    zeta: 0.7\n    joint_name: axis1\n")
+    files = [w for path in (*default_configs(), extra) for w in ("--config", str(path))]
+    processes.start("controller", ptos_argv("controller", *files, "--ros-args", "-r", "__ns:=/axis1"))
+    diagnostics = Diagnostics(probe)
+    status = diagnostics.wait("/axis1/controller: servo drive", lambda s: True, 30.0,
+                              "/axis1/controller on /diagnostics")
+    assert level(status) == ERROR and values(status)["encoder joint"] == "axis1"
+    client = probe.node.create_client(GetParameters, "/axis1/controller/get_parameters")
+    probe.spin_until(client.service_is_ready, 20.0, "/axis1/controller/get_parameters")
+    future = client.call_async(GetParameters.Request(names=["zeta", "b", "joint_name"]))
+    probe.spin_until(future.done, 10.0, "the get_parameters response")
+    zeta, b, joint = future.result().values
+    assert (zeta.double_value, b.double_value, joint.string_value) == (0.7, 1120.0, "axis1")
