@@ -13,6 +13,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>ptos_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
@@ -20,11 +21,15 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- MCAP bags use the Python libraries mcap and mcap-ros2-support, which have no rosdep
-       key: `pip install -r requirements.txt` (make setup does it) -->
+  <exec_depend>python3-numba</exec_depend>
+  <!-- MCAP bags: mcap-ros2-support is rosdep's pip key (rosdistro rosdep/python.yaml); the
+       pip package requires mcap, which has no rosdep key of its own and comes with it.
+       Versions are pinned in requirements.txt (make setup installs them). -->
+  <exec_depend>mcap-ros2-support</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>test_msgs</test_depend>
+  <!-- rosbags (the tests' independent bag reader) has no rosdep key: requirements.txt -->
 
   <export>
     <build_type>ament_python</build_type>
