@@ -87,26 +87,32 @@ def test_diagnostics_report_a_latched_fault_with_its_first_time(processes, probe
 
 
 def test_diagnostics_of_a_running_loop_carry_d_hat_and_the_true_disturbance(processes, probe) -> None:
-    """Controller and simulator (double integrator, T_L = 0.24 N m): both report at 1 Hz;
-    the controller's d_hat is the simulator's true disturbance -T_L / k_t = -0.337 A."""
+    """Controller and simulator in lockstep (double integrator, T_L = 0.24 N m): both report
+    at 1 Hz of wall time; holding, the controller's d_hat converges to the simulator's true
+    disturbance -T_L / k_t = -0.337 A, and with no fault and the timing not judged (lockstep)
+    both are OK."""
     diagnostics = Diagnostics(probe)
-    processes.start("controller", ptos_node_argv("controller", *SLACK))
-    processes.start("simulator", ptos_node_argv("simulator", *DI, "load_torque:=0.24"))
+    processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true"))
+    processes.start("simulator", ptos_node_argv("simulator", *DI, "load_torque:=0.24", "mode:=lockstep",
+                                                "lockstep_start_delay:=0.2"))
     probe.wait_holding()
-    drive = diagnostics.wait("/controller: servo drive",
-                             lambda s: values(s)["mode"] == "HOLD" and int(values(s)["samples (last 1 s)"]) > 100,
-                             20.0, "the controller holding, with samples, on /diagnostics")
-    sim = diagnostics.wait("/simulator: motor simulator",
-                           lambda s: int(values(s)["commands (last 1 s)"]) > 100, 20.0,
-                           "the simulator's diagnostics with answered samples")
     d_true = -0.24 / 0.712
+    drive = diagnostics.wait(
+        "/controller: servo drive",
+        lambda s: values(s)["mode"] == "HOLD"
+        and abs(float(values(s)["disturbance estimate d_hat [A]"]) - d_true) < 0.02 * abs(d_true),
+        30.0, "the controller holding with d_hat within 2 % of the true disturbance")
+    sim = diagnostics.wait("/simulator: motor simulator",
+                           lambda s: int(values(s)["commands (last 1 s)"]) > 0, 20.0,
+                           "the simulator's diagnostics with answered samples")
     assert float(values(sim)["disturbance (true) [A]"]) == pytest.approx(d_true, rel=1e-3)
-    assert float(values(drive)["disturbance estimate d_hat [A]"]) == pytest.approx(d_true, rel=0.05)
-    assert level(drive) in (OK, WARN) and level(sim) in (OK, WARN)  # WARN: a loaded machine's timing
+    assert (level(drive), drive.message) == (OK, "HOLD")
+    assert (level(sim), sim.message) == (OK, "lockstep, double_integrator")
     for status in (drive, sim):
         kv = values(status)
+        assert int(kv["samples (last 1 s)"]) > 0
         assert float(kv["sample period p99 [ms]"]) > 0.0 and float(kv["command latency p99 [ms]"]) > 0.0
-    assert values(sim)["mode"] == "realtime" and sim.hardware_id == "simulated double_integrator"
+    assert sim.hardware_id == "simulated double_integrator"
     # the peak |i_q| of the last second: at least the holding current |d|, at most u_max
     margin = float(values(sim)["current limit margin [A]"])
     assert 2.7 - 1.5 - 1e-3 <= margin <= 2.7 + d_true + 0.05
