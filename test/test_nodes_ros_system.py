@@ -61,8 +61,9 @@ def test_diagnostics_report_a_latched_fault_with_its_first_time(processes, probe
     diagnostics = Diagnostics(probe)
     processes.start("controller", ptos_node_argv("controller"))
     name = "/controller: servo drive"
-    first = diagnostics.wait(name, lambda s: True, 30.0, "the controller's first diagnostics")
-    assert level(first) == ERROR and "no encoder sample since start" in first.message
+    # (a status published before the watchdog's first NO_ENCODER output is WARN: no sample)
+    first = diagnostics.wait(name, lambda s: level(s) == ERROR, 30.0, "ERROR before any sample")
+    assert first.message == "FAULT: no encoder sample since start"
     assert values(first)["mode"] == "FAULT"  # NO_ENCODER is shown before the first sample
     probe.await_first_answer(position=0.25)
     probe.spin_until(lambda: any(m.fault_bits & FAULT_ENCODER_TIMEOUT for _, m in probe.states),
