@@ -7,6 +7,11 @@ One reader for everything that takes a parameter file: the dataclasses'
 reports a malformed file with a traceback and no line number). Every problem raises
 :class:`~ptos_servo.errors.ParameterError` with a one-line message naming the file and,
 for a YAML syntax error, the line and column.
+
+A section applies to a node as rcl applies it (:func:`node_parameters`): its key is a node
+name pattern (``controller``, ``/axis1/controller``, ``/**/controller``, ``/**``), and
+every matching section counts, a later one winning. The files this package ships and
+writes are keyed ``/**/<node>`` (:func:`section_key`), so they apply in any namespace.
 """
 
 from __future__ import annotations

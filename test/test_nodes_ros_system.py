@@ -223,3 +223,32 @@ def test_the_parameter_files_apply_under_a_namespace(processes, probe, tmp_path)
     probe.spin_until(future.done, 10.0, "the get_parameters response")
     zeta, b, joint = future.result().values
     assert (zeta.double_value, b.double_value, joint.string_value) == (0.7, 1120.0, "axis1")
+
+
+def test_qos_overrides_from_a_parameter_file_reach_every_loop_topic(ros_context, tmp_path) -> None:
+    """The README's file form (nested ``qos_overrides`` under ``/**/controller``), in the
+    namespace /axis1: encoder, setpoint (the inbox's reader) and iq_command take it."""
+    from rclpy.qos import HistoryPolicy, ReliabilityPolicy
+
+    from ptos_servo.nodes.controller import ControllerNode
+
+    params = tmp_path / "qos.yaml"
+    params.write_text(
+        "/**/controller:\n  ros__parameters:\n    joint_name: axis2\n    qos_overrides:\n"
+        "      /axis1/encoder:\n        subscription: {reliability: best_effort, depth: 5}\n"
+        "      /axis1/setpoint:\n        subscription: {reliability: best_effort}\n"
+        "      /axis1/iq_command:\n        publisher: {history: keep_last, depth: 7}\n")
+    node = ControllerNode(context=ros_context, namespace="/axis1",
+                          cli_args=["--ros-args", "--params-file", str(params)])
+    try:
+        encoder = node._encoder_sub.qos_profile
+        assert (encoder.reliability, encoder.depth) == (ReliabilityPolicy.BEST_EFFORT, 5)
+        assert node._setpoint_sub.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+        command = node._command_pub.qos_profile
+        assert (command.history, command.depth, command.reliability) == (
+            HistoryPolicy.KEEP_LAST, 7, ReliabilityPolicy.RELIABLE)
+        assert node.get_parameter("joint_name").value == "axis2"
+        parameter = node.get_parameter("qos_overrides./axis1/setpoint.subscription.reliability")
+        assert parameter.value == "best_effort"
+    finally:
+        node.destroy_node()
