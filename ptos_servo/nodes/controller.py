@@ -7,8 +7,9 @@ joint is no sample, see :mod:`ptos_servo.drive.joint`) and ``setpoint`` (std_msg
 with the encoder sample it answers) and ``controller_state`` (ptos_msgs/ControllerState)
 every cycle, and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) once a second of wall
 time (:mod:`ptos_servo.diagnostics`). ``encoder``, ``setpoint`` and ``iq_command`` take QoS
-overrides (``qos_overrides./<topic>.subscription|publisher.reliability|history|depth``). Service ``~/reset_fault`` (std_srvs/Trigger): leave a latched FAULT (refused with
-a reason while its cause persists); the axis then holds where it is. Parameters: the fields
+overrides (``qos_overrides./<topic>.subscription|publisher.reliability|history|depth``).
+Service ``~/reset_fault`` (std_srvs/Trigger): leave a latched FAULT (refused with a reason
+while its cause persists); the axis then holds where it is. Parameters: the fields
 of :class:`~ptos_servo.core.params.PtosParams`, of
 :class:`~ptos_servo.supervision.SupervisionParams` and of
 :class:`~ptos_servo.drive.joint.EncoderInput` (each defined once, with its FieldSpec).
