@@ -119,6 +119,22 @@ def test_diagnostics_of_a_running_loop_carry_d_hat_and_the_true_disturbance(proc
     assert 2.7 - 1.5 - 1e-3 <= margin <= 2.7 + d_true + 0.05
 
 
+def test_the_simulator_reports_the_command_timeout_when_the_controller_goes(processes, probe) -> None:
+    """Realtime loop; the controller stops: the simulator's i_q* drops to 0 A after
+    command_timeout, and its /diagnostics say ERROR naming the fault."""
+    diagnostics = Diagnostics(probe)
+    controller = processes.start("controller", ptos_node_argv("controller", *SLACK))
+    processes.start("simulator", ptos_node_argv("simulator", *DI))
+    probe.wait_holding()
+    assert processes.stop(controller, timeout=10.0) == 0
+    status = diagnostics.wait("/simulator: motor simulator", lambda s: level(s) == ERROR, 20.0,
+                              "the simulator's ERROR")
+    assert status.message == "FAULT: no i_q command within command_timeout: i_q* = 0"
+    kv = values(status)
+    assert kv["fault: no i_q command within command_timeout: i_q* = 0"].startswith("first raised at t = ")
+    assert float(kv["applied i_q* [A]"]) == 0.0
+
+
 def _joint_state(probe, names, positions):
     from sensor_msgs.msg import JointState
 
