@@ -101,7 +101,8 @@ def test_every_parameter_belongs_to_a_listed_dataclass(name, ros_context) -> Non
             "the node's parameter dataclasses must be listed in paramdoc.NODE_PARAMETERS"
         from_dataclasses = {g.prefix + f for g in groups for f in _leaf_names(g.cls)}
         declared = set(n.list_parameters([], 0).names) - _rclpy_parameters(ros_context)
-        assert declared == from_dataclasses
+        # rclpy's own QoS-override parameters of the loop topics: test_nodes_ros_system
+        assert {d for d in declared if not d.startswith("qos_overrides.")} == from_dataclasses
     finally:
         n.destroy_node()
 

@@ -268,3 +268,19 @@ def test_qos_overrides_from_a_parameter_file_reach_every_loop_topic(ros_context,
         assert parameter.value == "best_effort"
     finally:
         node.destroy_node()
+
+
+@pytest.mark.parametrize("name, entities", [
+    ("controller", {"/encoder.subscription", "/setpoint.subscription", "/iq_command.publisher"}),
+    ("simulator", {"/encoder.publisher", "/iq_command.subscription"})])
+def test_the_loop_topics_and_only_they_take_qos_overrides(name, entities, ros_context) -> None:
+    import importlib
+
+    module = importlib.import_module(f"ptos_servo.nodes.{name}")
+    node = getattr(module, f"{name.capitalize()}Node")(context=ros_context)
+    try:
+        declared = {p for p in node.list_parameters([], 0).names if p.startswith("qos_overrides.")}
+        assert declared == {f"qos_overrides.{e}.{policy}" for e in entities
+                            for policy in ("history", "depth", "reliability")}
+    finally:
+        node.destroy_node()
