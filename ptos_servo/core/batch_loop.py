@@ -10,9 +10,10 @@ the encoder, computes u_k, and the plant holds u_k over [t_k + tau, t_{k+1} + ta
 The law is the scalar controller's (the compiled kernels in
 :mod:`ptos_servo.core.batch_kernels` mirror :meth:`PtosController.step`); every derived
 quantity comes from the scalar code: gains from PtosParams, the hand-over distance from
-:func:`~ptos_servo.core.controller.handover_distance`, the observer's (F, G, H) from
-:class:`~ptos_servo.core.observer.ExtendedStateObserver` (and a delayed-input column G_d
-from it when it has one, zero otherwise), the PMSM's coefficients from
+:func:`~ptos_servo.core.controller.handover_distance`, the current-lag terms from
+:func:`~ptos_servo.core.controller.current_lag_terms`, the observer's (F, G, H) and its
+delayed-input column G_d (G1, zero without the controller's input_delay) from
+:class:`~ptos_servo.core.observer.ExtendedStateObserver`, the PMSM's coefficients from
 :class:`~ptos_sim.motor.MotorCoefficients` / :class:`~ptos_sim.current_loop.LoopCoefficients`.
 
 Why numba and not numpy: the open-loop numpy PMSM batch (ptos_sim.batch, ~150 array
@@ -37,7 +38,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ptos_servo.core import batch_kernels as K
-from ptos_servo.core.controller import handover_distance
+from ptos_servo.core.controller import current_lag_terms, handover_distance
 from ptos_servo.core.observer import ExtendedStateObserver
 from ptos_servo.core.params import PtosParams
 from ptos_servo.errors import ParameterError
@@ -142,10 +143,14 @@ def _controller_table(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.nda
             c[K.C_K_P] = p.k_p
             c[K.C_E_H] = handover_distance(p)
             c[K.C_LIMITED] = 1.0 if p.speed_limited else 0.0
-            c[K.C_BT] = p.b * p.T
+            c[K.C_BT] = p.b * (p.T + p.input_delay)
+            a, b_tau_i, e_y, g_q = current_lag_terms(p)
+            c[K.C_LAGGED] = 1.0 if p.tau_i > 0.0 else 0.0
+            c[K.C_LAG_A], c[K.C_B_TAU_I], c[K.C_LAG_EY] = a, b_tau_i, e_y
+            c[K.C_LAG_G0], c[K.C_LAG_G1] = g_q
             observer = ExtendedStateObserver(p)
             f, g, h = observer.matrices
-            g_d = getattr(observer, "delayed_input_matrix", np.zeros(2))
+            g_d = observer.g1
             o = np.array([f[0, 0], f[0, 1], f[1, 0], f[1, 1], g[0], g[1], h[0], h[1], g_d[0], g_d[1]])
             cache[p] = (c, o)
         ctrl[j], obs[j] = cache[p]

@@ -47,6 +47,26 @@ sigma in {-1, 0, +1} of an active speed-regulation stage):
   farther target keeps (or re-enters) speed regulation and a nearer one within e_h hands
   over to PTOS braking. The |e| > e_h entry condition also prevents re-entry while braking.
 
+Current-loop lag (``tau_i`` > 0; 0 is the paper's model, bit for bit). The drive's current
+i follows its reference u as a first-order lag, i' = (u - i)/tau_i, so the plant is
+y' = v, v' = b (i + d). The controller runs that model itself (i_hat, exact over a sample
+with u held: i_hat[k+1] = u[k] + a (i_hat[k] - u[k]), a = e^{-T/tau_i}) and uses it twice:
+
+* the observer gets the lag's known extra motion over the last sample, E q with
+  q = i_hat[k-1] - u[k-1], E_v = b tau_i (1 - a), E_y = b tau_i (T - tau_i (1 - a)):
+  w_hat += G_q q, G_q = [E_v - L_v E_y, -L_d E_y] (:func:`current_lag_terms`; the ZOH
+  observer's poles and gain L are unchanged, the lag state is known, not estimated);
+* the speed stage works on the lag-compensated speed z = v + b tau_i (i + d), estimated as
+  z_hat = v_hat + b tau_i (i_hat + d_hat). Its derivative is z' = b (i + d) + b (u - i)
+  = b (u + d): z obeys the double integrator (1) in u exactly, and z = v at constant speed
+  (i = -d). So (21) and the entry prediction are the paper's with v_hat replaced by z_hat:
+  u = k_p (sign(e) v_m - z_hat) - d_hat, z_pred = z_hat + b T (u + d_hat). With z rising
+  monotonically to v_m, v = z - b tau_i (i + d) <= z while the axis accelerates, and v's
+  maximum (where i + d = 0) equals z <= v_m: the lag cannot carry the speed past v_m.
+  b tau_i (i_hat + d_hat) is the speed still to come from the current already commanded.
+
+PTOS (11) keeps v_hat (the paper's law; only the observer's estimates gain the lag model).
+
 Why the peak stays at v_max: for |e| <= e_h <= e_v the PTOS reference |f_p(e)| <= v_m, and an
 unsaturated PTOS sample gives v_pred = v_hat + b T k2 (f_p - v_hat), between v_hat and f_p
 (b T k2 = 0.13 < 1); the speed stage gives v_hat + b T k_p (v_m - v_hat) <= v_m
@@ -116,6 +136,28 @@ def handover_distance(params: PtosParams) -> float:
     return min(params.e_m, e_v)
 
 
+def current_lag_terms(params: PtosParams) -> tuple[float, float, float, tuple[float, float]]:
+    """(a, b tau_i, E_y, G_q) of the current-lag model for ``params`` (all 0 for tau_i = 0).
+
+    Over a sample with the command u held and the modelled current i at its start,
+    i(t) = u + q e^{-t/tau_i}, q = i - u [A]: a = e^{-T/tau_i}, the known extra motion is
+    E q with E_v = b tau_i (1 - a) [rad/s per A], E_y = b tau_i (T - tau_i (1 - a))
+    [rad per A]; the observer's known-input gain is G_q = [E_v - L_v E_y, -L_d E_y]
+    (L = the observer's gain H). b tau_i [rad/s per A] weights the speed still to come.
+    """
+    tau = params.tau_i
+    if tau <= 0.0:
+        return 0.0, 0.0, 0.0, (0.0, 0.0)
+    from ptos_servo.core.observer import delayed_zoh_model
+
+    b, T = params.b, params.T
+    a = math.exp(-T / tau)
+    e_v = b * tau * (1.0 - a)
+    e_y = b * tau * (T - tau * (1.0 - a))
+    gain = delayed_zoh_model(b, T, params.omega_o).L
+    return a, b * tau, e_y, (e_v - float(gain[0]) * e_y, -float(gain[1]) * e_y)
+
+
 class PtosController:
     """Robust PTOS with extended state observer and speed-regulation stage."""
 
@@ -124,6 +166,7 @@ class PtosController:
         self.observer = ExtendedStateObserver(params)
         self._load(params)
         self._u_prev = 0.0
+        self._i_hat = 0.0
         self._sigma = 0.0
         self._r = 0.0
         self._mode = _IDLE
@@ -142,6 +185,8 @@ class PtosController:
         self._e_h = handover_distance(params)
         self._limited = params.speed_limited
         self._bT = params.b * (params.T + params.input_delay)  # prediction horizon T + tau
+        self._lagged = params.tau_i > 0.0
+        self._lag_a, self._b_tau_i, self._lag_e_y, self._lag_g = current_lag_terms(params)
 
     @property
     def params(self) -> PtosParams:
@@ -170,6 +215,7 @@ class PtosController:
         """Start at rest at position y0 [rad]: estimates zeroed, set-point r = y0, u = 0."""
         self.observer.reset(y0)
         self._u_prev = 0.0
+        self._i_hat = 0.0
         self._sigma = 0.0
         self._r = float(y0)
         self._mode = _IDLE
@@ -183,7 +229,13 @@ class PtosController:
         if self._mode is _IDLE:
             obs.reset(y)
             self._u_prev = 0.0
-        v_hat, d_hat = obs.update(y, self._u_prev)
+            self._i_hat = 0.0
+        if self._lagged:
+            v_hat, d_hat = self._observe_lagged(y, self._u_prev)
+            z = v_hat + self._b_tau_i * (self._i_hat + d_hat)
+        else:
+            v_hat, d_hat = obs.update(y, self._u_prev)
+            z = v_hat
         e = r - y
         self._r = r
         abs_e = e if e >= 0.0 else -e
@@ -196,24 +248,37 @@ class PtosController:
             if sigma != 0.0 and (sigma != direction or abs_e <= self._e_h):
                 sigma = 0.0
             elif sigma == 0.0 and abs_e > self._e_h:
-                v_held = v_hat + self._bT * (self._u_prev + d_hat)
+                v_held = z + self._bT * (self._u_prev + d_hat)
                 if v_held * direction >= self._v_max:
                     sigma = direction
                 else:
                     law = self._ptos_law(e, abs_e, v_hat, d_hat)
                     u_next = u_max if law[0] > u_max else (-u_max if law[0] < -u_max else law[0])
-                    if (v_hat + self._bT * (u_next + d_hat)) * direction >= self._v_max:
+                    if (z + self._bT * (u_next + d_hat)) * direction >= self._v_max:
                         sigma = direction
             self._sigma = sigma
         if sigma != 0.0:
             mode = _SR
-            u = self._k_p * (sigma * self._v_max - v_hat) - d_hat
+            u = self._k_p * (sigma * self._v_max - z) - d_hat
         else:
             u, mode = law if law is not None else self._ptos_law(e, abs_e, v_hat, d_hat)
         u_sat = u_max if u > u_max else (-u_max if u < -u_max else u)
         self._u_prev = u_sat
         self._mode = mode
         return ControlOutput(u_sat, u, e, v_hat, d_hat, mode)
+
+    def _observe_lagged(self, y: float | None, u_prev: float) -> tuple[float, float]:
+        """Observer update with the current-lag model: the known term G_q q of the lag added
+        to the ZOH recursion, q = i_hat[k-1] - u[k-1] [A]; advances i_hat to this sample."""
+        obs = self.observer
+        q = self._i_hat - u_prev
+        if y is None:
+            y = obs.predicted_position(u_prev) + self._lag_e_y * q
+        obs.update(y, u_prev)
+        obs.v_hat += self._lag_g[0] * q
+        obs.d_hat += self._lag_g[1] * q
+        self._i_hat = u_prev + self._lag_a * q
+        return obs.v_hat, obs.d_hat
 
     def _ptos_law(self, e: float, abs_e: float, v_hat: float, d_hat: float) -> tuple[float, Mode]:
         """(11) with f_p of (4) inlined: (u [A] before saturation, HOLD or PTOS)."""
@@ -237,7 +302,11 @@ class PtosController:
         if self._mode is _IDLE and y is not None:
             obs.reset(y)
             self._u_prev = 0.0
-        v_hat, d_hat = obs.update(y, self._u_prev)
+            self._i_hat = 0.0
+        if self._lagged:
+            v_hat, d_hat = self._observe_lagged(y, self._u_prev)
+        else:
+            v_hat, d_hat = obs.update(y, self._u_prev)
         if r is not None:
             self._r = float(r)
         y_now = obs.position if y is None else y

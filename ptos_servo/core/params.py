@@ -68,6 +68,16 @@ class PtosParams:
             motor's peak current, ASSUMED 3 x rated (0.64 N m / 0.712 N m/A = 0.9 A) = 2.7 A.
         input_delay: time from the sample to the command taking effect that the observer and
             the speed prediction model, s, 0 <= input_delay < T (0: at the sample).
+        tau_i: time constant of the drive's current loop, s, modelled as a first-order lag
+            i' = (u - i) / tau_i of the current i behind its reference u (0: no lag, the
+            paper's model). The observer and the speed stage (21) use it (see
+            :mod:`ptos_servo.core.controller`). For the simulated paper's drive
+            (config/pmsm_60cb020c.yaml, its ``controller`` section) it is the area of the
+            normalised i_q step response's deficit, tau_i = int_0^inf (1 - i_q(t)/i_q(inf)) dt,
+            with the rotor locked (``PmsmPlant(speed_held=True)``, Table 1's gains at 20 kHz):
+            1.5 ms (computed by test_core_current_lag.py). That area is the equivalent
+            first-order time constant: the speed still to come after a step of the command is
+            b times it.
     """
 
     b: float = spec_field(1120.0, "plant gain b = k_t / J of (1)", "rad/(s^2 A)",
@@ -101,6 +111,10 @@ class PtosParams:
     input_delay: float = spec_field(
         0.0, "input delay tau modelled by the observer and the speed prediction: the command "
         "acts tau after its sample (exact discretisation); 0 <= tau < T", "s", low=0.0, high=1.0)
+    tau_i: float = spec_field(
+        0.0, "time constant tau_i of the drive's current loop, modelled as a first-order lag "
+        "by the observer and the speed stage (21) (0: no lag, the paper's model)", "s",
+        low=0.0, high=1.0)
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -118,6 +132,9 @@ class PtosParams:
         if self.input_delay > 0.0 and self.observer != "zoh":
             raise ParameterError("input_delay > 0 needs observer = 'zoh' (the paper's variant "
                                  "has no delay model)")
+        if self.tau_i > 0.0 and (self.observer != "zoh" or self.input_delay > 0.0):
+            raise ParameterError("tau_i > 0 needs observer = 'zoh' and input_delay = 0 (the "
+                                 "current-lag model extends the ZOH observer without a delay)")
 
     # --- derived gains (5)-(6), (8) -------------------------------------------------------
     @property
