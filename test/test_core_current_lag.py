@@ -123,7 +123,7 @@ DECOUPLED = dataclasses.replace(
 @pytest.mark.parametrize("v_max", V_MAX)
 def test_pmsm_with_back_emf_decoupling_respects_v_max(v_max):
     """A current loop with the back-EMF feed-forward is a lag (gain 1): with tau_i the peak
-    is <= 1.02 v_max (measured <= 1.4 %), without it up to +9 % (at 10 rad/s)."""
+    is <= 1.02 v_max (measured <= 1.5 %), without it up to +9.1 % (at 10 rad/s)."""
     result = _pmsm_runs(v_max, DECOUPLED)
     assert np.all(result.metrics.peak_speed <= 1.02 * v_max), result.metrics.peak_speed
     assert np.all(result.metrics.overshoot_percent <= 2.0)

@@ -71,7 +71,12 @@ Why the peak stays at v_max: for |e| <= e_h <= e_v the PTOS reference |f_p(e)| <
 unsaturated PTOS sample gives v_pred = v_hat + b T k2 (f_p - v_hat), between v_hat and f_p
 (b T k2 = 0.13 < 1); the speed stage gives v_hat + b T k_p (v_m - v_hat) <= v_m
 (b T k_p = 0.22 < 1). Up to the observer's error the speed never exceeds v_m (tested for
-v_m from 1 to 150 rad/s on the double integrator and the PMSM).
+v_m from 1 to 150 rad/s on the double integrator, on a first-order current-lag plant with
+tau_i, and on the PMSM with tau_i when its current loop decouples the back-EMF). On the
+paper's PMSM drive (no decoupling) the peak is up to 4 % over v_m: its PI current loop trails
+by p psi omega_r' / K_i while the axis accelerates (a gain 0.877 b then, b at constant speed),
+which the observer books as d_hat and the law's -d_hat feeds on after the acceleration stops
+(README, "Speed constraint").
 """
 
 from __future__ import annotations
