@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from ptos_servo.core.batch_loop import Scenario, simulate_batch
-from ptos_servo.core.controller import Mode
+from ptos_servo.core.controller import Mode, PtosController
 from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.params import PtosParams
 from ptos_servo.core.simulate import simulate
@@ -201,3 +201,16 @@ def test_tau_i_needs_the_zoh_observer_without_delay():
         PtosParams(tau_i=0.001, observer="paper")
     with pytest.raises(ParameterError):
         PtosParams(tau_i=0.001, input_delay=0.0005)
+
+
+def test_switching_the_lag_model_on_takes_the_current_as_settled():
+    c = PtosController(PtosParams(v_max=20.0))
+    c.reset(0.0)
+    out = c.step(0.0, 10.0)
+    c.set_params(PtosParams(v_max=20.0, tau_i=TAU_I))
+    assert c._i_hat == out.u_applied
+    c.step(1e-3, 10.0)  # runs on with the model
+    c.set_params(PtosParams(v_max=20.0, tau_i=2 * TAU_I))
+    kept = c._i_hat
+    c.set_params(PtosParams(v_max=20.0, tau_i=TAU_I))
+    assert c._i_hat == kept

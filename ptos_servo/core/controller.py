@@ -204,12 +204,16 @@ class PtosController:
         The observer is redesigned for the new (b, T, omega_o, variant) but keeps its estimates
         v_hat, d_hat and last position, which are physical quantities, so the next sample
         continues without a jump. The last applied u is kept (it was applied). An active
-        speed-regulation stage is kept if the new v_max is finite and dropped otherwise.
+        speed-regulation stage is kept if the new v_max is finite and dropped otherwise. The
+        modelled current i_hat is kept; switching the lag model on takes it as settled at u.
         """
         self.observer.configure(params)
+        was_lagged = self._lagged
         self._load(params)
         if not self._limited:
             self._sigma = 0.0
+        if self._lagged and not was_lagged:
+            self._i_hat = self._u_prev  # not tracked without the lag: taken as settled
 
     @property
     def mode(self) -> Mode:
