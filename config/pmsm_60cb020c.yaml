@@ -30,10 +30,3 @@ simulator:
       noise_std: 0.0         # Gaussian angle noise [rad] before quantisation
       seed: 0
     load_torque: 0.0         # constant load torque T_L [N m]
-# The controller facing this drive models its current loop as a first-order lag of time
-# constant tau_i: the area of the normalised i_q step response's deficit with the rotor locked,
-# int (1 - i_q(t)/i_q(inf)) dt = 1.50 ms with Table 1's gains (test_core_current_lag.py).
-# The double integrator has no current loop: without this file tau_i stays 0 (the paper's model).
-controller:
-  ros__parameters:
-    tau_i: 0.0015            # current-loop lag [s]

@@ -24,8 +24,8 @@ from ptos_sim.params import PmsmConfig
 from ptos_sim.pmsm import PmsmPlant
 
 PI = math.pi
-PMSM_YAML = Path(__file__).resolve().parent.parent / "config" / "pmsm_60cb020c.yaml"
-#: the controller facing the simulated paper's drive (config/pmsm_60cb020c.yaml)
+PMSM_YAML = Path(__file__).resolve().parent.parent / "config" / "ptos_pmsm_drive.yaml"
+#: the controller facing the simulated paper's drive (config/ptos_pmsm_drive.yaml)
 TAU_I = PtosParams.from_mapping(node_section(PMSM_YAML, "controller")).tau_i
 V_MAX = (2.0, 5.0, 10.0, 20.0, 50.0, 100.0)
 TARGETS = (PI, 4 * PI, 16 * PI)

@@ -72,7 +72,7 @@ class PtosParams:
             i' = (u - i) / tau_i of the current i behind its reference u (0: no lag, the
             paper's model). The observer and the speed stage (21) use it (see
             :mod:`ptos_servo.core.controller`). For the simulated paper's drive
-            (config/pmsm_60cb020c.yaml, its ``controller`` section) it is the area of the
+            (config/ptos_pmsm_drive.yaml, with config/pmsm_60cb020c.yaml) it is the area of the
             normalised i_q step response's deficit, tau_i = int_0^inf (1 - i_q(t)/i_q(inf)) dt,
             with the rotor locked (``PmsmPlant(speed_held=True)``, Table 1's gains at 20 kHz):
             1.5 ms (computed by test_core_current_lag.py). That area is the equivalent
