@@ -8,6 +8,6 @@
 # Not a default: the double integrator has no current loop (tau_i = 0 is the paper's model and
 # keeps Table 2 bit-identical; with 1.5 ms on the double integrator the 2 pi row settles 2.5 ms
 # early).
-controller:
+/**/controller:
   ros__parameters:
     tau_i: 0.0015            # current-loop lag [s]
