@@ -146,6 +146,9 @@ def test_reset_is_refused_while_the_cause_persists() -> None:
     rig.loop.set_sources(2)
     ok, reason = rig.loop.reset_fault(rig.t)
     assert not ok and "more than one publisher" in reason
+    rig.loop.set_sources(0)  # the source went: within encoder_timeout of its last sample,
+    ok, reason = rig.loop.reset_fault(rig.t)  # but no sample can come
+    assert not ok and "timeout" in reason
     rig.loop.set_sources(1)
     for _ in range(12):  # no samples for 24 ms > encoder_timeout
         rig.missing()

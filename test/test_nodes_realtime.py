@@ -6,6 +6,7 @@ import math
 import os
 import signal
 import time
+from typing import Callable
 
 import pytest
 from ros_probe import PMSM_CONFIG, PTOS_CONFIG, SLACK, probe, ptos_node_argv  # noqa: F401 (fixture)
@@ -14,9 +15,33 @@ pytestmark = pytest.mark.ros
 
 PLANT = "pmsm"
 FAULT = 4
-#: the encoder timeout of the restart test [s]: the default 20 ms latches at this loaded
-#: machine's stalls (issue 11) before the simulator is killed; the detection bound is the same
-TIMEOUT = 0.1
+#: the encoder timeout of the restart test [s]: the default 20 ms, and 0.1 s too, latch at
+#: this loaded machine's stalls (issue 11; a realtime simulator at 300 of its 500 samples a
+#: second was seen) before the simulator is killed; SLACK's value; the detection bound is the same
+TIMEOUT = 0.5
+
+
+def key(msg) -> tuple[int, int]:
+    """A message's header stamp as (sec, nanosec)."""
+    return msg.header.stamp.sec, msg.header.stamp.nanosec
+
+
+def answered(probe, after: tuple[int, int]) -> Callable[[], list]:
+    """A function listing the controller_state received from now on that answer an encoder
+    sample stamped after ``after`` (the samples of a publisher started later): the
+    controller's own word that its subscription gets that publisher's samples."""
+    first = len(probe.states)
+    samples: set = set()
+    states: dict = {}
+    seen = [len(probe.encoders), first]
+
+    def answers() -> list:
+        samples.update(k for _, m in probe.encoders[seen[0]:] if (k := key(m)) > after)
+        states.update((key(m), m) for _, m in probe.states[seen[1]:])
+        seen[:] = len(probe.encoders), len(probe.states)
+        return [states[k] for k in states.keys() & samples]
+
+    return answers
 
 
 def offline_settling(target: float) -> float:
@@ -87,20 +112,34 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
                          "the controller's answer")
         return answer(probe.states), answer(probe.commands)
 
+    from rclpy.duration import Duration
     from sensor_msgs.msg import JointState
 
     probe.spin_until(lambda: probe.encoder_pub.get_subscription_count() > 0, 30.0, "controller")
     probe.spin_until(lambda: probe.node.count_publishers("iq_command") > 0, 30.0, "iq_command")
     probe.await_first_answer()  # the controller's writers matched the probe's readers
+
+    def taken(y: float, old: float):
+        """Samples at y until the answer's set-point is no longer ``old`` (the controller took
+        the set-point published before); return that (state, command)."""
+        deadline = time.monotonic() + 10.0
+        while (answer := sample(y))[0].setpoint == old:
+            assert time.monotonic() < deadline, f"the set-point did not replace {old} in 10 s"
+        return answer
+
     probe.publish_setpoint(60.0)  # outside the soft limit: clamped to it
-    probe.spin_for(0.05)
-    state, _ = sample(0.0)
+    state, _ = taken(0.0, old=0.0)  # from holding the first sample's 0 rad
     assert state.setpoint == 50.0
     probe.publish_setpoint(1.0)
-    probe.spin_for(0.05)
+    state, _ = taken(0.0, old=50.0)
+    assert state.setpoint == 1.0
     for bad in (math.nan, math.inf):  # rejected: non-finite
         probe.setpoint_pub.publish(probe._float(data=bad))
-    probe.spin_for(0.05)
+    # until the controller's reader has acknowledged them (then the next sample takes them),
+    # every answer keeps 1 rad
+    deadline = time.monotonic() + 10.0
+    while not probe.setpoint_pub.wait_for_all_acked(Duration(seconds=0)):
+        assert sample(0.0)[0].setpoint == 1.0 and time.monotonic() < deadline
     state, command = sample(0.0)
     assert (state.setpoint, state.fault_bits) == (1.0, 0)
     assert command.iq > 0.0
@@ -115,16 +154,20 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     state, command = sample(0.002)
     assert (state.mode, state.fault_bits, state.setpoint) == (3, 0, 0.002)  # holds where it is
     probe.publish_setpoint(1.0)
-    probe.spin_for(0.05)
-    state, command = sample(0.002)
+    state, command = taken(0.002, old=0.002)
     assert state.setpoint == 1.0 and command.iq > 0.0
     state, command = sample(100.0)  # 100 rad in a few ms: no motor can
     assert (state.mode, state.fault_bits, command.iq) == (FAULT, FAULT_ENCODER_JUMP, 0.0)
 
     # the simulator takes over (the probe stops being an encoder); still latched until reset
     probe.drop_encoder_pub()
+    response = probe.reset_fault()  # no publisher on encoder now: no sample can come
+    assert not response.success and "timeout" in response.message, response.message
     sim = processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
-    probe.spin_until(lambda: len(probe.encoders) > 50, 30.0, "the simulator's samples")
+    # until the controller answers the simulator's samples (the probe seeing them, or its
+    # own samples, tell nothing about the controller's subscription matching the simulator)
+    answers = answered(probe, after=key(state))
+    probe.spin_until(lambda: len(answers()) > 50, 30.0, "the controller's answers to the simulator")
     # latched: the jump (and the timeout while no encoder published)
     assert probe.states[-1][1].mode == FAULT and probe.states[-1][1].fault_bits & FAULT_ENCODER_JUMP
     assert probe.reset_until_accepted().success
@@ -147,24 +190,33 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     os.killpg(sim.popen.pid, signal.SIGKILL)
     sim.popen.wait(timeout=5.0)
     killed = len(probe.states)
-    probe.spin_until(lambda: any(m.mode == FAULT for _, m in probe.states[killed:]), 2.0,
+    probe.spin_until(lambda: any(m.mode == FAULT for _, m in probe.states[killed:]), TIMEOUT + 2.0,
                      "the controller's FAULT")
-    last_sample = probe.encoders[-1][0]
-    received, fault = next((t, m) for t, m in probe.states[killed:] if m.mode == FAULT)
+    last_sample = probe.encoders[-1]
+    faulted = next(i for i in range(killed, len(probe.states)) if probe.states[i][1].mode == FAULT)
+    received, fault = probe.states[faulted]
     assert fault.fault_bits == FAULT_ENCODER_TIMEOUT and fault.u_applied == 0.0
-    assert received - last_sample <= TIMEOUT + 0.020, received - last_sample
+    # the controller's reaction on its own clock (the watchdog stamps the fault with it; the
+    # simulator stamps its samples on the same system clock), not the probe's delivery delays
+    reaction = (fault.header.stamp.sec - last_sample[1].header.stamp.sec
+                + (fault.header.stamp.nanosec - last_sample[1].header.stamp.nanosec) * 1e-9)
+    assert reaction <= TIMEOUT + 0.020, (reaction, received - last_sample[0])
     assert [m.iq for t, m in probe.commands if t >= received] == pytest.approx(
         [0.0] * len([1 for t, _ in probe.commands if t >= received]))
     assert not probe.reset_fault().success  # no encoder: the cause persists
 
+    # the SIGKILLed simulator could not say goodbye: its writer on encoder stays in the DDS
+    # graph, and matched to the controller (a second source), until its participant's lease
+    # expires (Fast DDS: 20 s); a restart before that is refused a reset for two sources
+    probe.spin_until(lambda: probe.node.count_publishers("encoder") == 0, 40.0,
+                     "the killed simulator's writer to leave the graph")
+
     # restart: the samples return, the axis stays faulted (no resuming the old move)
     processes.start("simulator2", ptos_node_argv("simulator", f"plant:={PLANT}"))
-    restarted = len(probe.encoders)
-    probe.spin_until(lambda: len(probe.encoders) > restarted + 100, 30.0, "the new simulator's samples")
-    back = probe.encoders[restarted][0]
-    late = [m for t, m in probe.states if t > back + 0.05]
-    assert late and all(m.mode == FAULT and m.fault_bits & FAULT_ENCODER_TIMEOUT and m.u_applied == 0.0
-                        for m in late)
+    answers = answered(probe, after=key(last_sample[1]))
+    probe.spin_until(lambda: len(answers()) > 100, 30.0, "the controller's answers to the new simulator")
+    assert all(m.mode == FAULT and m.fault_bits & FAULT_ENCODER_TIMEOUT and m.u_applied == 0.0
+               for _, m in probe.states[faulted:])
     assert probe.reset_until_accepted().success
     n = len(probe.states)
     probe.spin_until(lambda: sum(m.mode == 3 for _, m in probe.states[n:]) > 20, 10.0,

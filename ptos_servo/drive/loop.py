@@ -134,7 +134,8 @@ class ControlLoop:
         self._stall.configure(p.u_max, s.stall_time, s.stall_motion)
 
     def set_sources(self, count: int) -> None:
-        """The number of publishers on the encoder topic (more than one is a fault)."""
+        """The number of publishers on the encoder topic (more than one is a fault; none
+        is a cause that persists: a reset is refused)."""
         self._sources = int(count)
 
     # --- inputs ------------------------------------------------------------------------
@@ -284,8 +285,8 @@ class ControlLoop:
         """Fault causes present at ``now`` [s] (a reset is refused while any is)."""
         bits = FAULT_NONE
         received = self._checker.received
-        if received is None or now - received > self._sup.encoder_timeout:
-            bits |= FAULT_ENCODER_TIMEOUT
+        if received is None or now - received > self._sup.encoder_timeout or self._sources < 1:
+            bits |= FAULT_ENCODER_TIMEOUT  # no publisher left: no sample can come
         if self._sources > 1:
             bits |= FAULT_MULTIPLE_SOURCES
         return bits | (self._last_bits & (FAULT_ENCODER_NONFINITE | FAULT_ENCODER_STAMP))
@@ -294,7 +295,7 @@ class ControlLoop:
         """Leave FAULT or DISABLED; the axis then holds where it is (its next sample).
 
         Returns (accepted, reason). Refused while a cause persists (no encoder sample within
-        encoder_timeout, more than one encoder source, the last sample non-finite or stamped
+        encoder_timeout or no encoder source at all, more than one encoder source, the last sample non-finite or stamped
         out of order), or when there is nothing to reset.
         """
         if self._state is DriveState.NOT_READY:

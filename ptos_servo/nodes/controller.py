@@ -156,8 +156,11 @@ class ControllerNode(Node):
             self._publish(msg.header.stamp, self._loop.cycle(now))
 
     def _on_reset_fault(self, _request: Trigger.Request, response: Trigger.Response):
-        # the graph's count too: a matched event can lag behind a publisher that went
-        self._loop.set_sources(min(self._sources, self.count_publishers(self._encoder_sub.topic_name)))
+        # the reset judges the publishers matched now (the reader's present status), not the
+        # count of the last matched event handled; a SIGKILLed publisher stays matched until
+        # its DDS participant's lease expires, and rightly counts until then
+        self._sources = self._encoder_sub.get_publisher_count()
+        self._loop.set_sources(self._sources)
         response.success, response.message = self._loop.reset_fault(self._now())
         return response
 

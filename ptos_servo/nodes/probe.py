@@ -108,8 +108,24 @@ class LoopProbe:
         deadline = time.monotonic() + timeout
         while not condition():
             if time.monotonic() > deadline:
-                raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
+                raise TimeoutError(f"timed out after {timeout} s waiting for {what} "
+                                   f"(controller_state: {self.recent_states()})")
             self.executor.spin_once(timeout_sec=0.005)
+
+    def recent_states(self, count: int = 5) -> str:
+        """The last ``count`` controller_state received, as "mode/fault_bits setpoint" (for
+        the message of a failed wait)."""
+        if not self.states:
+            return "none received"
+        shown = ", ".join(f"{m.mode}/{m.fault_bits} r={m.setpoint:.6g}" for _, m in self.states[-count:])
+        runs: list[list] = []  # mode/fault_bits of the last 5000, run-length coded
+        for _, m in self.states[-PROBE_DEPTH:]:
+            if runs and runs[-1][0] == (m.mode, m.fault_bits):
+                runs[-1][1] += 1
+            else:
+                runs.append([(m.mode, m.fault_bits), 1])
+        coded = ", ".join(f"{mode}/{bits} x{n}" for (mode, bits), n in runs[-12:])
+        return f"{len(self.states)} received, last {shown}; runs {coded}"
 
     def spin_for(self, seconds: float) -> None:
         """Spin for ``seconds`` of wall time (a measurement window, not a wait for an event)."""
@@ -156,7 +172,8 @@ class LoopProbe:
         deadline = time.monotonic() + timeout
         while sum(m.mode == MODE_HOLD for _, m in self.states[since:]) <= 20:
             if time.monotonic() > deadline:
-                raise TimeoutError(f"timed out after {timeout} s waiting for the controller to hold")
+                raise TimeoutError(f"timed out after {timeout} s waiting for the controller to hold "
+                                   f"(controller_state: {self.recent_states()})")
             last = self.states[-1][1] if self.states else None
             if last is not None and last.mode == MODE_FAULT and last.fault_bits != FAULT_NO_ENCODER:
                 self.reset_until_accepted()
