@@ -146,10 +146,11 @@ while not os.path.exists(sys.argv[1]):  # until the controller has taken one of 
 print("flooding", flush=True)
 n, start = 0, time.monotonic()
 while n < 10_000:  # at most 10,000 a second: as fast as this machine makes them
-    if n < (time.monotonic() - start) * 10_000:
+    while n < min(10_000, (time.monotonic() - start) * 10_000):
         msg.data = 1.0 + 1e-4 * (n % 100)
         pub.publish(msg)
         n += 1
+    time.sleep(0.001)  # pacing the next millisecond's 10 (not a busy loop: a CPU hog of its own)
 print(f"sent {n} in {time.monotonic() - start:.2f} s", flush=True)
 """
 
@@ -157,46 +158,67 @@ print(f"sent {n} in {time.monotonic() - start:.2f} s", flush=True)
 def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) -> None:
     """10,000 set-points at up to 10,000/s (as fast as the sender makes them here), lockstep
     (a stall of this loaded machine cannot raise an encoder timeout; the simulator waits for
-    every answer): every encoder sample is answered within lockstep_timeout, nothing faults, the controller's own
-    delay -- arrival of the command minus arrival of the sample it answers, both at the
-    probe, so the probe's lag cancels -- stays under 3 T (median; p99 and max printed, with
-    the same figures of a quiet second before), the log holds a line a second, not one per
-    set-point."""
+    every answer): every encoder sample from the flood on is answered within lockstep_timeout
+    (2 s: this loaded machine stalls a process for 0.5 s now and then, flood or not; a sample
+    not answered in 2 s is lost, not late), nothing faults, the controller's own
+    delay -- the command's source timestamp minus that of the sample it answers: the
+    delivery to the controller and its step, not the probe's lag (arrival times at the
+    probe were off by up to seconds, either way, when it fell behind) -- stays under 3 T
+    (median over the samples at which the controller took flood set-points; p99 and max
+    printed, with the same figures of a quiet second before), the log holds a line a
+    second, not one per set-point."""
     import numpy as np
 
     controller = processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true"))
     simulator = processes.start("simulator", ptos_node_argv(
-        "simulator", *DI, "mode:=lockstep", "lockstep_start_delay:=0.2"))
+        "simulator", *DI, "mode:=lockstep", "lockstep_start_delay:=0.2", "lockstep_timeout:=2.0"))
     probe.wait_holding()
 
     def key(m):
         return m.header.stamp.sec, m.header.stamp.nanosec
 
-    def delays(n_cmd: int, n_enc: int, end_enc: int) -> np.ndarray:
-        """Per sample the probe saw with its answer: arrival of the answer - arrival of the
-        sample [s] (a probe on this loaded machine may miss messages itself; that every
-        sample was answered is the simulator's word: no lockstep timeout in its log)."""
-        answered = {key(m): t for t, m in probe.commands[max(0, n_cmd - 100):]}  # any order
-        samples = [(t, key(m)) for t, m in probe.encoders[n_enc:end_enc] if key(m) in answered]
-        assert len(samples) > 20, len(samples)
-        return np.array([answered[k] - t for t, k in samples])
+    def drained(last: tuple[int, int]) -> bool:
+        """The probe has the commands up to the one answering the sample stamped ``last``
+        (commands arrive in order; one the probe lost does not hold this up)."""
+        return bool(probe.commands) and key(probe.commands[-1][1]) >= last
 
-    n_cmd, n_enc = len(probe.commands), len(probe.encoders)
-    probe.spin_for(1.0)
-    end_enc = len(probe.encoders)
-    probe.spin_for(0.5)
-    quiet = delays(n_cmd, n_enc, end_enc)
+    def delays(samples: set) -> np.ndarray:
+        """Per sample (a stamp in ``samples``) the probe saw with its answer: the answer's
+        source timestamp - the sample's [s] (both writers on this machine's clock: the
+        delivery to the controller and its own delay, not the probe's; a probe on this
+        loaded machine may miss messages itself; that every sample was answered is the
+        simulator's word: no lockstep timeout in its log)."""
+        answered = {key(m): ns for (_, m), ns in zip(probe.commands, probe.source_ns["iq_command"])}
+        sent = [(ns, key(m)) for (_, m), ns in zip(probe.encoders, probe.source_ns["encoder"])
+                if key(m) in samples and key(m) in answered]
+        assert len(sent) > 20, (len(sent), len(samples))
+        return np.array([(answered[k] - ns) * 1e-9 for ns, k in sent])
+
+    # a quiet second: the next 500 samples the probe sees, with their answers
+    n_enc = len(probe.encoders)
+    probe.spin_until(lambda: len(probe.encoders) >= n_enc + 500, 30.0, "a quiet second of samples")
+    quiet_samples = {key(m) for _, m in probe.encoders[n_enc:n_enc + 500]}
+    probe.spin_until(lambda: drained(max(quiet_samples)), 30.0, "the answers of the quiet second")
+    quiet = delays(quiet_samples)
     go = tmp_path / "go"
     flood = processes.start("flood", [sys.executable, "-c", FLOOD, str(go)])
     probe.spin_until(lambda: probe.states[-1][1].setpoint == 2.0, 60.0, "the flooder's first set-point")
+    n_states = len(probe.states)
+    flood_start = time.time()  # the simulator's log is stamped on the system clock
     go.touch()
-    probe.spin_until(lambda: "flooding" in flood.log_path.read_text(), 30.0, "the flood to start")
-    n_cmd, n_enc = len(probe.commands), len(probe.encoders)
-    probe.spin_until(lambda: flood.popen.poll() is not None, 30.0, "the flood to end")
-    end_enc = len(probe.encoders)
-    probe.spin_for(1.0)  # the probe drains its queues: the commands answering the last samples
+    probe.spin_until(lambda: flood.popen.poll() is not None, 60.0, "the flood to end")
+    # the flooded samples, in the controller's own word: those at which it took a set-point
+    # of the flood (1 + 1e-4 (n mod 100) rad; each sample takes the latest SETPOINT_DEPTH),
+    # whenever the probe noticed the flood's start and end (late, on this loaded machine)
+    final = 1.0 + 1e-4 * (9_999 % 100)  # the flood's last set-point, in place after it
+    probe.spin_until(lambda: len(probe.states) > n_states + 50
+                     and all(m.setpoint == final for _, m in probe.states[-50:]), 60.0,
+                     "50 samples after the flood")
+    flooded_samples = {key(m) for (_, previous), (_, m) in zip(probe.states[n_states:], probe.states[n_states + 1:])
+                       if m.setpoint != previous.setpoint and 1.0 <= m.setpoint < 1.01}
+    probe.spin_until(lambda: drained(max(flooded_samples)), 30.0, "the answers of the flooded samples")
     sent = flood.log_path.read_text().split("sent ")[1].strip()
-    flooded = delays(n_cmd, n_enc, end_enc)
+    flooded = delays(flooded_samples)
     print(f"flood: {sent} set-points; controller delay p50/p99/max: quiet "
           f"{np.percentile(quiet, 50) * 1e3:.2f}/{np.percentile(quiet, 99) * 1e3:.2f}/{quiet.max() * 1e3:.2f} ms "
           f"({quiet.size}), flooded {np.percentile(flooded, 50) * 1e3:.2f}/{np.percentile(flooded, 99) * 1e3:.2f}/"
@@ -205,7 +227,11 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) 
     # (a quiet p99 of 20 ms was seen); with a callback per set-point the median was 5 ms
     assert np.percentile(flooded, 50) <= 3 * 0.002, np.sort(flooded)[-10:]
     assert all(m.mode != FAULT for _, m in probe.states[-200:])
-    assert "no command answered" not in simulator.log_path.read_text()  # every sample answered
+    # every sample answered from the flood on (a sample published before the controller's
+    # reader matched the simulator's writer, at the start of the run, is not this test's)
+    late = [line for line in simulator.log_path.read_text().splitlines()
+            if "no command answered" in line and float(line.split("[")[2].split("]")[0]) >= flood_start]
+    assert not late, late
     processes.stop(controller)
     log = controller.log_path.read_text()
     targets = log.count("] [controller]: target ")

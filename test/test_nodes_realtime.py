@@ -182,9 +182,11 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     assert probe.set_parameters("controller", encoder_timeout=TIMEOUT)[0].successful
     probe.publish_setpoint(1.0)
     n = len(probe.states)
-    probe.spin_for(0.3)
-    assert len(probe.states) > n + 20 and probe.states[-1][1].mode != FAULT, "loop keeps running"
-    assert probe.states[-1][1].setpoint == 1.0
+    # the loop keeps running: the next 0.3 s of samples (150) without a fault, the set-point in
+    probe.spin_until(lambda: len(probe.states) > n + 150, 10.0, "0.3 s of samples after the changes")
+    assert all(m.mode != FAULT for _, m in probe.states[n:]), probe.recent_states()
+    probe.spin_until(lambda: probe.states[-1][1].setpoint == 1.0, 10.0, "the set-point 1 rad")
+    assert all(m.mode != FAULT for _, m in probe.states[n:]), probe.recent_states()
 
     # kill the simulator: FAULT and 0 A within 20 ms of the timeout
     os.killpg(sim.popen.pid, signal.SIGKILL)

@@ -14,6 +14,9 @@ import numpy as np
 
 #: History of the probe's subscriptions: 10 s of a 500 Hz topic
 PROBE_DEPTH = 5000
+#: messages a subscription callback takes beyond its own before the executor turns to the
+#: other topics
+PROBE_BATCH = 10
 
 
 class LoopProbe:
@@ -34,6 +37,9 @@ class LoopProbe:
         self.commands: list = []
         self.encoders: list = []
         self.motor: list = []
+        #: per topic, the writer's source timestamp [ns, system clock] of each message kept,
+        #: aligned with its store (a delay between two writers free of the probe's own lag)
+        self.source_ns: dict[str, list[int]] = {}
         for kind, topic, store in ((ControllerState, "controller_state", self.states),
                                    (CurrentCommand, "iq_command", self.commands),
                                    (JointState, "encoder", self.encoders),
@@ -90,16 +96,23 @@ class LoopProbe:
         return future.result()
 
     def _subscribe(self, kind, topic: str, store: list) -> None:
-        """Append (receive time, message) to ``store``; a callback also takes whatever else
-        waits on the topic: a lockstep loop runs faster than real time, and one executor
-        wake-up per message fell behind on a loaded machine until the history overflowed."""
+        """Append (receive time, message) to ``store``; a callback also takes up to
+        PROBE_BATCH more that wait on the topic: a lockstep loop runs faster than real time,
+        and one executor wake-up per message fell behind on a loaded machine until the
+        history overflowed; a take without bound stayed on one topic while the others
+        waited (receive times of encoder and iq_command seconds apart)."""
         subscription: Any = None
+        sources = self.source_ns.setdefault(topic, [])
 
-        def callback(msg) -> None:
+        def callback(msg, info) -> None:
             store.append((time.monotonic(), msg))
+            sources.append(info["source_timestamp"])
             with subscription.handle:
-                while (taken := subscription.handle.take_message(kind, False)):
+                for _ in range(PROBE_BATCH):
+                    if not (taken := subscription.handle.take_message(kind, False)):
+                        return
                     store.append((time.monotonic(), taken[0]))
+                    sources.append(taken[1]["source_timestamp"])
 
         subscription = self.node.create_subscription(kind, topic, callback, PROBE_DEPTH)
 
