@@ -114,7 +114,10 @@ class LoopProbe:
                     store.append((time.monotonic(), taken[0]))
                     sources.append(taken[1]["source_timestamp"])
 
-        subscription = self.node.create_subscription(kind, topic, callback, PROBE_DEPTH)
+        # rclpy passes the message info to a callback of two parameters (its annotation
+        # names only the one-parameter form)
+        with_info: Any = callback
+        subscription = self.node.create_subscription(kind, topic, with_info, PROBE_DEPTH)
 
     def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
         """Spin until ``condition()``; TimeoutError naming ``what`` after ``timeout`` [s]."""
