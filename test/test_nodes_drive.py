@@ -40,8 +40,9 @@ def test_a_second_publisher_on_encoder_latches_until_it_is_gone(processes, probe
     probe.wait_holding()
     assert probe.encoder_pub is not None  # a second source appears (it need not even publish)
     n = len(probe.states)
+    # bounded as the other discoveries (30 s): over 10 s was seen at a load of 15
     probe.spin_until(lambda: any(m.fault_bits & FAULT_MULTIPLE_SOURCES for _, m in probe.states[n:]),
-                     10.0, "the multiple-sources fault")
+                     30.0, "the multiple-sources fault")
     faulted = next(i for i in range(n, len(probe.states)) if probe.states[i][1].mode == FAULT)
     probe.spin_for(0.1)
     assert all(m.mode == FAULT and m.u_applied == 0.0 for _, m in probe.states[faulted:])

@@ -14,9 +14,6 @@ import numpy as np
 
 #: History of the probe's subscriptions: 10 s of a 500 Hz topic
 PROBE_DEPTH = 5000
-#: messages a subscription callback takes beyond its own before the executor turns to the
-#: other topics
-PROBE_BATCH = 10
 
 
 class LoopProbe:
@@ -96,11 +93,13 @@ class LoopProbe:
         return future.result()
 
     def _subscribe(self, kind, topic: str, store: list) -> None:
-        """Append (receive time, message) to ``store``; a callback also takes up to
-        PROBE_BATCH more that wait on the topic: a lockstep loop runs faster than real time,
-        and one executor wake-up per message fell behind on a loaded machine until the
-        history overflowed; a take without bound stayed on one topic while the others
-        waited (receive times of encoder and iq_command seconds apart)."""
+        """Append (receive time, message) to ``store`` and the writer's source timestamp to
+        ``source_ns[topic]``; a callback also takes whatever else waits on the topic: a
+        lockstep loop runs faster than real time, and one executor wake-up per message fell
+        behind on a loaded machine until the history overflowed (a bound of 10 a callback
+        fell behind the realtime loop too). So a probe that falls behind may stay on one
+        topic while others wait: receive times of two topics can then be seconds apart (a
+        delay between two writers: their source timestamps)."""
         subscription: Any = None
         sources = self.source_ns.setdefault(topic, [])
 
@@ -108,9 +107,7 @@ class LoopProbe:
             store.append((time.monotonic(), msg))
             sources.append(info["source_timestamp"])
             with subscription.handle:
-                for _ in range(PROBE_BATCH):
-                    if not (taken := subscription.handle.take_message(kind, False)):
-                        return
+                while (taken := subscription.handle.take_message(kind, False)):
                     store.append((time.monotonic(), taken[0]))
                     sources.append(taken[1]["source_timestamp"])
 
