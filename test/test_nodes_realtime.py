@@ -156,7 +156,9 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     probe.publish_setpoint(1.0)
     state, command = taken(0.002, old=0.002)
     assert state.setpoint == 1.0 and command.iq > 0.0
-    state, command = sample(100.0)  # 100 rad in a few ms: no motor can
+    # 10,000 rad: more than max_speed (1000 rad/s) allows over any gap short of the encoder
+    # timeout (2 s); 100 rad passed as possible after a 0.1 s stall of this loaded machine
+    state, command = sample(1e4)
     assert (state.mode, state.fault_bits, command.iq) == (FAULT, FAULT_ENCODER_JUMP, 0.0)
 
     # the simulator takes over (the probe stops being an encoder); still latched until reset

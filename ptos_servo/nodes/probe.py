@@ -45,6 +45,7 @@ class LoopProbe:
         self.setpoint_pub = self.node.create_publisher(Float64, "setpoint", 10)
         self._encoder_pub: Any = None  # created on demand: a second encoder source is a fault
         self._float = Float64
+        self._clients: dict[str, Any] = {}
 
     @property
     def encoder_pub(self):
@@ -85,12 +86,20 @@ class LoopProbe:
         """Call /<node>/reset_fault (std_srvs/Trigger) (bounded waits); return the response."""
         from std_srvs.srv import Trigger
 
-        client = self.node.create_client(Trigger, f"/{node_name}/reset_fault")
-        self.spin_until(client.service_is_ready, 20.0, f"/{node_name}/reset_fault")
+        client = self._client(Trigger, f"/{node_name}/reset_fault")
         future = client.call_async(Trigger.Request())
         self.spin_until(future.done, 10.0, "the reset_fault response")
-        self.node.destroy_client(client)
         return future.result()
+
+    def _client(self, kind, service: str):
+        """The client of ``service``, created once and kept: a new client per call has its
+        response reader discovered anew, and on a loaded machine a response came to none
+        (calls timed out after the service was ready); bounded wait for the service."""
+        client = self._clients.get(service)
+        if client is None:
+            client = self._clients[service] = self.node.create_client(kind, service)
+        self.spin_until(client.service_is_ready, 20.0, service)
+        return client
 
     def _subscribe(self, kind, topic: str, store: list) -> None:
         """Append (receive time, message) to ``store`` and the writer's source timestamp to
@@ -157,13 +166,11 @@ class LoopProbe:
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
 
-        client = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
-        self.spin_until(client.service_is_ready, 20.0, f"/{node_name}/set_parameters")
+        client = self._client(SetParameters, f"/{node_name}/set_parameters")
         request = SetParameters.Request(
             parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
         future = client.call_async(request)
         self.spin_until(future.done, 10.0, "the set_parameters response")
-        self.node.destroy_client(client)
         return future.result().results
 
     def reset_until_accepted(self, timeout: float = 10.0, node_name: str = "controller"):
