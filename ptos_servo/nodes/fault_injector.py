@@ -61,8 +61,9 @@ class FaultInjector(Node):
         self._taken: float | None = None
         # draining: one wake-up per burst, so the injector acts on the loop's present sample
         # (one wake-up per message fell ~0.5 s of simulated time behind a loaded lockstep loop)
-        subscribe_draining(self, JointState, "encoder", self._on_sample, LOOP_DEPTH)
-        subscribe_draining(self, ControllerState, "controller_state", self._on_state, LOOP_DEPTH)
+        subscribe_draining(self, JointState, "encoder", lambda m, _info: self._on_sample(m), LOOP_DEPTH)
+        subscribe_draining(self, ControllerState, "controller_state",
+                           lambda m, _info: self._on_state(m), LOOP_DEPTH)
 
     def _on_state(self, msg: ControllerState) -> None:
         """Count the controller's states in a row that show the loop closed (HOLD; with

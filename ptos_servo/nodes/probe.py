@@ -34,6 +34,9 @@ class LoopProbe:
         self.commands: list = []
         self.encoders: list = []
         self.motor: list = []
+        #: per topic, the writer's source timestamp [ns, system clock] of each message kept,
+        #: aligned with its store (a delay between two writers free of the probe's own lag)
+        self.source_ns: dict[str, list[int]] = {}
         for kind, topic, store in ((ControllerState, "controller_state", self.states),
                                    (CurrentCommand, "iq_command", self.commands),
                                    (JointState, "encoder", self.encoders),
@@ -42,6 +45,7 @@ class LoopProbe:
         self.setpoint_pub = self.node.create_publisher(Float64, "setpoint", 10)
         self._encoder_pub: Any = None  # created on demand: a second encoder source is a fault
         self._float = Float64
+        self._clients: dict[str, Any] = {}
 
     @property
     def encoder_pub(self):
@@ -82,28 +86,60 @@ class LoopProbe:
         """Call /<node>/reset_fault (std_srvs/Trigger) (bounded waits); return the response."""
         from std_srvs.srv import Trigger
 
-        client = self.node.create_client(Trigger, f"/{node_name}/reset_fault")
-        self.spin_until(client.service_is_ready, 20.0, f"/{node_name}/reset_fault")
+        client = self._client(Trigger, f"/{node_name}/reset_fault")
         future = client.call_async(Trigger.Request())
         self.spin_until(future.done, 10.0, "the reset_fault response")
-        self.node.destroy_client(client)
         return future.result()
 
+    def _client(self, kind, service: str):
+        """The client of ``service``, created once and kept: a new client per call has its
+        response reader discovered anew, and on a loaded machine a response came to none
+        (calls timed out after the service was ready); bounded wait for the service."""
+        client = self._clients.get(service)
+        if client is None:
+            client = self._clients[service] = self.node.create_client(kind, service)
+        self.spin_until(client.service_is_ready, 20.0, service)
+        return client
+
     def _subscribe(self, kind, topic: str, store: list) -> None:
-        """Append (receive time, message) to ``store``, draining the topic at each wake-up
-        (:mod:`ptos_servo.nodes.draining`: a lockstep loop runs faster than real time)."""
+        """Append (receive time, message) to ``store`` and the writer's source timestamp to
+        ``source_ns[topic]``, draining the topic at each wake-up
+        (:mod:`ptos_servo.nodes.draining`: a lockstep loop runs faster than real time, and a
+        probe that falls behind may stay on one topic while others wait: a delay between two
+        writers is a difference of their source timestamps, not of receive times)."""
         from ptos_servo.nodes.draining import subscribe_draining
 
-        subscribe_draining(self.node, kind, topic, lambda m: store.append((time.monotonic(), m)),
-                           PROBE_DEPTH)
+        sources = self.source_ns.setdefault(topic, [])
+
+        def on_message(msg, info) -> None:
+            store.append((time.monotonic(), msg))
+            sources.append(info["source_timestamp"])
+
+        subscribe_draining(self.node, kind, topic, on_message, PROBE_DEPTH)
 
     def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
         """Spin until ``condition()``; TimeoutError naming ``what`` after ``timeout`` [s]."""
         deadline = time.monotonic() + timeout
         while not condition():
             if time.monotonic() > deadline:
-                raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
+                raise TimeoutError(f"timed out after {timeout} s waiting for {what} "
+                                   f"(controller_state: {self.recent_states()})")
             self.executor.spin_once(timeout_sec=0.005)
+
+    def recent_states(self, count: int = 5) -> str:
+        """The last ``count`` controller_state received, as "mode/fault_bits setpoint" (for
+        the message of a failed wait)."""
+        if not self.states:
+            return "none received"
+        shown = ", ".join(f"{m.mode}/{m.fault_bits} r={m.setpoint:.6g}" for _, m in self.states[-count:])
+        runs: list[list] = []  # mode/fault_bits of the last 5000, run-length coded
+        for _, m in self.states[-PROBE_DEPTH:]:
+            if runs and runs[-1][0] == (m.mode, m.fault_bits):
+                runs[-1][1] += 1
+            else:
+                runs.append([(m.mode, m.fault_bits), 1])
+        coded = ", ".join(f"{mode}/{bits} x{n}" for (mode, bits), n in runs[-12:])
+        return f"{len(self.states)} received, last {shown}; runs {coded}"
 
     def spin_for(self, seconds: float) -> None:
         """Spin for ``seconds`` of wall time (a measurement window, not a wait for an event)."""
@@ -122,13 +158,11 @@ class LoopProbe:
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
 
-        client = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
-        self.spin_until(client.service_is_ready, 20.0, f"/{node_name}/set_parameters")
+        client = self._client(SetParameters, f"/{node_name}/set_parameters")
         request = SetParameters.Request(
             parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
         future = client.call_async(request)
         self.spin_until(future.done, 10.0, "the set_parameters response")
-        self.node.destroy_client(client)
         return future.result().results
 
     def reset_until_accepted(self, timeout: float = 10.0, node_name: str = "controller"):
@@ -150,7 +184,8 @@ class LoopProbe:
         deadline = time.monotonic() + timeout
         while sum(m.mode == MODE_HOLD for _, m in self.states[since:]) <= 20:
             if time.monotonic() > deadline:
-                raise TimeoutError(f"timed out after {timeout} s waiting for the controller to hold")
+                raise TimeoutError(f"timed out after {timeout} s waiting for the controller to hold "
+                                   f"(controller_state: {self.recent_states()})")
             last = self.states[-1][1] if self.states else None
             if last is not None and last.mode == MODE_FAULT and last.fault_bits != FAULT_NO_ENCODER:
                 self.reset_until_accepted()
