@@ -146,6 +146,54 @@ def test_set_point_prefix_of_nan_and_a_change_to_the_current_position() -> None:
     assert segments[1].k1 == int(np.searchsorted(t, 0.5))
 
 
+def test_states_without_a_position_start_and_split_no_move() -> None:
+    """A set-point taken before the first encoder sample (controller_state of the NO_ENCODER
+    fault: y = NaN, stamped when published) starts the move at the first sample; such states
+    falling among the samples in stamp order, with the target of their own moment, neither
+    split the move nor enter its metrics."""
+    tau = 0.02
+    t = np.arange(0.0, 0.5, 0.002)
+    start = int(np.searchsorted(t, 0.1))
+    y = np.where(t < t[start], math.nan, 1.0 - np.exp(-np.maximum(t - t[start], 0.0) / tau))
+    r = np.ones_like(t)
+    late = [start + 2, start + 5, start + 9]  # published later, stamped before these samples
+    y[late], r[late] = math.nan, 0.0
+    run = make_run(t, r, y)
+    (segment,) = split_moves(run)
+    assert (segment.k0, segment.k1, segment.y0, segment.target) == (start, t.size, 0.0, 1.0)
+    (move,) = analyze(run)
+    assert move.start == t[start]
+    assert move.settling_time == pytest.approx(tau * math.log(50.0), abs=2e-3)  # ±1 sample
+    assert move.overshoot == 0.0
+
+
+def test_a_controlled_stop_ends_the_move_and_starts_none() -> None:
+    """Quick stop (mode 5: braking to the drive's stopping point) and DISABLED (6) end the
+    move they interrupt, at the stop's first sample; after a reset (holding where the axis
+    is: no move) the next set-point is a move again."""
+    from ptos_servo.drive.state import MODE_DISABLED, MODE_HOLD, MODE_QUICK_STOP
+
+    t = np.arange(0.0, 1.0, 0.002)
+    edges = [int(np.searchsorted(t, x)) for x in (0.3, 0.4, 0.5, 0.6)]
+    y = np.where(t < 0.3, 3.0 * t, 0.9)  # still moving to 2.0 at the stop
+    r = np.full_like(t, 2.0)
+    mode = np.full_like(t, float(MODE_HOLD))
+    r[edges[0]:edges[1]], mode[edges[0]:edges[1]] = 0.95, MODE_QUICK_STOP
+    mode[edges[1]:edges[2]] = MODE_DISABLED
+    r[edges[2]:edges[3]] = 0.9  # reset: holding at y
+    r[edges[3]:] = 0.0
+    y[edges[3]:] = 0.9 * np.exp(-(t[edges[3]:] - t[edges[3]]) / 0.02)
+    zeros = np.zeros_like(t)
+    run = RunData(t=t, r=r, y=y, v_hat=zeros, d_hat=zeros, u=zeros, mode=mode)
+    segments = split_moves(run)
+    assert [(s.k0, s.k1, s.target) for s in segments] == [(0, edges[0], 2.0),
+                                                           (edges[3], t.size, 0.0)]
+    first, second = analyze(run)
+    assert first.end == t[edges[0]] and math.isnan(first.settling_time)  # interrupted
+    assert second.y0 == 0.9 and second.settling_time == pytest.approx(0.02 * math.log(50.0),
+                                                                       abs=2e-3)
+
+
 def test_json_has_the_agreed_keys_in_si_and_null_for_unsettled() -> None:
     t = np.arange(0.0, 0.05, 0.002)  # too short to settle
     run = make_run(t, np.ones_like(t), 1.0 - np.exp(-t / 0.05))

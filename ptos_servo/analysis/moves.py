@@ -1,9 +1,16 @@
 """A run split into point-to-point moves, each measured against the physical limit.
 
-A move starts at every sample where the set-point r changes by more than ``min_step`` [rad]
-from the current target (the first finite set-point counts as a change), unless the axis is
-already within ``min_step`` of the new target; it ends at the next change, or at the end of
-the record. Per move, on the samples of its window, with the core's metrics (:mod:`ptos_servo.core.metrics`):
+Only the samples of the loop count: those with a measured position y (a controller_state
+published without an encoder sample, e.g. the NO_ENCODER fault before the first one, has y =
+NaN; it is stamped when published, so in stamp order it can fall among samples taken earlier
+but answered later, holding a target of another moment). A move starts at every such sample
+where the set-point r changes by more than ``min_step`` [rad] from the current target (the
+first finite set-point counts as a change), unless the axis is already within ``min_step`` of
+the new target (e.g. the hold at the position after a fault reset); it ends at the next
+change, at the drive's controlled stop (mode QUICK_STOP or DISABLED: the braking target of a
+quick stop at shutdown or on cancel is the drive's, not a commanded move, and starts none), or
+at the end of the record. Per move, on the samples of its window, with the core's metrics
+(:mod:`ptos_servo.core.metrics`):
 
 * settling time [s] into the ±band (2 %) of |target − y0|, staying there to the window's end
   (NaN if the window ends outside it), overshoot [% of the move], steady-state error [rad]
@@ -27,6 +34,7 @@ from ptos_servo.analysis.run_data import RunData
 from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.metrics import BAND, move_metrics, peak_speed, speed_excess_percent
 from ptos_servo.core.params import PtosParams
+from ptos_servo.drive.state import MODE_DISABLED, MODE_QUICK_STOP
 from ptos_servo.validation import check_range
 
 #: Paper's rig (Section 5, the controller's defaults): i_q limit [A], plant gain b = k_t / J
@@ -40,6 +48,9 @@ TAIL = 0.05
 #: Time tolerance of window edges [s]: the 1 ns resolution of bag stamps, so that a sample on
 #: an edge counts alike whether the time base came from a bag or from memory.
 TIME_EPS = 1e-9
+
+#: Modes of the drive's controlled stop (ControllerState.mode): they end a move, start none.
+STOP_MODES: tuple[int, ...] = (MODE_QUICK_STOP, MODE_DISABLED)
 
 #: Keys of a move in ``--json`` output, in order (SI units, overshoot in %).
 JSON_KEYS: tuple[str, ...] = ("start", "target", "settling_time", "overshoot",
@@ -88,27 +99,40 @@ def finite_or_none(value: Any) -> Any:
 def split_moves(run: RunData, min_step: float = MIN_STEP) -> list[Segment]:
     """The moves of ``run`` at its set-point changes (module docstring); [] if there are none."""
     check_range("min_step", min_step, 0.0, low_open=True)
-    changes: list[tuple[int, float]] = []  # every set-point change: it ends the move before
+    # every set-point change and every controlled stop (target NaN) ends the move before
+    changes: list[tuple[int, float]] = []
     target = math.nan
-    for k in np.flatnonzero(np.isfinite(run.r)):
+    stopping = np.isin(run.mode, STOP_MODES)
+    for k in np.flatnonzero(np.isfinite(run.r) & measured(run)):
+        if stopping[k]:
+            if not (changes and math.isnan(changes[-1][1])):
+                changes.append((int(k), math.nan))
+            target = math.nan  # after the stop (and a reset), the next target is a change
+            continue
         r = float(run.r[k])
         if math.isnan(target) or abs(r - target) > min_step:
             target = r
             changes.append((int(k), r))
     ends = [k for k, _ in changes[1:]] + [len(run)]
     return [Segment(k0, k1, float(run.y[k0]), r) for (k0, r), k1 in zip(changes, ends)
-            if abs(r - float(run.y[k0])) > min_step]
+            if abs(r - float(run.y[k0])) > min_step]  # False for a stop's NaN
+
+
+def measured(run: RunData) -> np.ndarray:
+    """Per sample: whether it holds a measured position y (a sample of the loop)."""
+    return np.isfinite(run.y)
 
 
 def measure(run: RunData, segment: Segment, u_max: float, b: float, v_max: float,
             band: float = BAND, tail: float = TAIL) -> Move:
     """The metrics of one move of ``run`` (module docstring)."""
     k0, k1 = segment.k0, segment.k1
-    t = run.t[k0:k1]
+    keep = measured(run)[k0:k1]
+    t = run.t[k0:k1][keep]
     start = float(t[0])
     end = float(run.t[k1]) if k1 < len(run) else float(run.t[-1])
-    metrics = move_metrics(t, run.y[k0:k1], segment.target, start=start, y0=segment.y0,
-                           u=run.u[k0:k1], u_max=u_max, band=band, tail=tail + TIME_EPS)
+    metrics = move_metrics(t, run.y[k0:k1][keep], segment.target, start=start, y0=segment.y0,
+                           u=run.u[k0:k1][keep], u_max=u_max, band=band, tail=tail + TIME_EPS)
     ts, vs = run.speed
     window = (ts >= start - TIME_EPS) & ((ts < end - TIME_EPS) if k1 < len(run) else
                                          (ts <= end + TIME_EPS))
