@@ -24,7 +24,7 @@ import pytest
 from ptos_servo.bag.decode import read_topic_arrays
 from ptos_servo.bag.reader import BagReader
 from ptos_servo.processes import ProcessGroup
-from ros_probe import Probe, ptos_node_argv
+from ros_probe import SLACK, Probe, ptos_node_argv
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 
@@ -136,15 +136,21 @@ def test_killed_recorder_of_a_realtime_loop_then_analyze(tmp_path: Path,
                                                          ros_context) -> None:
     """The PMSM loop at 500 Hz: one move recorded, SIGKILL 0.6 s after the set-point; the
     repaired bag has every topic up to ≤ 0.25 s before the probe's newest sample and ``ptos
-    analyze`` finds the move."""
+    analyze`` finds the move.
+
+    The controller gets the realtime tests' SLACK: with the default 20 ms encoder timeout a
+    stall of this loaded machine latched a FAULT, and the set-point was ignored (no move to
+    record). The move is commanded once the drive holds on encoder samples: controller_state
+    flows before that too (the NO_ENCODER fault, no position), and a set-point taken then
+    was seen as a move's start without a position."""
     topics = ["/controller_state", "/motor_state", "/encoder", "/iq_command", "/setpoint"]
     probe = Probe(ros_context)
     try:
         out = tmp_path / "loop"
         recorder = start_recorder(processes, out, topics)
-        processes.start("controller", ptos_node_argv("controller"))
+        processes.start("controller", ptos_node_argv("controller", *SLACK))
         processes.start("simulator", ptos_node_argv("simulator", "plant:=pmsm"))
-        probe.spin_until(lambda: len(probe.states) > 100, 60.0, "the loop to run")
+        probe.wait_holding()  # the loop runs (a fault latched by a stall before it is reset)
         wait_recorder_subscribed(probe, topics[:4])
         target = 2 * math.pi
         probe.publish_setpoint(target)  # the recorder subscribes /setpoint once it exists
