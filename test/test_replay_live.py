@@ -68,7 +68,8 @@ def _setpoint_bag(path: Path, times_s: list[float], values: list[float]) -> None
 
 def test_replay_plan_and_user_errors(tmp_path: Path) -> None:
     """The plan: replay started last, from the first set-point (to the ms below), gated on the
-    controller, the simulator and the recorder; user errors before anything starts."""
+    controller (answering samples), the simulator and the recorder; user errors before
+    anything starts."""
     bag = tmp_path / "recorded"
     _setpoint_bag(bag, [1.2345678, 1.6345678], [0.0, 3.0])
     plan = dict(run_cli.commands(_args("--replay-setpoints", str(bag), "--record",
@@ -80,6 +81,7 @@ def test_replay_plan_and_user_errors(tmp_path: Path) -> None:
     assert offset == pytest.approx(1.234, abs=1e-12)  # never past the first set-point
     assert replay[replay.index("--wait-subscribers") + 1:] == ["setpoint=2", "load_torque=1"]
     assert "--to-end" in replay and "load_torque" not in plan["recorder"]
+    assert "--wait-controller" in replay  # and once the loop answers encoder samples
 
     with_load = dict(run_cli.commands(_args("--replay-setpoints", str(bag), "--replay-topics",
                                             "setpoint", "load_torque",

@@ -28,9 +28,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         metavar="TOPIC=N",
                         help="then start only once each TOPIC has N subscribers (matched by a "
                              "replayed topic's publisher, else in the graph), e.g. setpoint=2")
+    parser.add_argument("--wait-controller", action="store_true",
+                        help="then start only once the controller answers encoder samples "
+                             "(its controller_state): a live loop replayed into")
     parser.add_argument("--wait", type=float, default=30.0, metavar="S",
-                        help="longest wait for --wait-subscribers, and at the end for reliable "
-                             "subscribers to acknowledge every message [s] (default 30)")
+                        help="longest wait for --wait-subscribers (and --wait-controller), and "
+                             "at the end for reliable subscribers to acknowledge every message "
+                             "[s] (default 30)")
     parser.add_argument("--to-end", action="store_true",
                         help="last as long as the whole bag (its last message of any topic), "
                              "not only until the last replayed message")
@@ -43,6 +47,20 @@ def topic_count(word: str) -> tuple[str, int]:
     if not topic or not count.isdigit() or int(count) < 1:
         raise argparse.ArgumentTypeError(f"{word!r} is not TOPIC=N with N >= 1")
     return topic, int(count)
+
+
+def wait_for_controller(node, timeout: float, stop) -> None:
+    """Until the controller answers encoder samples (:mod:`ptos_servo.nodes.controller_watch`);
+    PtosError after ``timeout`` [s] (not when ``stop`` is set)."""
+    from ptos_servo.nodes.controller_watch import ControllerWatch, answering
+
+    watch = ControllerWatch(node)
+    try:
+        if not watch.wait(answering, timeout, stop) and not stop.is_set():
+            raise PtosError(f"the controller answered no encoder sample within {timeout} s "
+                            f"({watch.describe()})")
+    finally:
+        watch.close()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -66,6 +84,8 @@ def run(args: argparse.Namespace) -> int:
             if args.delay > 0:
                 stop.wait(args.delay)
             node.wait_for_subscribers(dict(args.wait_subscribers), args.wait, stop)
+            if args.wait_controller:
+                wait_for_controller(node, args.wait, stop)
             begin = time.monotonic()
             stats = node.play(rate=args.rate, start_offset=args.start_offset, loop=args.loop,
                               clock_hz=args.clock, to_end=args.to_end, stop=stop)

@@ -10,12 +10,18 @@ SIGTERM stops every process started (SIGINT, then SIGTERM, then SIGKILL), as doe
 of the set-point schedule, ``--duration``, or any node exiting on its own.
 Start order: recorder, controller, set-point driver, simulator -- in lockstep the
 simulator starts the clock only once the controller is there, so the first set-point is
-in place before the first sample.
+in place before the first sample. In realtime the set-point driver starts its schedule once
+the controller answers encoder samples, and holds each target from when the controller
+reports it in use (``ptos setpoint --wait-controller``): on a loaded machine the loop may
+start seconds after the controller subscribed, and a stalled controller takes a set-point
+late; a schedule on wall time alone then went by without a move, or the run ended inside
+its last move.
 
 ``--replay-setpoints BAG`` drives the loop (realtime) with a recorded run's set-points (and
 ``--replay-topics load_torque``) instead: ``ptos replay`` republishes them with their
 recorded timing from the first one on, once the controller, the simulator and the recorder
-are subscribed, and lasts as long as the recorded run; the run ends with it.
+are subscribed and the controller answers encoder samples, and lasts as long as the
+recorded run; the run ends with it.
 """
 
 from __future__ import annotations
@@ -95,7 +101,8 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
                  "-p", f"plant:={args.plant}"]
     if args.setpoints:
         words = shlex.split(args.setpoints)
-        extra = ["--subscribers", str(1 + recording)]  # the controller and the recorder
+        # the controller and the recorder; the schedule on the controller's progress
+        extra = ["--subscribers", str(1 + recording), "--wait-controller"]
         if lockstep:  # every set-point at its exact simulated instant, the run ends with them
             schedule = setpoint_schedule(words)
             extra = ["--use-sim-time", "--subscribers", str(2 + recording)]
@@ -117,7 +124,8 @@ def replay_command(bag: Path, topics: list[str], recording: bool) -> list[str]:
 
     Playback starts at the first replayed message (the recorded run's start-up is skipped),
     once the controller (``setpoint``), the simulator (``load_torque``) and the recorder are
-    subscribed, and lasts until the bag's last message is due (``--to-end``).
+    subscribed and the controller answers encoder samples (``--wait-controller``), and lasts
+    until the bag's last message is due (``--to-end``).
     """
     import math
 
@@ -131,7 +139,7 @@ def replay_command(bag: Path, topics: list[str], recording: bool) -> list[str]:
     offset = math.floor((first.log_time - reader.start_time) / 1e6) / 1e3  # [s], to the ms below
     subscribers = {t: 1 + (recording and t in topics) for t in REPLAY_TOPICS}
     return ["replay", str(bag), "--topics", *names, "--start-offset", repr(offset),
-            "--delay", "0", "--to-end",
+            "--delay", "0", "--to-end", "--wait-controller",
             "--wait-subscribers", *(f"{t}={n}" for t, n in subscribers.items())]
 
 

@@ -7,11 +7,20 @@
 Waits (bounded by ``--wait``) until a subscriber (the controller) is there, then publishes
 each target on schedule on the node clock (``--use-sim-time`` follows /clock, so a lockstep
 run gets its set-points on simulated time) and exits after the last hold.
+
+``--wait-controller`` (realtime ``ptos run``): the schedule starts only once the controller
+answers encoder samples (its controller_state), and each hold counts from when the
+controller reports the target in use, so a late loop start or a stall of a loaded machine
+neither swallows a move nor shortens its hold (:mod:`ptos_servo.nodes.controller_watch`).
 """
 
 from __future__ import annotations
 
 import argparse
+
+#: Longest wait for the controller to report a published target in use [s]
+#: (``--wait-controller``); a drive in FAULT ignores set-points: then a warning, and the hold.
+IN_USE_WAIT = 2.0
 
 
 def register(subparsers) -> None:
@@ -31,7 +40,10 @@ def register(subparsers) -> None:
                         help="start once N subscribers are matched (default 1: the controller; "
                              "a lockstep run adds the simulator and a recorder)")
     parser.add_argument("--wait", type=float, default=30.0,
-                        help="longest wait for a subscriber [s] (default 30)")
+                        help="longest wait for a subscriber (and the controller) [s] (default 30)")
+    parser.add_argument("--wait-controller", action="store_true",
+                        help="start once the controller answers encoder samples; hold each "
+                             "target from when the controller reports it in use")
     parser.set_defaults(handler=run)
 
 
@@ -68,19 +80,48 @@ def run(args: argparse.Namespace) -> int:
             if wall.now() > give_up:
                 raise PtosError(f"no subscriber on {publisher.topic_name} after {args.wait} s")
             rclpy.spin_once(node, timeout_sec=0.05)
+        watch = None
+        if args.wait_controller:
+            from ptos_servo.nodes.controller_watch import ControllerWatch, answering
+
+            watch = ControllerWatch(node)
+            left = max(0.0, (give_up - wall.now()).nanoseconds * 1e-9)
+            if not watch.wait(answering, left):
+                raise PtosError(f"the controller answered no encoder sample within {args.wait} s "
+                                f"({watch.describe()})")
         clock = node.get_clock()
         # on simulated time the schedule counts from the simulation's t = 0, so a lockstep
         # run gets each set-point at the same simulated instant every time
         start = Time(clock_type=clock.clock_type) if args.use_sim_time else clock.now()
+        # each event is due its schedule spacing after the anchor: the start, or with
+        # --wait-controller the instant the controller was seen using the previous target
+        # (a stall of this process or of the controller then lengthens a hold, never
+        # shortens one)
+        anchor, anchor_offset = start, 0.0
         for offset, target in schedule.events:
-            while clock.now() < start + Duration(seconds=offset):
+            while clock.now() < anchor + Duration(seconds=offset - anchor_offset):
                 rclpy.spin_once(node, timeout_sec=0.002)
+            before = None if watch is None else watch.poll()
             publisher.publish(Float64(data=target))
             node.get_logger().info(f"set-point {target} rad")
-        while clock.now() < start + Duration(seconds=schedule.end):
+            if watch is not None:
+                await_in_use(watch, target, before, node.get_logger())
+                anchor, anchor_offset = clock.now(), offset
+        while clock.now() < anchor + Duration(seconds=schedule.end - anchor_offset):
             rclpy.spin_once(node, timeout_sec=0.002)
         publisher.wait_for_all_acked(Duration(seconds=1.0))
         node.destroy_node()
         return 0
     finally:
         rclpy.try_shutdown()
+
+
+def await_in_use(watch, target: float, before, logger) -> None:
+    """Wait (at most IN_USE_WAIT) until the controller reports ``target`` [rad], just
+    published, in use (``before``: its state when publishing); a warning when it does not."""
+    from ptos_servo.nodes.controller_watch import in_use
+
+    r_before = None if before is None else before.setpoint
+    if not watch.wait(lambda state: in_use(state, target, r_before), IN_USE_WAIT):
+        logger.warning(f"the controller did not take set-point {target} rad within "
+                       f"{IN_USE_WAIT} s ({watch.describe()})")

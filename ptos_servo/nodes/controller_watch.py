@@ -1,0 +1,91 @@
+"""What a set-point driver sees of the drive: its controller_state (ptos_msgs/ControllerState).
+
+A realtime driver (``ptos setpoint``, ``ptos replay`` in ``ptos run``) must not play its
+schedule into a drive that does not act on it yet: the controller subscribes ``setpoint``
+before its first encoder sample, and on a loaded machine the loop may start seconds after
+that (the controller publishes the NO_ENCODER fault meanwhile). A schedule started on the
+subscription alone was seen played out before the first sample (no move at all), or with a
+target taken late by a stalled controller (the run ended inside the last move).
+:class:`ControllerWatch` gives the events to wait for instead:
+
+* :func:`answering` -- the drive answers encoder samples: ENABLED (mode IDLE, PTOS,
+  SPEED_REGULATION or HOLD) with a measured position, so a set-point now is acted on;
+* :func:`in_use` -- the drive reports a published target as its set-point.
+
+The watch reads its subscription's queue itself (:meth:`ControllerWatch.poll`), so it works
+in a process that spins no executor (the replayer) as well as in one that does.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Any, Callable
+
+from ptos_servo.drive.state import MODE_HOLD, MODE_IDLE, MODE_PTOS, MODE_SPEED_REGULATION
+from ptos_servo.nodes.qos import LOOP_DEPTH
+
+#: ControllerState.mode of a drive that acts on set-points and answers encoder samples.
+ANSWERING_MODES: tuple[int, ...] = (MODE_IDLE, MODE_PTOS, MODE_SPEED_REGULATION, MODE_HOLD)
+
+
+def answering(state: Any) -> bool:
+    """True when ``state`` (a ControllerState) comes from an enabled drive answering a sample."""
+    return state.mode in ANSWERING_MODES and math.isfinite(state.position)
+
+
+def in_use(state: Any, target: float, before: float | None) -> bool:
+    """True when ``state`` shows the drive using ``target`` [rad] published while it reported
+    ``before`` [rad] (None: nothing yet): its set-point is the target, or changed from
+    ``before`` (the drive clamps a target outside its soft limits to the nearer one)."""
+    r = state.setpoint
+    return r == target or (before is not None and math.isfinite(r) and r != before)
+
+
+class ControllerWatch:
+    """The latest controller_state of ``node``'s namespace, and bounded waits on it."""
+
+    def __init__(self, node: Any, topic: str = "controller_state") -> None:
+        from ptos_msgs.msg import ControllerState
+
+        self._node = node
+        self._type = ControllerState
+        self.latest: Any = None
+        self._subscription = node.create_subscription(ControllerState, topic, self._keep,
+                                                      LOOP_DEPTH)
+
+    def _keep(self, message: Any) -> None:
+        self.latest = message
+
+    def poll(self) -> Any:
+        """Take every message waiting in the reader; the latest one (None before any)."""
+        handle = self._subscription.handle
+        with handle:
+            while (taken := handle.take_message(self._type, False)) is not None:
+                self.latest = taken[0]
+        return self.latest
+
+    def wait(self, condition: Callable[[Any], bool], timeout: float,
+             stop: threading.Event | None = None, period: float = 0.002) -> bool:
+        """Poll until the latest state satisfies ``condition``; False after ``timeout`` [s]
+        or when ``stop`` is set."""
+        deadline = time.monotonic() + timeout
+        while True:
+            state = self.poll()
+            if state is not None and condition(state):
+                return True
+            if time.monotonic() > deadline or (stop is not None and stop.is_set()):
+                return False
+            time.sleep(period)
+
+    def describe(self) -> str:
+        """The latest state in a few words, for a message (mode, fault bits)."""
+        state = self.latest
+        if state is None:
+            return "no controller_state received"
+        return f"controller mode {state.mode}, fault bits {state.fault_bits}"
+
+    def close(self) -> None:
+        """Drop the subscription."""
+        self._node.destroy_subscription(self._subscription)
