@@ -48,9 +48,15 @@ def _plan(*words: str) -> dict[str, list[str]]:
     return dict(run_cli.commands(parser.parse_args(["run", *words])))
 
 
-def test_run_paces_realtime_drivers_by_the_controller() -> None:
-    realtime = _plan("--setpoints", "--sequence 0 1 --hold 0.2")
-    assert "--wait-controller" in realtime["setpoint"]
+def test_run_paces_realtime_drivers_by_the_controller_and_the_recorder(tmp_path: Path) -> None:
+    realtime = _plan("--setpoints", "--sequence 0 1 --hold 0.2")["setpoint"]
+    assert "--wait-controller" in realtime and "--wait-subscribers" not in realtime
+    recorded = _plan("--setpoints", "--sequence 0 1 --hold 0.2", "--record",
+                     str(tmp_path / "bag"))["setpoint"]
+    assert recorded[recorded.index("--subscribers") + 1] == "2"  # controller, recorder
+    # the recorder subscribes each topic once it sees a publisher: the loop's ones too
+    assert recorded[recorded.index("--wait-subscribers") + 1:][:4] == [
+        "encoder=2", "iq_command=2", "controller_state=1", "motor_state=1"]
     lockstep = _plan("--mode", "lockstep", "--setpoints", "--sequence 0 1 --hold 0.2")
     assert "--wait-controller" not in lockstep["setpoint"]  # simulated time: its own barrier
 

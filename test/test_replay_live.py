@@ -79,7 +79,10 @@ def test_replay_plan_and_user_errors(tmp_path: Path) -> None:
     assert replay[:4] == ["replay", str(bag), "--topics", "/setpoint"]
     offset = float(replay[replay.index("--start-offset") + 1])
     assert offset == pytest.approx(1.234, abs=1e-12)  # never past the first set-point
-    assert replay[replay.index("--wait-subscribers") + 1:] == ["setpoint=2", "load_torque=1"]
+    # the recorder subscribes a topic once it sees its publisher: every one of the loop's too
+    recorder = ["encoder=2", "iq_command=2", "controller_state=1", "motor_state=1"]
+    assert replay[replay.index("--wait-subscribers") + 1:] == ["setpoint=2", "load_torque=1",
+                                                               *recorder]
     assert "--to-end" in replay and "load_torque" not in plan["recorder"]
     assert "--wait-controller" in replay  # and once the loop answers encoder samples
 
@@ -87,7 +90,7 @@ def test_replay_plan_and_user_errors(tmp_path: Path) -> None:
                                             "setpoint", "load_torque",
                                             "--record", str(tmp_path / "new2"))))
     assert with_load["recorder"][-1] == "load_torque"
-    assert with_load["replay"][-2:] == ["setpoint=2", "load_torque=2"]
+    assert with_load["replay"][-6:] == ["setpoint=2", "load_torque=2", *recorder]
     with pytest.raises(UserError, match="no messages on /load_torque"):
         run_cli.commands(_args("--replay-setpoints", str(bag), "--replay-topics", "load_torque"))
     with pytest.raises(UserError, match="realtime only"):

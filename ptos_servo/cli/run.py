@@ -15,7 +15,7 @@ the controller answers encoder samples, and holds each target from when the cont
 reports it in use (``ptos setpoint --wait-controller``): on a loaded machine the loop may
 start seconds after the controller subscribed, and a stalled controller takes a set-point
 late; a schedule on wall time alone then went by without a move, or the run ended inside
-its last move.
+its last move. With ``--record`` it also waits until the recorder subscribes every topic.
 
 ``--replay-setpoints BAG`` drives the loop (realtime) with a recorded run's set-points (and
 ``--replay-topics load_torque``) instead: ``ptos replay`` republishes them with their
@@ -42,6 +42,12 @@ RECORD_TOPICS = ("setpoint", "encoder", "iq_command", "controller_state", "motor
 REPLAY_TOPICS = ("setpoint", "load_torque")
 #: Processes whose end (status 0) ends the run.
 DRIVERS = ("setpoint", "replay")
+#: Topics the loop itself publishes (the controller and the simulator), and per topic its
+#: subscribers in the loop besides a recorder (the controller reads setpoint and encoder,
+#: the simulator iq_command and load_torque).
+LOOP_TOPICS = ("encoder", "iq_command", "controller_state", "motor_state")
+LOOP_READERS = {"setpoint": 1, "encoder": 1, "iq_command": 1, "controller_state": 0,
+                "motor_state": 0, "load_torque": 1}
 
 
 def register(subparsers) -> None:
@@ -103,6 +109,8 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
         words = shlex.split(args.setpoints)
         # the controller and the recorder; the schedule on the controller's progress
         extra = ["--subscribers", str(1 + recording), "--wait-controller"]
+        if recording:
+            extra += ["--wait-subscribers", *(f"{t}={n}" for t, n in recorder_counts().items())]
         if lockstep:  # every set-point at its exact simulated instant, the run ends with them
             schedule = setpoint_schedule(words)
             extra = ["--use-sim-time", "--subscribers", str(2 + recording)]
@@ -119,12 +127,22 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
     return out
 
 
+def recorder_counts() -> dict[str, int]:
+    """Subscribers of each topic the loop publishes once the recorder records it too: its
+    loop readers and the recorder. A realtime driver waits for them before its first
+    set-point, as the recorder subscribes a topic only once it discovers a publisher (under
+    load seen seconds after the loop and the set-points had started: a bag without the run's
+    first move)."""
+    return {t: LOOP_READERS[t] + 1 for t in LOOP_TOPICS}
+
+
 def replay_command(bag: Path, topics: list[str], recording: bool) -> list[str]:
     """``ptos replay`` arguments that drive the live loop with ``topics`` of ``bag``.
 
     Playback starts at the first replayed message (the recorded run's start-up is skipped),
-    once the controller (``setpoint``), the simulator (``load_torque``) and the recorder are
-    subscribed and the controller answers encoder samples (``--wait-controller``), and lasts
+    once the controller (``setpoint``), the simulator (``load_torque``) and the recorder (every
+    topic, :func:`recorder_counts`) are subscribed and the controller answers encoder samples
+    (``--wait-controller``), and lasts
     until the bag's last message is due (``--to-end``).
     """
     import math
@@ -138,6 +156,8 @@ def replay_command(bag: Path, topics: list[str], recording: bool) -> list[str]:
         raise UserError(f"--replay-setpoints {bag}: no messages on {', '.join(names)}")
     offset = math.floor((first.log_time - reader.start_time) / 1e6) / 1e3  # [s], to the ms below
     subscribers = {t: 1 + (recording and t in topics) for t in REPLAY_TOPICS}
+    if recording:
+        subscribers |= recorder_counts()
     return ["replay", str(bag), "--topics", *names, "--start-offset", repr(offset),
             "--delay", "0", "--to-end", "--wait-controller",
             "--wait-subscribers", *(f"{t}={n}" for t, n in subscribers.items())]

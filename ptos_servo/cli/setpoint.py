@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import argparse
 
+from ptos_servo.cli.replay import topic_count
+
 #: Longest wait for the controller to report a published target in use [s]
 #: (``--wait-controller``); a drive in FAULT ignores set-points: then a warning, and the hold.
 IN_USE_WAIT = 2.0
@@ -41,6 +43,10 @@ def register(subparsers) -> None:
                              "a lockstep run adds the simulator and a recorder)")
     parser.add_argument("--wait", type=float, default=30.0,
                         help="longest wait for a subscriber (and the controller) [s] (default 30)")
+    parser.add_argument("--wait-subscribers", nargs="+", type=topic_count, default=[],
+                        metavar="TOPIC=N",
+                        help="then start only once each TOPIC has N subscribers in the graph, "
+                             "e.g. a recorder's: controller_state=1")
     parser.add_argument("--wait-controller", action="store_true",
                         help="start once the controller answers encoder samples; hold each "
                              "target from when the controller reports it in use")
@@ -79,6 +85,12 @@ def run(args: argparse.Namespace) -> int:
         while publisher.get_subscription_count() < args.subscribers:
             if wall.now() > give_up:
                 raise PtosError(f"no subscriber on {publisher.topic_name} after {args.wait} s")
+            rclpy.spin_once(node, timeout_sec=0.05)
+        wanted = {node.resolve_topic_name(t): n for t, n in args.wait_subscribers}
+        while short := [f"{t}: {node.count_subscribers(t)} of {n}" for t, n in wanted.items()
+                        if node.count_subscribers(t) < n]:
+            if wall.now() > give_up:
+                raise PtosError(f"subscribers missing after {args.wait} s ({', '.join(short)})")
             rclpy.spin_once(node, timeout_sec=0.05)
         watch = None
         if args.wait_controller:
