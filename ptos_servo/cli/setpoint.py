@@ -122,6 +122,8 @@ def run(args: argparse.Namespace) -> int:
         while clock.now() < anchor + Duration(seconds=schedule.end - anchor_offset):
             rclpy.spin_once(node, timeout_sec=0.002)
         publisher.wait_for_all_acked(Duration(seconds=1.0))
+        if watch is not None:
+            watch.close()
         node.destroy_node()
         return 0
     finally:

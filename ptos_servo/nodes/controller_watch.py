@@ -12,8 +12,10 @@ target taken late by a stalled controller (the run ended inside the last move).
   SPEED_REGULATION or HOLD) with a measured position, so a set-point now is acted on;
 * :func:`in_use` -- the drive reports a published target as its set-point.
 
-The watch reads its subscription's queue itself (:meth:`ControllerWatch.poll`), so it works
-in a process that spins no executor (the replayer) as well as in one that does.
+The watch's reader lives on a node of its own that no executor spins and keeps only the
+latest message: the driver takes it when it asks (:meth:`ControllerWatch.poll`), so the
+500 Hz topic costs it no Python callback per message, and a process that spins no executor
+(the replayer) can use it as well.
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ import time
 from typing import Any, Callable
 
 from ptos_servo.drive.state import MODE_HOLD, MODE_IDLE, MODE_PTOS, MODE_SPEED_REGULATION
-from ptos_servo.nodes.qos import LOOP_DEPTH
 
 #: ControllerState.mode of a drive that acts on set-points and answers encoder samples.
 ANSWERING_MODES: tuple[int, ...] = (MODE_IDLE, MODE_PTOS, MODE_SPEED_REGULATION, MODE_HOLD)
@@ -48,15 +49,15 @@ class ControllerWatch:
 
     def __init__(self, node: Any, topic: str = "controller_state") -> None:
         from ptos_msgs.msg import ControllerState
+        from rclpy.node import Node
 
-        self._node = node
         self._type = ControllerState
         self.latest: Any = None
-        self._subscription = node.create_subscription(ControllerState, topic, self._keep,
-                                                      LOOP_DEPTH)
-
-    def _keep(self, message: Any) -> None:
-        self.latest = message
+        self._inbox = Node(f"{node.get_name()}_controller_watch", namespace=node.get_namespace(),
+                           context=node.context, use_global_arguments=False,
+                           enable_rosout=False, start_parameter_services=False)
+        self._subscription = self._inbox.create_subscription(
+            ControllerState, node.resolve_topic_name(topic), lambda _msg: None, 1)
 
     def poll(self) -> Any:
         """Take every message waiting in the reader; the latest one (None before any)."""
@@ -87,5 +88,5 @@ class ControllerWatch:
         return f"controller mode {state.mode}, fault bits {state.fault_bits}"
 
     def close(self) -> None:
-        """Drop the subscription."""
-        self._node.destroy_subscription(self._subscription)
+        """Drop the subscription and its node."""
+        self._inbox.destroy_node()
