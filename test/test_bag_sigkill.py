@@ -151,6 +151,10 @@ def test_killed_recorder_of_a_realtime_loop_then_analyze(tmp_path: Path,
         processes.start("controller", ptos_node_argv("controller", *SLACK))
         processes.start("simulator", ptos_node_argv("simulator", "plant:=pmsm"))
         probe.wait_holding()  # the loop runs (a fault latched by a stall before it is reset)
+        # the probe's own readers match each topic when they do: the newest stamp of each
+        # is what the losses are measured against
+        probe.spin_until(lambda: all((probe.motor, probe.encoders, probe.commands)), 60.0,
+                         "the probe to see every loop topic")
         wait_recorder_subscribed(probe, topics[:4])
         target = 2 * math.pi
         probe.publish_setpoint(target)  # the recorder subscribes /setpoint once it exists
