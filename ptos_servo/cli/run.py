@@ -142,8 +142,7 @@ def replay_command(bag: Path, topics: list[str], recording: bool) -> list[str]:
     Playback starts at the first replayed message (the recorded run's start-up is skipped),
     once the controller (``setpoint``), the simulator (``load_torque``) and the recorder (every
     topic, :func:`recorder_counts`) are subscribed and the controller answers encoder samples
-    (``--wait-controller``), and lasts
-    until the bag's last message is due (``--to-end``).
+    (``--wait-controller``), and lasts until the bag's last message is due (``--to-end``).
     """
     import math
 
