@@ -9,7 +9,8 @@ import time
 from typing import Callable
 
 import pytest
-from ros_probe import PMSM_CONFIG, PTOS_CONFIG, SLACK, probe, ptos_node_argv  # noqa: F401 (fixture)
+from ros_probe import (PMSM_CONFIG, PTOS_CONFIG, SLACK, loop_timing, probe,  # noqa: F401 (fixture)
+                       ptos_node_argv)
 
 pytestmark = pytest.mark.ros
 
@@ -57,32 +58,16 @@ def offline_settling(target: float) -> float:
     return move_metrics(trace.t, trace.y_meas, target, y0=0.0).settling_time
 
 
-#: A realtime move counts as run on time when at most LATE_SHARE of its sample intervals
-#: exceed ON_TIME_INTERVAL T and at most LATE_SHARE of its commands left the controller
-#: later than LATE after their sample (the writers' source timestamps, one clock; the
-#: /diagnostics rule for late commands): then it must settle like the offline simulation.
-ON_TIME_INTERVAL = 1.5
-LATE = 0.002  # [s]
-LATE_SHARE = 0.01
 #: Samples in a row inside the 2 % band that end the wait for a realtime move (50 ms).
 INSIDE_SAMPLES = 25
 
 
 def _on_time(probe, run: dict, first_state: int) -> tuple[bool, str]:
-    """Whether the loop kept its timing over ``run`` (see ON_TIME_INTERVAL), and why not."""
-    import numpy as np
-
-    T = 0.002
-    intervals = np.diff(run["t"])
-    stamps = {key(m): i for i, (_, m) in enumerate(probe.states[first_state:])}
+    """:func:`ros_probe.loop_timing` of the probe's record from ``first_state``."""
+    stamps = [key(m) for _, m in probe.states[first_state:]]
     sent = {key(m): ns for (_, m), ns in zip(probe.commands, probe.source_ns["iq_command"])}
-    delays = np.array([sent[k] * 1e-9 - (k[0] + k[1] * 1e-9) for k in stamps if k in sent])
-    long_share = float(np.mean(intervals > ON_TIME_INTERVAL * T))
-    late_share = float(np.mean(delays > LATE)) if delays.size else 1.0
-    on_time = long_share <= LATE_SHARE and late_share <= LATE_SHARE
-    return on_time, (f"{100 * long_share:.1f} % of sample intervals over {ON_TIME_INTERVAL} T "
-                     f"(largest {intervals.max() * 1e3:.2f} ms), {100 * late_share:.1f} % of "
-                     f"commands over {LATE * 1e3:.0f} ms late")
+    delays = [sent[k] * 1e-9 - (k[0] + k[1] * 1e-9) for k in stamps if k in sent]
+    return loop_timing(run["t"], delays)
 
 
 def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, probe) -> None:
