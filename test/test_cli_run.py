@@ -67,8 +67,16 @@ def test_lockstep_runs_record_identical_bags(tmp_path) -> None:
         assert first[topic] == second[topic], topic
 
 
-def test_ctrl_c_stops_every_process(tmp_path) -> None:
-    run = subprocess.Popen([*PTOS, "run", "--log-dir", str(tmp_path)], start_new_session=True)
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_ctrl_c_stops_every_process(tmp_path, inherited) -> None:
+    """SIGINT ends `ptos run` and every node it started, also when the launcher inherited
+    SIGINT ignored (a job started in the background of a script: tools/stress.sh's tests)."""
+    run = subprocess.Popen([*PTOS, "run", "--log-dir", str(tmp_path)], start_new_session=True,
+                           preexec_fn=_ignore_sigint if inherited == "ignored" else None)
     try:
         deadline = time.monotonic() + 60
         while len(children_of(run.pid)) < 2:

@@ -212,7 +212,9 @@ def run(args: argparse.Namespace) -> int:
     def terminate(_signum: int, _frame: object) -> None:
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, terminate)
+    # SIGINT explicitly too: a process started in the background of a script inherits it
+    # ignored (POSIX), and Python then installs no KeyboardInterrupt handler of its own
+    previous = {sig: signal.signal(sig, terminate) for sig in (signal.SIGINT, signal.SIGTERM)}
     status = 0
     try:
         with ProcessGroup(log_dir=args.log_dir) as group:
@@ -228,5 +230,6 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         status = 130
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return status
