@@ -21,18 +21,13 @@ from ptos_sim.double_integrator import DoubleIntegrator
 def bench_step(params: PtosParams, n: int = 20000) -> tuple[float, float]:
     """Median and p99 of one controller step [us] along a closed-loop 16 pi move."""
     controller = PtosController(params)
-    plant = DoubleIntegrator(u_max=params.u_max)
-    plant.reset()
     controller.reset(0.0)
     timings = np.empty(n)
     clock = time.perf_counter_ns
-    for k in range(n):
-        target = 16 * math.pi if (k // 500) % 2 == 0 else 0.0  # a move every second
-        y = plant.encoder_position()
+    for k, (y, target) in enumerate(_trajectory(params, n)):
         t0 = clock()
-        out = controller.step(y, target)
+        controller.step(y, target)
         timings[k] = clock() - t0
-        plant.advance(out.u_applied, params.T)
     return float(np.median(timings)) / 1e3, float(np.percentile(timings, 99)) / 1e3
 
 

@@ -17,11 +17,12 @@ from typing import Any, Callable
 OnMessage = Callable[[Any, dict], None]
 
 
-def take_pending(subscription: Any, on_message: OnMessage) -> None:
-    """Hand every message waiting in ``subscription`` (deserialised) to ``on_message``."""
+def take_pending(subscription: Any, on_message: OnMessage, raw: bool = False) -> None:
+    """Hand every message waiting in ``subscription`` to ``on_message(msg, info)``:
+    deserialised, or its serialized bytes with ``raw``."""
     kind = subscription.msg_type
     with subscription.handle:
-        while (taken := subscription.handle.take_message(kind, False)):
+        while (taken := subscription.handle.take_message(kind, raw)):
             on_message(taken[0], taken[1])
 
 

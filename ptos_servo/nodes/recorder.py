@@ -23,6 +23,7 @@ from rclpy.node import Node
 from ptos_servo.bag.decode import message_class
 from ptos_servo.bag.metadata import BagMetadata
 from ptos_servo.bag.writer import BagWriter
+from ptos_servo.nodes.draining import take_pending
 from ptos_servo.nodes.qos import from_rclpy, request_for_offers
 
 #: Subscription history depth: absorbs bursts while the executor is busy.
@@ -94,7 +95,7 @@ class RecorderNode(Node):
             # message (rclpy's wait costs far more than a take; a loaded machine fell behind)
             subscription = self._topic_subscriptions.get(topic)
             if subscription is not None:
-                _take_pending(subscription, queue_message)
+                take_pending(subscription, queue_message, raw=True)
 
         return callback
 
@@ -120,7 +121,7 @@ class RecorderNode(Node):
         """Take what DDS delivered but the executor has not handed over yet, stop subscribing,
         write what is queued, close the bag; return its metadata."""
         for topic, subscription in self._topic_subscriptions.items():
-            _take_pending(subscription, self._queuer(topic))  # delivered, not yet taken
+            take_pending(subscription, self._queuer(topic), raw=True)  # delivered, not yet taken
             self.destroy_subscription(subscription)
         self._topic_subscriptions.clear()
         self.destroy_timer(self._poll_timer)
@@ -130,14 +131,6 @@ class RecorderNode(Node):
         if self._error is not None:
             raise self._error
         return metadata
-
-
-def _take_pending(subscription: Any, queue_message: Callable[[bytes, dict[str, int]], None]) -> None:
-    """Hand every message waiting in ``subscription`` (raw) to ``queue_message(data, info)``:
-    also what was delivered, and acknowledged to a reliable publisher, before a stop."""
-    with subscription.handle:
-        while (taken := subscription.handle.take_message(subscription.msg_type, True)):
-            queue_message(*taken)
 
 
 def open_recorder(out: str, topics: Iterable[str] | None = None, *, context: Any = None,
