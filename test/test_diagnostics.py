@@ -14,6 +14,7 @@ from ptos_servo.drive.ratelimit import RateLimitedLog
 from ptos_servo.supervision import FAULT_ENCODER_TIMEOUT, FAULT_NAMES, FAULT_STALL
 from ptos_sim.stepping import FAULT_COMMAND_TIMEOUT
 from ptos_sim.stepping import FAULT_NAMES as SIM_FAULT_NAMES
+from log_lines import LogLines
 
 T = 0.002
 
@@ -158,22 +159,9 @@ def test_simulator_status() -> None:
 
 # --- the encoder joint ----------------------------------------------------------------------
 
-class _Lines:
-    def __init__(self) -> None:
-        self.lines: list[tuple[str, str]] = []
 
-    def info(self, message: str) -> None:
-        self.lines.append(("info", message))
-
-    def warning(self, message: str) -> None:
-        self.lines.append(("warning", message))
-
-    def error(self, message: str) -> None:
-        self.lines.append(("error", message))
-
-
-def _selector(joint: str) -> tuple[JointSelector, _Lines]:
-    lines = _Lines()
+def _selector(joint: str) -> tuple[JointSelector, LogLines]:
+    lines = LogLines()
     return JointSelector(EncoderInput(joint_name=joint).joint_name, RateLimitedLog(lines, 1.0)), lines
 
 

@@ -26,23 +26,10 @@ from ptos_servo.supervision import (FAULT_ENCODER_JUMP, FAULT_ENCODER_NONFINITE,
                                     FAULT_NO_ENCODER, FAULT_STALL, SupervisionParams)
 from ptos_sim.double_integrator import DoubleIntegrator
 from ptos_sim.pmsm import PmsmPlant
+from log_lines import LogLines
 
 T = 0.002
 K_T = 0.712  # the paper motor's torque constant [N m/A]
-
-
-class Log:
-    def __init__(self) -> None:
-        self.lines: list[tuple[str, str]] = []
-
-    def info(self, text: str) -> None:
-        self.lines.append(("info", text))
-
-    def warning(self, text: str) -> None:
-        self.lines.append(("warning", text))
-
-    def error(self, text: str) -> None:
-        self.lines.append(("error", text))
 
 
 class Rig:
@@ -51,7 +38,7 @@ class Rig:
     def __init__(self, plant=None, params: PtosParams | None = None, **supervision) -> None:
         self.plant = plant if plant is not None else DoubleIntegrator(b=1120.0, counts_per_rev=10_000)
         self.params = params or PtosParams()
-        self.log = Log()
+        self.log = LogLines()
         self.loop = ControlLoop(self.params, SupervisionParams(**supervision), 0.0, self.log)
         self.k = 0
         self.outputs: list[LoopOutput] = []
@@ -415,7 +402,7 @@ def test_a_short_sequence_of_setpoints_is_logged_in_full() -> None:
 
 
 def test_rate_limited_log_per_key() -> None:
-    log = Log()
+    log = LogLines()
     r = RateLimitedLog(log, 1.0, burst=2)
     assert r.say("a", "info", "x", 0.0) and r.say("a", "info", "x", 0.1)
     assert not r.say("a", "info", "x", 0.5)
