@@ -268,12 +268,18 @@ def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
     # holding against 0.1 N m takes i_q = 0.1 / 0.712 = 0.14 A
     probe.spin_until(lambda: len(probe.motor) > 0 and abs(probe.motor[-1][1].iq - 0.1 / 0.712) < 0.03,
                      10.0, "the holding current")
+    killed = time.time()  # the realtime simulator stamps motor_state on the system clock
     os.killpg(controller.popen.pid, signal.SIGKILL)
-    killed = time.monotonic()
-    probe.spin_for(0.15)
-    # command_timeout 20 ms, and up to one more sample until the simulator notices
-    after = [m.iq for t, m in probe.motor if t > killed + 0.03]
-    assert len(after) > 20 and set(after) == {0.0}, after[:5]
+
+    def after() -> list[float]:
+        """i_q of the motor states stamped from 30 ms after the kill on (command_timeout
+        20 ms, and up to one more sample until the simulator notices), by the simulator's
+        own stamps: a probe that falls behind receives earlier ones after the kill too."""
+        return [m.iq for _, m in probe.motor
+                if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > killed + 0.03]
+
+    probe.spin_until(lambda: len(after()) > 20, 30.0, "the motor states after the kill")
+    assert set(after()) == {0.0}, after()[:5]
 
 
 def test_rotor_is_held_until_the_first_command(processes, probe) -> None:
