@@ -86,7 +86,9 @@ def test_frozen_encoder_with_a_far_target_faults(processes, probe) -> None:
         sample()
     state = probe.states[-1][1]
     assert state.fault_bits & (FAULT_STALL | FAULT_FOLLOWING_ERROR) and state.u_applied == 0.0
-    saturated = [t for t, m in probe.states if abs(m.u_applied) == 1.5]
+    # the samples' stamps (the probe's clock when it sent them), not the states' arrival
+    saturated = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+                 for _, m in probe.states if abs(m.u_applied) == 1.5]
     assert saturated and saturated[-1] - saturated[0] <= 0.2 + 0.1  # stall_time, + slack
     for _ in range(20):
         sample()

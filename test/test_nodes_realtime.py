@@ -235,8 +235,10 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     reaction = (fault.header.stamp.sec - last_sample[1].header.stamp.sec
                 + (fault.header.stamp.nanosec - last_sample[1].header.stamp.nanosec) * 1e-9)
     assert reaction <= TIMEOUT + 0.020, (reaction, received - last_sample[0])
-    assert [m.iq for t, m in probe.commands if t >= received] == pytest.approx(
-        [0.0] * len([1 for t, _ in probe.commands if t >= received]))
+    # every command from the fault on (by stamps: the probe may take a burst of commands
+    # after the state that came later) is 0 A
+    from_fault = [m.iq for _, m in probe.commands if key(m) >= key(fault)]
+    assert from_fault == pytest.approx([0.0] * len(from_fault))
     assert not probe.reset_fault().success  # no encoder: the cause persists
 
     # the SIGKILLed simulator could not say goodbye: its writer on encoder stays in the DDS
