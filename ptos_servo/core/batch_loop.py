@@ -11,8 +11,9 @@ The law is the scalar controller's (the compiled kernels in
 :mod:`ptos_servo.core.batch_kernels` mirror :meth:`PtosController.step`); every derived
 quantity comes from the scalar code: gains from PtosParams, the hand-over distance from
 :func:`~ptos_servo.core.controller.handover_distance`, the current-lag terms from
-:func:`~ptos_servo.core.controller.current_lag_terms`, the observer's (F, G, H) and its
-delayed-input column G_d (G1, zero without the controller's input_delay) from
+:func:`~ptos_servo.core.controller.current_lag_terms`, the observer's (F, G, H), its
+delayed-input column G_d (G1, zero without the controller's input_delay) and the current
+lag's known-input gain G_q from
 :class:`~ptos_servo.core.observer.ExtendedStateObserver`, the PMSM's coefficients from
 :class:`~ptos_sim.motor.MotorCoefficients` / :class:`~ptos_sim.current_loop.LoopCoefficients`.
 
@@ -39,7 +40,7 @@ import numpy as np
 
 from ptos_servo.core import batch_kernels as K
 from ptos_servo.core.controller import current_lag_terms, handover_distance
-from ptos_servo.core.observer import ExtendedStateObserver
+from ptos_servo.core.observer import ExtendedStateObserver, current_lag
 from ptos_servo.core.params import PtosParams
 from ptos_servo.errors import ParameterError
 from ptos_servo.validation import spec_field, validate_fields
@@ -144,11 +145,11 @@ def _controller_table(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.nda
             c[K.C_E_H] = handover_distance(p)
             c[K.C_LIMITED] = 1.0 if p.speed_limited else 0.0
             c[K.C_BT] = p.b * (p.T + p.input_delay)
-            a, b_tau_i, e_y, g_q = current_lag_terms(p)
-            c[K.C_LAGGED] = 1.0 if p.tau_i > 0.0 else 0.0
-            c[K.C_LAG_A], c[K.C_B_TAU_I], c[K.C_LAG_EY] = a, b_tau_i, e_y
-            c[K.C_LAG_G0], c[K.C_LAG_G1] = g_q
             observer = ExtendedStateObserver(p)
+            c[K.C_LAGGED] = 1.0 if p.tau_i > 0.0 else 0.0
+            c[K.C_LAG_A], c[K.C_B_TAU_I] = current_lag_terms(p)
+            c[K.C_LAG_EY] = current_lag(p.b, p.T, p.tau_i).e_y
+            c[K.C_LAG_G0], c[K.C_LAG_G1] = observer.lag_gain
             f, g, h = observer.matrices
             g_d = observer.g1
             o = np.array([f[0, 0], f[0, 1], f[1, 0], f[1, 1], g[0], g[1], h[0], h[1], g_d[0], g_d[1]])

@@ -54,8 +54,9 @@ with u held: i_hat[k+1] = u[k] + a (i_hat[k] - u[k]), a = e^{-T/tau_i}) and uses
 
 * the observer gets the lag's known extra motion over the last sample, E q with
   q = i_hat[k-1] - u[k-1], E_v = b tau_i (1 - a), E_y = b tau_i (T - tau_i (1 - a)):
-  w_hat += G_q q, G_q = [E_v - L_v E_y, -L_d E_y] (:func:`current_lag_terms`; the ZOH
-  observer's poles and gain L are unchanged, the lag state is known, not estimated);
+  w_hat += G_q q, G_q = [E_v - L_v E_y, -L_d E_y] (the observer's known-input term,
+  :class:`~ptos_servo.core.observer.ExtendedStateObserver`; the ZOH observer's poles and
+  gain L are unchanged, the lag state is known, not estimated);
 * the speed stage works on the lag-compensated speed z = v + b tau_i (i + d), estimated as
   z_hat = v_hat + b tau_i (i_hat + d_hat). Its derivative is z' = b (i + d) + b (u - i)
   = b (u + d): z obeys the double integrator (1) in u exactly, and z = v at constant speed
@@ -85,7 +86,7 @@ import enum
 import math
 from typing import NamedTuple
 
-from ptos_servo.core.observer import ExtendedStateObserver
+from ptos_servo.core.observer import ExtendedStateObserver, current_lag
 from ptos_servo.core.params import PtosParams
 
 
@@ -141,26 +142,12 @@ def handover_distance(params: PtosParams) -> float:
     return min(params.e_m, e_v)
 
 
-def current_lag_terms(params: PtosParams) -> tuple[float, float, float, tuple[float, float]]:
-    """(a, b tau_i, E_y, G_q) of the current-lag model for ``params`` (all 0 for tau_i = 0).
-
-    Over a sample with the command u held and the modelled current i at its start,
-    i(t) = u + q e^{-t/tau_i}, q = i - u [A]: a = e^{-T/tau_i}, the known extra motion is
-    E q with E_v = b tau_i (1 - a) [rad/s per A], E_y = b tau_i (T - tau_i (1 - a))
-    [rad per A]; the observer's known-input gain is G_q = [E_v - L_v E_y, -L_d E_y]
-    (L = the observer's gain H). b tau_i [rad/s per A] weights the speed still to come.
-    """
-    tau = params.tau_i
-    if tau <= 0.0:
-        return 0.0, 0.0, 0.0, (0.0, 0.0)
-    from ptos_servo.core.observer import delayed_zoh_model
-
-    b, T = params.b, params.T
-    a = math.exp(-T / tau)
-    e_v = b * tau * (1.0 - a)
-    e_y = b * tau * (T - tau * (1.0 - a))
-    gain = delayed_zoh_model(b, T, params.omega_o).L
-    return a, b * tau, e_y, (e_v - float(gain[0]) * e_y, -float(gain[1]) * e_y)
+def current_lag_terms(params: PtosParams) -> tuple[float, float]:
+    """(a, b tau_i) of the current-lag model for ``params`` (0 for tau_i = 0): the modelled
+    current advances as i_hat[k+1] = u[k] + a (i_hat[k] - u[k]), a = e^{-T/tau_i}
+    (:func:`~ptos_servo.core.observer.current_lag`); b tau_i [rad/s per A] weights the speed
+    still to come. The observer's term of the lag is the observer's (its ``lag_gain``)."""
+    return current_lag(params.b, params.T, params.tau_i).a, params.b * params.tau_i
 
 
 class PtosController:
@@ -191,7 +178,7 @@ class PtosController:
         self._limited = params.speed_limited
         self._bT = params.b * (params.T + params.input_delay)  # prediction horizon T + tau
         self._lagged = params.tau_i > 0.0
-        self._lag_a, self._b_tau_i, self._lag_e_y, self._lag_g = current_lag_terms(params)
+        self._lag_a, self._b_tau_i = current_lag_terms(params)
 
     @property
     def params(self) -> PtosParams:
@@ -277,17 +264,12 @@ class PtosController:
         return ControlOutput(u_sat, u, e, v_hat, d_hat, mode)
 
     def _observe_lagged(self, y: float | None, u_prev: float) -> tuple[float, float]:
-        """Observer update with the current-lag model: the known term G_q q of the lag added
-        to the ZOH recursion, q = i_hat[k-1] - u[k-1] [A]; advances i_hat to this sample."""
-        obs = self.observer
+        """Observer update with the current-lag model's known input q = i_hat[k-1] - u[k-1]
+        [A] (the observer's term G_q q); advances i_hat to this sample."""
         q = self._i_hat - u_prev
-        if y is None:
-            y = obs.predicted_position(u_prev) + self._lag_e_y * q
-        obs.update(y, u_prev)
-        obs.v_hat += self._lag_g[0] * q
-        obs.d_hat += self._lag_g[1] * q
+        estimates = self.observer.update(y, u_prev, q)
         self._i_hat = u_prev + self._lag_a * q
-        return obs.v_hat, obs.d_hat
+        return estimates
 
     def _ptos_law(self, e: float, abs_e: float, v_hat: float, d_hat: float) -> tuple[float, Mode]:
         """(11) with f_p of (4) inlined: (u [A] before saturation, HOLD or PTOS)."""

@@ -29,6 +29,14 @@ G1 (B1_w - L B1_y) u[k-2], the observer keeping the command before the last. tau
 B1 = 0, G1 = 0: the plain ZOH observer to the bit. Without it, on a plant whose command
 acts tau late, a ramp of the command (u[k] - u[k-1] = c T) biases d_hat by -c tau.
 
+Current lag (``tau_i`` > 0, ZOH variant without input delay; the controller's current-lag
+model, :mod:`ptos_servo.core.controller`): the current i follows the command as
+i' = (u - i)/tau_i, so over a sample with u held and q = i - u at its start the plant
+moves by the known extra E q beyond the ZOH model, E_v = b tau_i (1 - a),
+E_y = b tau_i (T - tau_i (1 - a)), a = e^{-T/tau_i} (:func:`current_lag`). The recursion
+gains the known-input term G_q q[k-1], G_q = [E_v - L_v E_y, -L_d E_y] with the observer's
+own gain L (= H); F and the poles are unchanged (the lag state is known, not estimated).
+
 ``"paper"`` -- the paper's continuous reduced-order observer (10) with the gain of (23),
 L = -[sqrt(2) omega_o, omega_o^2 / b]:  x_v' = M x_v + B2c sat(u) - M L y,  w_hat = x_v - L y,
 M = A22c + L A12c = [[-sqrt(2) omega_o, b], [-omega_o^2/b, 0]], B2c = [b, 0]. Discretised
@@ -147,15 +155,36 @@ def delayed_observer_matrices(params: PtosParams) -> tuple[np.ndarray, np.ndarra
     return np.array([[f00, f01], [f10, f11]]), np.array(g0), np.array(g1), np.array(h)
 
 
+class CurrentLag(NamedTuple):
+    """One sample of the first-order current lag i' = (u - i)/tau_i with u held and
+    q = i - u [A] at its start: i = u + a q at its end, and the motion beyond the ZOH
+    model's is [E_y, E_v] q (all 0 for tau_i = 0)."""
+
+    a: float  # e^{-T/tau_i}
+    e_v: float  # b tau_i (1 - a) [rad/s per A]
+    e_y: float  # b tau_i (T - tau_i (1 - a)) [rad per A]
+
+
+def current_lag(b: float, T: float, tau_i: float) -> CurrentLag:
+    """:class:`CurrentLag` for plant gain b [rad/(s^2 A)], period T [s] and current-loop time
+    constant tau_i >= 0 [s] (exact for the lag; zeros for tau_i = 0)."""
+    if tau_i <= 0.0:
+        return CurrentLag(0.0, 0.0, 0.0)
+    a = math.exp(-T / tau_i)
+    return CurrentLag(a, b * tau_i * (1.0 - a), b * tau_i * (T - tau_i * (1.0 - a)))
+
+
 class ExtendedStateObserver:
     """Discrete reduced-order ESO: position samples in, (v_hat [rad/s], d_hat [A]) out.
 
     With an input delay tau > 0 the recursion also uses u[k-2], the command before the last
-    one (it still acts for tau after t_{k-1}); the observer keeps it itself.
+    one (it still acts for tau after t_{k-1}); the observer keeps it itself. With a current
+    lag (tau_i > 0) it also takes the lag's known input q = i_hat - u of the last sample
+    (:meth:`update`; the modelled current i_hat is the controller's).
     """
 
     __slots__ = ("_f", "_g", "_g1", "_h", "_b", "_T", "_b1y", "v_hat", "d_hat", "_y_prev",
-                 "_u_older", "variant", "input_delay")
+                 "_u_older", "variant", "input_delay", "_lagged", "_lag_e_y", "_lag_g")
 
     def __init__(self, params: PtosParams, y0: float = 0.0) -> None:
         self.v_hat = 0.0
@@ -165,8 +194,8 @@ class ExtendedStateObserver:
         self.configure(params)
 
     def configure(self, params: PtosParams) -> None:
-        """Adopt the design of ``params`` (b, T, omega_o, observer, input_delay) keeping the
-        estimates and the command history."""
+        """Adopt the design of ``params`` (b, T, omega_o, observer, input_delay, tau_i) keeping
+        the estimates and the command history."""
         self.variant = params.observer
         self.input_delay = params.input_delay
         self._f, self._g, self._g1, self._h = _DESIGNS[params.observer](
@@ -175,6 +204,11 @@ class ExtendedStateObserver:
         self._T = params.T
         tau = params.input_delay
         self._b1y = params.b * tau * (params.T - tau / 2.0)  # B1_y of DelayedModel
+        lag = current_lag(params.b, params.T, params.tau_i)
+        self._lagged = params.tau_i > 0.0
+        self._lag_e_y = lag.e_y
+        self._lag_g = ((lag.e_v - self._h[0] * lag.e_y, -self._h[1] * lag.e_y) if self._lagged
+                       else (0.0, 0.0))
 
     @property
     def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -186,6 +220,11 @@ class ExtendedStateObserver:
     def g1(self) -> np.ndarray:
         """G1, the gain of u[k-2] (zero without an input delay)."""
         return np.array(self._g1)
+
+    @property
+    def lag_gain(self) -> np.ndarray:
+        """G_q, the gain of the current lag's known input q (zero without a lag)."""
+        return np.array(self._lag_g)
 
     def reset(self, y: float, v_hat: float = 0.0, d_hat: float = 0.0) -> None:
         """Start from position y [rad] with the given estimates (default: at rest, d = 0) and
@@ -207,18 +246,26 @@ class ExtendedStateObserver:
         return (self._y_prev + T * self.v_hat + 0.5 * self._b * T * T * (u_applied + self.d_hat)
                 + self._b1y * (self._u_older - u_applied))
 
-    def update(self, y: float | None, u_applied: float) -> tuple[float, float]:
+    def update(self, y: float | None, u_applied: float, lag_q: float = 0.0) -> tuple[float, float]:
         """Advance one sample: y = y[k] [rad] (None: lost, use the model's prediction) and
         u_applied = the saturated control held over the last sample [A]; returns (v_hat, d_hat).
+        With a current lag, lag_q = i_hat[k-1] - u[k-1] [A], the modelled current's distance
+        from that control at the sample's start (ignored without a lag).
         """
+        lagged = self._lagged
         if y is None:
             y = self.predicted_position(u_applied)
+            if lagged:
+                y += self._lag_e_y * lag_q
         f00, f01, f10, f11 = self._f
         dy = y - self._y_prev
         v, d, older = self.v_hat, self.d_hat, self._u_older
         g1 = self._g1
         self.v_hat = f00 * v + f01 * d + self._g[0] * u_applied + self._h[0] * dy + g1[0] * older
         self.d_hat = f10 * v + f11 * d + self._g[1] * u_applied + self._h[1] * dy + g1[1] * older
+        if lagged:
+            self.v_hat += self._lag_g[0] * lag_q
+            self.d_hat += self._lag_g[1] * lag_q
         self._y_prev = y
         self._u_older = u_applied
         return self.v_hat, self.d_hat
