@@ -6,6 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
+from ptos_servo.cli.arguments import add_start_gate
 from ptos_servo.errors import PtosError
 
 
@@ -24,29 +25,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--wait-matched", type=float, default=5.0, metavar="S",
                         help="first wait until every publisher matched a subscription, at most "
                              "S s, then play anyway with a warning (default 5; 0: do not wait)")
-    parser.add_argument("--wait-subscribers", nargs="+", type=topic_count, default=[],
-                        metavar="TOPIC=N",
-                        help="then start only once each TOPIC has N subscribers (matched by a "
-                             "replayed topic's publisher, else in the graph), e.g. setpoint=2")
-    parser.add_argument("--wait-controller", action="store_true",
-                        help="then start only once the controller answers encoder samples "
-                             "(its controller_state): a live loop replayed into")
-    parser.add_argument("--wait", type=float, default=30.0, metavar="S",
-                        help="longest wait for --wait-subscribers (and --wait-controller), and "
+    add_start_gate(parser,
+                   subscribers_help="then start only once each TOPIC has N subscribers (matched "
+                                    "by a replayed topic's publisher, else in the graph), e.g. "
+                                    "setpoint=2",
+                   controller_help="then start only once the controller answers encoder samples "
+                                   "(its controller_state): a live loop replayed into",
+                   wait_help="longest wait for --wait-subscribers (and --wait-controller), and "
                              "at the end for reliable subscribers to acknowledge every message "
                              "[s] (default 30)")
     parser.add_argument("--to-end", action="store_true",
                         help="last as long as the whole bag (its last message of any topic), "
                              "not only until the last replayed message")
     parser.set_defaults(handler=run)
-
-
-def topic_count(word: str) -> tuple[str, int]:
-    """``TOPIC=N`` -> (TOPIC, N) with N >= 1."""
-    topic, _, count = word.rpartition("=")
-    if not topic or not count.isdigit() or int(count) < 1:
-        raise argparse.ArgumentTypeError(f"{word!r} is not TOPIC=N with N >= 1")
-    return topic, int(count)
 
 
 def wait_for_controller(node, timeout: float, stop) -> None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import argparse
 
-from ptos_servo.cli.replay import topic_count
+from ptos_servo.cli.arguments import add_start_gate
 
 #: Longest wait for the controller to report a published target in use [s]
 #: (``--wait-controller``); a drive in FAULT ignores set-points: then a warning, and the hold.
@@ -41,15 +41,12 @@ def register(subparsers) -> None:
     parser.add_argument("--subscribers", type=int, default=1, metavar="N",
                         help="start once N subscribers are matched (default 1: the controller; "
                              "a lockstep run adds the simulator and a recorder)")
-    parser.add_argument("--wait", type=float, default=30.0,
-                        help="longest wait for a subscriber (and the controller) [s] (default 30)")
-    parser.add_argument("--wait-subscribers", nargs="+", type=topic_count, default=[],
-                        metavar="TOPIC=N",
-                        help="then start only once each TOPIC has N subscribers in the graph, "
-                             "e.g. a recorder's: controller_state=1")
-    parser.add_argument("--wait-controller", action="store_true",
-                        help="start once the controller answers encoder samples; hold each "
-                             "target from when the controller reports it in use")
+    add_start_gate(parser,
+                   subscribers_help="then start only once each TOPIC has N subscribers in the "
+                                    "graph, e.g. a recorder's: controller_state=1",
+                   controller_help="start once the controller answers encoder samples; hold "
+                                   "each target from when the controller reports it in use",
+                   wait_help="longest wait for a subscriber (and the controller) [s] (default 30)")
     parser.set_defaults(handler=run)
 
 
