@@ -21,13 +21,13 @@ from typing import Iterator
 import netns_link
 import numpy as np
 import pytest
-from ros_probe import PMSM_CONFIG, PTOS_CONFIG, ptos_node_argv
+from ros_probe import ptos_node_argv
+from test_nodes_realtime import PLANT, offline_settling  # the offline 2 pi move on the PMSM
 
 from ptos_servo.processes import ProcessGroup, isolated_ros_environment, ptos_argv
 
 pytestmark = pytest.mark.ros
 
-PLANT = "pmsm"
 TARGET = 2 * math.pi
 #: simulated time of the run [s]: the set-point at t = 0 held this long (the 2 pi move
 #: settles in 0.133 s)
@@ -57,30 +57,21 @@ def lockstep_commands(bag: Path) -> tuple[list[str], dict[str, list[str]]]:
     return controller, motor
 
 
-def offline_settling(target: float) -> float:
-    """Settling time [s] of the offline core loop on the same plant (what lockstep matches)."""
-    from ptos_servo.core.metrics import move_metrics
-    from ptos_servo.core.params import PtosParams
-    from ptos_servo.core.simulate import simulate
-    from ptos_sim.params import PmsmConfig
-    from ptos_sim.stepping import SimulatorSettings, make_plant
-
-    plant, _ = make_plant(SimulatorSettings(plant=PLANT), PmsmConfig.from_yaml(PMSM_CONFIG))
-    plant.reset()
-    trace = simulate(PtosParams.from_yaml(PTOS_CONFIG), plant, target, HOLD)
-    return move_metrics(trace.t, trace.y_meas, target, y0=0.0).settling_time
+def new_link() -> netns_link.Link:
+    """:func:`netns_link.create_link`, or the calling test skipped with the reason."""
+    reason = netns_link.unavailable_reason()
+    if reason is not None:
+        pytest.skip(reason)
+    try:
+        return netns_link.create_link()
+    except (netns_link.LinkError, OSError) as exc:
+        pytest.skip(f"network namespaces cannot be made here: {exc}")
 
 
 @pytest.fixture
 def link() -> Iterator[netns_link.Link]:
     """Two fresh namespaces joined by a veth pair; deleted afterwards, also on failure."""
-    reason = netns_link.unavailable_reason()
-    if reason is not None:
-        pytest.skip(reason)
-    try:
-        made = netns_link.create_link()
-    except (netns_link.LinkError, OSError) as exc:
-        pytest.skip(f"network namespaces cannot be made here: {exc}")
+    made = new_link()
     try:
         yield made
     finally:
@@ -183,3 +174,25 @@ def test_loop_closes_over_a_veth_link_between_two_namespaces(link, hosts, tmp_pa
     tail = t_motor >= t_motor[-1] - TAIL
     assert t_motor[-1] >= HOLD - 0.01 and tail.sum() >= 2
     assert np.all(np.abs(angle[tail] - TARGET) <= BAND * TARGET), angle[tail]
+
+
+def test_destroy_link_removes_the_namespaces_the_pair_and_what_runs_inside() -> None:
+    """The plumbing's own cleanup (what the fixture relies on, also after a failed test): a
+    process left running in each namespace is killed, both namespaces and both veth ends go."""
+    import subprocess
+
+    made = new_link()
+    left_running = []
+    try:
+        left_running = [subprocess.Popen(host.argv(["sleep", "600"]), start_new_session=True)
+                        for host in made.hosts]
+        assert made.a.interface in made.a.interfaces() and made.b.interface in made.b.interfaces()
+    finally:
+        assert netns_link.destroy_link(made) == []
+    for process in left_running:
+        assert process.wait(timeout=10.0) == -9  # SIGKILL by pid
+    listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+    assert all(host.namespace not in listed for host in made.hosts)
+    for host in made.hosts:
+        assert subprocess.run(["ip", "link", "show", "dev", host.interface],
+                              capture_output=True).returncode != 0
