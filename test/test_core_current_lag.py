@@ -92,6 +92,32 @@ def test_observer_is_exact_on_a_first_order_lag_plant():
     assert min(errors[0.0]) > 1e-3, errors
 
 
+def test_the_lag_term_is_the_observers_own():
+    """The observer itself (no controller) is exact on the lag plant when given the lag's
+    known input q = i - u of each sample: G_q = [E_v - L_v E_y, -L_d E_y] with its own gain
+    L = H; without a lag G_q = 0 and q is ignored."""
+    from ptos_servo.core.observer import ExtendedStateObserver, current_lag
+
+    p = PtosParams(tau_i=TAU_I)
+    obs = ExtendedStateObserver(p)
+    lag = current_lag(p.b, p.T, p.tau_i)
+    _, _, h = obs.matrices
+    assert np.array_equal(obs.lag_gain, [lag.e_v - h[0] * lag.e_y, -h[1] * lag.e_y])
+    assert lag.a == pytest.approx(math.exp(-p.T / TAU_I), rel=1e-15)
+    plant = LaggedDoubleIntegrator(p.b, TAU_I, d=0.3)
+    rng = np.random.default_rng(3)
+    u = 0.0
+    for _ in range(400):  # a random command held each sample; q is the plant's own
+        q = plant.current - u
+        plant.advance(u, p.T)
+        v_hat, d_hat = obs.update(plant.position, u, q)
+        u = float(rng.uniform(-1.0, 1.0))
+    assert (v_hat, d_hat) == (pytest.approx(plant.speed, abs=1e-9), pytest.approx(0.3, abs=1e-9))
+    plain = ExtendedStateObserver(PtosParams())
+    assert np.array_equal(plain.lag_gain, [0.0, 0.0])
+    assert plain.update(0.1, 0.5, 7.0) == ExtendedStateObserver(PtosParams()).update(0.1, 0.5)
+
+
 @pytest.mark.parametrize("v_max", (1.0,) + V_MAX + (150.0,))
 def test_speed_stage_on_a_first_order_lag_plant_respects_v_max(v_max):
     """The lag model makes (21) exact on z: peak <= 1.02 v_max; without it the same plant
