@@ -4,10 +4,13 @@ The hosts are two network namespaces joined by a veth pair (:mod:`netns_link`): 
 only its loopback and its end of the pair, with a /30 of the test's own, so DDS traffic
 between them crosses the pair or nothing. The controller runs in one; the simulator, a
 recorder and ``ptos setpoint`` run in the other, with the discovery configuration of the
-README's "Two machines" section (ROS_STATIC_PEERS = the other host's address; UDPv4 only).
-Judged on behaviour from the simulator's side: the controller answers the simulator's
-encoder samples, a 2 pi set-point move settles (motor_state recorded in the simulator's
-namespace), and the pair carried at least one packet per answered sample each way.
+README's "Two machines" section (ROS_STATIC_PEERS = the other host's address; UDPv4 only)
+and its lockstep commands. Judged on behaviour from the simulator's side: the controller
+answers every encoder sample of the simulator, a 2 pi set-point move settles as the offline
+loop does (motor_state recorded in the simulator's namespace), and the pair carried at
+least one packet per answered sample each way. Lockstep, because realtime on this loaded
+2-core machine the move over the pair settled and then limit-cycled (the simulator at 350
+samples a second, the controller answering 60 % of them): not the link's behaviour to judge.
 Skipped with the reason where namespaces cannot be made.
 """
 
