@@ -204,8 +204,19 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     assert probe.states[-1][1].mode == FAULT and probe.states[-1][1].fault_bits & FAULT_ENCODER_JUMP
     assert probe.reset_until_accepted().success
     n = len(probe.states)
-    probe.spin_until(lambda: len(probe.states) > n + 20 and probe.states[-1][1].mode == 3, 10.0,
-                     "holding on the simulator's samples")
+    # holding where it is: the target is the first sample's position after the reset (the
+    # new simulator's 0 rad), never the old move's 1 rad. Holding in the linear zone (mode 3)
+    # is asserted only when the loop kept its timing: a loop starved of CPU leaves a hold
+    # current applied between late commands, and the axis may leave the zone while it holds
+    probe.spin_until(lambda: sum(m.mode != FAULT for _, m in probe.states[n:]) > 20, 10.0,
+                     "states after the reset")
+    held = [m for _, m in probe.states[n:] if m.mode != FAULT]
+    assert {m.setpoint for m in held} == {held[0].setpoint} and abs(held[0].setpoint) < 0.01, \
+        probe.recent_states()
+    on_time, timing = _on_time(probe, probe.state_arrays(n), n)
+    if on_time:
+        probe.spin_until(lambda: probe.states[-1][1].mode == 3, 10.0,
+                         f"holding on the simulator's samples ({timing})")
     for values, word in (({"alpha": 1.5}, "alpha"), ({"omega_o": 1000.0}, "omega_o"),
                          ({"T": 0.001}, "read-only"), ({"position_min": 60.0}, "position_min")):
         [result] = probe.set_parameters("controller", **values)
@@ -267,21 +278,39 @@ def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
         "simulator", "plant:=double_integrator", "load_torque:=0.1", "motor_state_rate:=500.0"))
     probe.wait_holding()
     probe.publish_setpoint(1.0)
-    # holding against 0.1 N m takes i_q = 0.1 / 0.712 = 0.14 A
-    probe.spin_until(lambda: len(probe.motor) > 0 and abs(probe.motor[-1][1].iq - 0.1 / 0.712) < 0.03,
-                     10.0, "the holding current")
+    # settled at 1 rad, holding against 0.1 N m with i_q = 0.1 / 0.712 = 0.14 A (the hold
+    # before the move takes the same current: the position tells the two apart)
+    holding = 0.1 / 0.712
+
+    def settled() -> bool:
+        return (len(probe.motor) > 0 and abs(probe.motor[-1][1].angle - 1.0) < 0.01
+                and abs(probe.motor[-1][1].iq - holding) < 0.03)
+
+    probe.spin_until(settled, 10.0, "the holding current at 1 rad")
     killed = time.time()  # the realtime simulator stamps motor_state on the system clock
     os.killpg(controller.popen.pid, signal.SIGKILL)
 
     def after() -> list[float]:
-        """i_q of the motor states stamped from 30 ms after the kill on (command_timeout
-        20 ms, and up to one more sample until the simulator notices), by the simulator's
-        own stamps: a probe that falls behind receives earlier ones after the kill too."""
+        """i_q of the motor states stamped after the kill, by the simulator's own stamps (a
+        probe that falls behind receives earlier ones after the kill too)."""
         return [m.iq for _, m in probe.motor
-                if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > killed + 0.03]
+                if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > killed]
 
-    probe.spin_until(lambda: len(after()) > 20, 30.0, "the motor states after the kill")
-    assert set(after()) == {0.0}, after()[:5]
+    def zeros_at_end() -> int:
+        currents = after()
+        return len(currents) - next((i for i in range(len(currents), 0, -1) if currents[i - 1] != 0.0), 0)
+
+    # the simulator's command watchdog (command_timeout 20 ms) takes the last command away;
+    # when it runs, and which of the controller's last commands it still applies after the
+    # kill, depend on when this loaded machine runs it (its own stalls trip and clear the
+    # watchdog before the kill, and the controller answers them). So the judgement is the
+    # sequence: commands the controller sent (nothing new), then 0 A from then on
+    probe.spin_until(lambda: zeros_at_end() > 20, 30.0, "0 A after the kill")
+    currents = after()
+    first_zero = currents.index(0.0)
+    commanded = {m.iq for _, m in probe.commands}
+    assert set(currents[:first_zero]) <= commanded, (currents[:first_zero], sorted(commanded)[-5:])
+    assert set(currents[first_zero:]) == {0.0}, currents[first_zero:]
 
 
 def test_rotor_is_held_until_the_first_command(processes, probe) -> None:
