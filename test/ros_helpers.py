@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Iterator
 
@@ -58,3 +59,15 @@ def peer_bags() -> Path:
     if not PEER_BAGS.is_dir():
         pytest.skip(f"peer bags not found at {PEER_BAGS} (CI puts shared/ beside the clone)")
     return PEER_BAGS
+
+
+def wait_for_line(child, matches, timeout: float, what: str) -> None:
+    """Bounded wait [s] until a line of ``child``'s log (a started ProcessGroup child) makes
+    ``matches(line)`` true: the process's own word that something happened (fails the test
+    with ``what`` when the child ends or the time is up)."""
+    assert child.log_path is not None
+    deadline = time.monotonic() + timeout
+    while not any(matches(line) for line in child.log_path.read_text(errors="replace").splitlines()):
+        if not child.running or time.monotonic() > deadline:
+            pytest.fail(f"{child.name} did not log {what} within {timeout} s")
+        time.sleep(0.02)

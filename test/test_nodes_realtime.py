@@ -9,6 +9,7 @@ import time
 from typing import Callable
 
 import pytest
+from ros_helpers import wait_for_line
 from ros_probe import (PMSM_CONFIG, PTOS_CONFIG, SLACK, loop_timing, probe,  # noqa: F401 (fixture)
                        ptos_node_argv)
 
@@ -123,9 +124,9 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     # a slow test-side encoder first: a long timeout, set to the default 20 ms later; the
     # probe's samples do not move while current flows (a frozen encoder, which the following
     # error and stall monitors catch: test_nodes_drive), so those are off here
-    processes.start("controller", ptos_node_argv("controller", "position_max:=50.0",
-                                                 "encoder_timeout:=2.0", "stall_time:=60.0",
-                                                 "following_error_window:=.inf"))
+    controller = processes.start("controller", ptos_node_argv(
+        "controller", "position_max:=50.0", "encoder_timeout:=2.0", "stall_time:=60.0",
+        "following_error_window:=.inf"))
     # the probe is the encoder first: good, NaN and jumping samples
     clock = probe.node.get_clock()
 
@@ -193,7 +194,11 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
 
     # the simulator takes over (the probe stops being an encoder); still latched until reset
     probe.drop_encoder_pub()
-    response = probe.reset_fault()  # no publisher on encoder now: no sample can come
+    # no publisher on encoder now: no sample can come. The reset judges the controller's view,
+    # which learns of the drop from DDS some time later: wait for its own word first
+    wait_for_line(controller, lambda line: line.endswith("encoder publishers: 0"), 30.0,
+                  "that the probe's encoder publisher left")
+    response = probe.reset_fault()
     assert not response.success and "timeout" in response.message, response.message
     sim = processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
     # until the controller answers the simulator's samples (the probe seeing them, or its

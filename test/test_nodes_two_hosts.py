@@ -17,13 +17,13 @@ Skipped with the reason where namespaces cannot be made.
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 from typing import Iterator
 
 import netns_link
 import numpy as np
 import pytest
+from ros_helpers import wait_for_line
 from ros_probe import ptos_node_argv
 from test_nodes_realtime import PLANT, offline_settling  # the offline 2 pi move on the PMSM
 
@@ -107,12 +107,10 @@ def _log(group: ProcessGroup) -> str:
 def _wait_for_line(group: ProcessGroup, name: str, text: str, timeout: float) -> None:
     """Bounded wait until child ``name``'s log has a line starting with ``text``."""
     (child,) = [c for c in group.children if c.name == name]
-    assert child.log_path is not None
-    deadline = time.monotonic() + timeout
-    while not any(line.startswith(text) for line in child.log_path.read_text(errors="replace").splitlines()):
-        if not child.running or time.monotonic() > deadline:
-            pytest.fail(f"{name} did not print {text!r} within {timeout} s:\n{_log(group)}")
-        time.sleep(0.05)
+    try:
+        wait_for_line(child, lambda line: line.startswith(text), timeout, repr(text))
+    except pytest.fail.Exception as failed:
+        pytest.fail(f"{failed}:\n{_log(group)}")
 
 
 def test_loop_closes_over_a_veth_link_between_two_namespaces(link, hosts, tmp_path) -> None:
