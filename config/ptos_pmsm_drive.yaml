@@ -11,3 +11,12 @@
 /**/controller:
   ros__parameters:
     tau_i: 0.0015            # current-loop lag [s]
+    # kappa_i: the drive's current deficit per unit acceleration (core/controller.py, speed
+    # stage): Table 1's PI current loop has no back-EMF feed-forward (decoupling: false), so
+    # while the axis accelerates its integral must ramp with the back-EMF p psi omega_r and
+    # i_q trails i_q* by p psi omega_r' / K_i, K_i = k_i f_s = 0.1905 x 20 000 = 3810 V/(A s):
+    # kappa_i = p psi / (k_i f_s) = k_t / (1.5 k_i f_s) = 0.712 / (1.5 x 3810) = 1.2458e-4
+    # A s^2/rad from published values only (k_t, Table 1); kappa_i b = 0.1395: the drive
+    # accelerates with b / 1.1395 = 0.878 b (test_core_current_deficit.py). 0 with the
+    # feed-forward (current_loop.decoupling: true).
+    kappa_i: 1.2458e-4       # current deficit per acceleration [A s^2/rad]

@@ -6,6 +6,8 @@ scalar code it mirrors, written out on floats:
 * controller: :meth:`ptos_servo.core.controller.PtosController.step` -- PTOS (11) with f_p of
   (4), the speed stage (21) with the hand-over e_h and the one-sample-ahead entry check, the
   current-lag model (tau_i: the known term G_q q of the observer, the lag-compensated speed z),
+  the current-deficit model of the speed stage (kappa_i: the superposed estimates of an observer
+  told u - delta, the gain b / (1 + kappa_i b) in (21) and the entry prediction),
   the observer recursion of :mod:`ptos_servo.core.observer` w+ = F w + G u[k-1] + G_d u[k-2] + H dy
   (F, G, H as that module computes them; G_d, the delayed-input column G1);
 * double integrator: :class:`ptos_sim.double_integrator.DoubleIntegrator`, exact between
@@ -35,11 +37,15 @@ import numpy as np
 
 from ptos_sim.motor import MotorCoefficients, motor_step
 
-# controller table columns
+# controller table columns (C_K_P: k_p (1 + kappa_i b), C_BT: b (T + tau)/(1 + kappa_i b), the speed
+# stage's gain and prediction horizon on the drive's gain; :func:`deficit_terms`)
 C_K2, C_LIN, C_TWO_B_ALPHA_U, C_J_P, C_Y_L, C_U_MAX, C_V_MAX, C_K_P, C_E_H, C_LIMITED, C_BT = range(11)
 # current-lag model (tau_i > 0): flag, a = exp(-T/tau_i), b tau_i, E_y, G_q
 C_LAGGED, C_LAG_A, C_B_TAU_I, C_LAG_EY, C_LAG_G0, C_LAG_G1 = range(11, 17)
-N_CTRL = 17
+# current-deficit model (kappa_i > 0): flag, kappa_i b, 1 + kappa_i b, tau_i (1 - a)/T (the
+# modelled current's mean over a sample)
+C_DEFICIT, C_KB, C_ONE_KB, C_LAG_MEAN = range(17, 21)
+N_CTRL = 21
 # observer table columns: F (row-major), G, H, G_d (delayed input)
 O_F00, O_F01, O_F10, O_F11, O_G0, O_G1, O_H0, O_H1, O_GD0, O_GD1 = range(10)
 N_OBS = 10
@@ -92,21 +98,30 @@ def _clip(u, u_max):
 
 @numba.njit(inline="always", **_JIT)
 def _control(c, o, cs, y, r):
-    """One controller sample; cs = [v_hat, d_hat, y_prev, u_prev, u_prev2, sigma, i_hat]
-    (updated in place). Returns (u_sat, mode). Mirrors PtosController.step line by line."""
+    """One controller sample; cs = [v_hat, d_hat, y_prev, u_prev, u_prev2, sigma, i_hat, s_v, s_d,
+    delta] (updated in place). Returns (u_sat, mode). Mirrors PtosController.step line by line."""
     v0 = cs[0]
     d0 = cs[1]
     u_prev = cs[3]
     dy = y - cs[2]
     v_hat = o[O_F00] * v0 + o[O_F01] * d0 + o[O_G0] * u_prev + o[O_H0] * dy + o[O_GD0] * cs[4]
     d_hat = o[O_F10] * v0 + o[O_F11] * d0 + o[O_G1] * u_prev + o[O_H1] * dy + o[O_GD1] * cs[4]
-    z = v_hat
     if c[C_LAGGED] != 0.0:
         q = cs[6] - u_prev
         v_hat += c[C_LAG_G0] * q
         d_hat += c[C_LAG_G1] * q
         cs[6] = u_prev + c[C_LAG_A] * q
-        z = v_hat + c[C_B_TAU_I] * (cs[6] + d_hat)
+    v_s = v_hat
+    d_s = d_hat
+    if c[C_DEFICIT] != 0.0:  # PtosController._deficit_corrected
+        s_v = cs[7]
+        s_d = cs[8]
+        delta = cs[9]
+        cs[7] = o[O_F00] * s_v + o[O_F01] * s_d - (o[O_G0] + o[O_GD0]) * delta
+        cs[8] = o[O_F10] * s_v + o[O_F11] * s_d - (o[O_G1] + o[O_GD1]) * delta
+        v_s = v_hat + cs[7]
+        d_s = d_hat + cs[8]
+    z = v_s + c[C_B_TAU_I] * (cs[6] - cs[9] + d_s) if c[C_LAGGED] != 0.0 else v_s
     cs[0] = v_hat
     cs[1] = d_hat
     cs[2] = y
@@ -123,23 +138,26 @@ def _control(c, o, cs, y, r):
         if sigma != 0.0 and (sigma != direction or abs_e <= c[C_E_H]):
             sigma = 0.0
         elif sigma == 0.0 and abs_e > c[C_E_H]:
-            v_held = z + c[C_BT] * (u_prev + d_hat)
+            v_held = z + c[C_BT] * (u_prev + d_s)
             if v_held * direction >= c[C_V_MAX]:
                 sigma = direction
             else:
                 u_law, mode = _ptos_law(c, e, abs_e, v_hat, d_hat)
                 have_law = True
-                if (z + c[C_BT] * (_clip(u_law, u_max) + d_hat)) * direction >= c[C_V_MAX]:
+                if (z + c[C_BT] * (_clip(u_law, u_max) + d_s)) * direction >= c[C_V_MAX]:
                     sigma = direction
         cs[5] = sigma
     if sigma != 0.0:
         mode = MODE_SR
-        u = c[C_K_P] * (sigma * c[C_V_MAX] - z) - d_hat
+        u = c[C_K_P] * (sigma * c[C_V_MAX] - z) - d_s
     elif have_law:
         u = u_law
     else:
         u, mode = _ptos_law(c, e, abs_e, v_hat, d_hat)
     u_sat = _clip(u, u_max)
+    if c[C_DEFICIT] != 0.0:  # PtosController._next_deficit
+        i_mean = u_sat + (cs[6] - u_sat) * c[C_LAG_MEAN]
+        cs[9] = c[C_KB] * (i_mean + d_s) / c[C_ONE_KB]
     cs[4] = u_prev
     cs[3] = u_sat
     return u_sat, mode
@@ -191,7 +209,7 @@ def run_double_integrator(ctrl, obs, plant, target, noise, T, n, tail_start, rec
         noisy = noise.shape[1] > 0
         m = met[j]
         m[M_LAST_OUT] = -1.0
-        cs = np.zeros(7)
+        cs = np.zeros(10)
         y = 0.0
         v = 0.0
         for k in range(n):
@@ -229,7 +247,7 @@ def run_pmsm(ctrl, obs, plant, target, noise, ticks, h, T, n, tail_start, rec, m
         noisy = noise.shape[1] > 0
         m = met[j]
         m[M_LAST_OUT] = -1.0
-        cs = np.zeros(7)
+        cs = np.zeros(10)
         x = np.zeros(10)  # theta, w, i_d, i_q, s_d, s_q, e_d, e_q, u_d, u_q
         for k in range(n):
             theta = x[0] + noise[j, k] if noisy else x[0]

@@ -11,7 +11,8 @@ The law is the scalar controller's (the compiled kernels in
 :mod:`ptos_servo.core.batch_kernels` mirror :meth:`PtosController.step`); every derived
 quantity comes from the scalar code: gains from PtosParams, the hand-over distance from
 :func:`~ptos_servo.core.controller.handover_distance`, the current-lag terms from
-:func:`~ptos_servo.core.controller.current_lag_terms`, the observer's (F, G, H) and its
+:func:`~ptos_servo.core.controller.current_lag_terms`, the speed stage's deficit terms from
+:func:`~ptos_servo.core.controller.deficit_terms`, the observer's (F, G, H) and its
 delayed-input column G_d (G1, zero without the controller's input_delay) from
 :class:`~ptos_servo.core.observer.ExtendedStateObserver`, the PMSM's coefficients from
 :class:`~ptos_sim.motor.MotorCoefficients` / :class:`~ptos_sim.current_loop.LoopCoefficients`.
@@ -38,7 +39,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ptos_servo.core import batch_kernels as K
-from ptos_servo.core.controller import current_lag_terms, handover_distance
+from ptos_servo.core.controller import current_lag_terms, deficit_terms, handover_distance
 from ptos_servo.core.observer import ExtendedStateObserver
 from ptos_servo.core.params import PtosParams
 from ptos_servo.errors import ParameterError
@@ -140,14 +141,15 @@ def _controller_table(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.nda
             c[K.C_Y_L] = p.y_l
             c[K.C_U_MAX] = p.u_max
             c[K.C_V_MAX] = p.v_max
-            c[K.C_K_P] = p.k_p
             c[K.C_E_H] = handover_distance(p)
             c[K.C_LIMITED] = 1.0 if p.speed_limited else 0.0
-            c[K.C_BT] = p.b * (p.T + p.input_delay)
             a, b_tau_i, e_y, g_q = current_lag_terms(p)
             c[K.C_LAGGED] = 1.0 if p.tau_i > 0.0 else 0.0
             c[K.C_LAG_A], c[K.C_B_TAU_I], c[K.C_LAG_EY] = a, b_tau_i, e_y
             c[K.C_LAG_G0], c[K.C_LAG_G1] = g_q
+            deficit = deficit_terms(p)
+            c[K.C_DEFICIT] = 1.0 if deficit.kb > 0.0 else 0.0
+            c[K.C_KB], c[K.C_ONE_KB], c[K.C_BT], c[K.C_K_P], c[K.C_LAG_MEAN] = deficit
             observer = ExtendedStateObserver(p)
             f, g, h = observer.matrices
             g_d = observer.g1

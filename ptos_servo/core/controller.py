@@ -67,16 +67,41 @@ with u held: i_hat[k+1] = u[k] + a (i_hat[k] - u[k]), a = e^{-T/tau_i}) and uses
 
 PTOS (11) keeps v_hat (the paper's law; only the observer's estimates gain the lag model).
 
+Current deficit of the drive (``kappa_i`` > 0; 0 is the paper's model, bit for bit; a change to
+the speed stage (21) and its entry prediction only). A PI current loop without back-EMF
+feed-forward (the paper's drive, Table 1) must ramp its integral with the back-EMF p psi omega_r
+while the axis accelerates, so its current trails the reference by a deficit
+delta = kappa_i v', kappa_i = p psi / (k_i f_s) [A s^2/rad] (0.1395/b for the paper's drive):
+the plant is v' = b (i - delta + d) of (1) with the drive's gain b / (1 + kappa_i b) = 0.877 b
+while it accelerates and b at constant speed. The observer (9)-(10), told i (not i - delta),
+books -delta in d_hat (-0.19 A at u_max); the law's -d_hat of (21) then kept feeding it after the
+acceleration stopped: +1.7...4.0 % over v_m. The speed stage therefore
+
+* corrects the estimates by superposition to those of the same observer told i - delta (the
+  observer is linear): s[k] = F s[k-1] - G delta[k-1], v_s = v_hat + s_v, d_s = d_hat + s_d
+  (F, G = G0 + G1 the observer's own matrices; delta held over the sample), so d_s estimates d
+  without the deficit;
+* models delta over the next sample quasi-statically from the acceleration it causes,
+  delta = kappa_i b (i_m + d_s) / (1 + kappa_i b), i_m the mean modelled current over the
+  sample (u, or with tau_i u + (i_hat - u) tau_i (1 - a)/T);
+* runs (21) and the entry prediction on the drive's gain: u = k_p (1 + kappa_i b)
+  (sign(e) v_m - z) - d_s (the loop's gain b k_p as designed), z = v_s + b tau_i (i_hat - delta
+  + d_s) (v_s without tau_i), z_pred = z + b T (u + d_s) / (1 + kappa_i b).
+
+PTOS (11) keeps the observer's v_hat, d_hat (v_max = inf: Fig. 9 unchanged to the bit). Measured
+on the simulated paper's drive (with tau_i): peak <= +1.2 % for v_max = 2...100 rad/s, pi...16pi
+(no load; <= 2 % with loads up to rated, test_core_current_deficit.py; +1.7...4.0 % without
+kappa_i); at 1 rad/s the rig's encoder (3.2 counts a sample) ripples the cruising speed by
++2.3...3.2 %, as on the double integrator with that encoder: the 2 % goal is not met there.
+
 Why the peak stays at v_max: for |e| <= e_h <= e_v the PTOS reference |f_p(e)| <= v_m, and an
 unsaturated PTOS sample gives v_pred = v_hat + b T k2 (f_p - v_hat), between v_hat and f_p
 (b T k2 = 0.13 < 1); the speed stage gives v_hat + b T k_p (v_m - v_hat) <= v_m
 (b T k_p = 0.22 < 1). Up to the observer's error the speed never exceeds v_m (tested for
 v_m from 1 to 150 rad/s on the double integrator, on a first-order current-lag plant with
 tau_i, and on the PMSM with tau_i when its current loop decouples the back-EMF). On the
-paper's PMSM drive (no decoupling) the peak is up to 4 % over v_m: its PI current loop trails
-by p psi omega_r' / K_i while the axis accelerates (a gain 0.877 b then, b at constant speed),
-which the observer books as d_hat and the law's -d_hat feeds on after the acceleration stops
-(README, "Speed constraint").
+paper's PMSM drive (no decoupling) the PI loop's deficit needs kappa_i too (above; README,
+"Speed constraint").
 """
 
 from __future__ import annotations
@@ -163,6 +188,26 @@ def current_lag_terms(params: PtosParams) -> tuple[float, float, float, tuple[fl
     return a, b * tau, e_y, (e_v - float(gain[0]) * e_y, -float(gain[1]) * e_y)
 
 
+class DeficitTerms(NamedTuple):
+    """Constants of the speed stage's current-deficit model (kappa_i; module docstring)."""
+
+    kb: float  # kappa_i b, dimensionless (0: no deficit model)
+    one_kb: float  # 1 + kappa_i b
+    bT_s: float  # the entry prediction's b (T + tau) / (1 + kappa_i b) [rad/s per A]
+    k_p_s: float  # the gain of (21) on the drive's gain b / (1 + kappa_i b): k_p (1 + kappa_i b) [A s/rad]
+    lag_mean: float  # tau_i (1 - a) / T: the modelled current's mean over a sample is u + (i_hat - u) lag_mean
+
+
+def deficit_terms(params: PtosParams) -> DeficitTerms:
+    """:class:`DeficitTerms` of ``params`` (kappa_i = 0: kb = 0 and the paper's bT, k_p)."""
+    kb = params.kappa_i * params.b
+    one_kb = 1.0 + kb
+    a, b_tau_i, _, _ = current_lag_terms(params)
+    lag_mean = b_tau_i * (1.0 - a) / (params.b * params.T) if params.tau_i > 0.0 else 0.0
+    return DeficitTerms(kb, one_kb, params.b * (params.T + params.input_delay) / one_kb,
+                        params.k_p * one_kb, lag_mean)
+
+
 class PtosController:
     """Robust PTOS with extended state observer and speed-regulation stage."""
 
@@ -172,6 +217,7 @@ class PtosController:
         self._load(params)
         self._u_prev = 0.0
         self._i_hat = 0.0
+        self._def_v = self._def_d = self._delta = 0.0
         self._sigma = 0.0
         self._r = 0.0
         self._mode = _IDLE
@@ -192,6 +238,19 @@ class PtosController:
         self._bT = params.b * (params.T + params.input_delay)  # prediction horizon T + tau
         self._lagged = params.tau_i > 0.0
         self._lag_a, self._b_tau_i, self._lag_e_y, self._lag_g = current_lag_terms(params)
+        self._load_deficit(params)
+
+    def _load_deficit(self, params: PtosParams) -> None:
+        """Constants of the speed stage's current-deficit model (kappa_i; module docstring)."""
+        terms = deficit_terms(params)
+        self._deficit = terms.kb > 0.0
+        self._kb, self._one_kb, self._bT_s, self._k_p_s, self._lag_mean = terms
+        f, g0, _ = self.observer.matrices
+        g = g0 + self.observer.g1  # the deficit is held over the whole sample
+        self._def_f = (float(f[0, 0]), float(f[0, 1]), float(f[1, 0]), float(f[1, 1]))
+        self._def_g = (float(g[0]), float(g[1]))
+        if not self._deficit:
+            self._def_v = self._def_d = self._delta = 0.0
 
     @property
     def params(self) -> PtosParams:
@@ -225,6 +284,7 @@ class PtosController:
         self.observer.reset(y0)
         self._u_prev = 0.0
         self._i_hat = 0.0
+        self._def_v = self._def_d = self._delta = 0.0
         self._sigma = 0.0
         self._r = float(y0)
         self._mode = _IDLE
@@ -239,12 +299,14 @@ class PtosController:
             obs.reset(y)
             self._u_prev = 0.0
             self._i_hat = 0.0
+            self._def_v = self._def_d = self._delta = 0.0
         if self._lagged:
             v_hat, d_hat = self._observe_lagged(y, self._u_prev)
-            z = v_hat + self._b_tau_i * (self._i_hat + d_hat)
         else:
             v_hat, d_hat = obs.update(y, self._u_prev)
-            z = v_hat
+        # the speed stage's estimates: the observer's, corrected for the known deficit
+        v_s, d_s = self._deficit_corrected(v_hat, d_hat) if self._deficit else (v_hat, d_hat)
+        z = v_s + self._b_tau_i * (self._i_hat - self._delta + d_s) if self._lagged else v_s
         e = r - y
         self._r = r
         abs_e = e if e >= 0.0 else -e
@@ -257,21 +319,23 @@ class PtosController:
             if sigma != 0.0 and (sigma != direction or abs_e <= self._e_h):
                 sigma = 0.0
             elif sigma == 0.0 and abs_e > self._e_h:
-                v_held = z + self._bT * (self._u_prev + d_hat)
+                v_held = z + self._bT_s * (self._u_prev + d_s)
                 if v_held * direction >= self._v_max:
                     sigma = direction
                 else:
                     law = self._ptos_law(e, abs_e, v_hat, d_hat)
                     u_next = u_max if law[0] > u_max else (-u_max if law[0] < -u_max else law[0])
-                    if (z + self._bT * (u_next + d_hat)) * direction >= self._v_max:
+                    if (z + self._bT_s * (u_next + d_s)) * direction >= self._v_max:
                         sigma = direction
             self._sigma = sigma
         if sigma != 0.0:
             mode = _SR
-            u = self._k_p * (sigma * self._v_max - z) - d_hat
+            u = self._k_p_s * (sigma * self._v_max - z) - d_s
         else:
             u, mode = law if law is not None else self._ptos_law(e, abs_e, v_hat, d_hat)
         u_sat = u_max if u > u_max else (-u_max if u < -u_max else u)
+        if self._deficit:
+            self._next_deficit(u_sat, d_s)
         self._u_prev = u_sat
         self._mode = mode
         return ControlOutput(u_sat, u, e, v_hat, d_hat, mode)
@@ -288,6 +352,23 @@ class PtosController:
         obs.d_hat += self._lag_g[1] * q
         self._i_hat = u_prev + self._lag_a * q
         return obs.v_hat, obs.d_hat
+
+    def _deficit_corrected(self, v_hat: float, d_hat: float) -> tuple[float, float]:
+        """(v_hat + s_v, d_hat + s_d): the estimates of an observer told the drive's current
+        u - delta, by superposition: s[k] = F s[k-1] - G delta[k-1] (F, G the observer's,
+        G = G0 + G1: delta is held over the whole sample) [rad/s, A]."""
+        f00, f01, f10, f11 = self._def_f
+        g_v, g_d = self._def_g
+        s_v, s_d, delta = self._def_v, self._def_d, self._delta
+        self._def_v = f00 * s_v + f01 * s_d - g_v * delta
+        self._def_d = f10 * s_v + f11 * s_d - g_d * delta
+        return v_hat + self._def_v, d_hat + self._def_d
+
+    def _next_deficit(self, u_sat: float, d_s: float) -> None:
+        """delta over the next sample [A]: kappa_i times the acceleration b (i - delta + d),
+        delta = kappa_i b (i + d_s) / (1 + kappa_i b), i the mean modelled current."""
+        i_mean = u_sat + (self._i_hat - u_sat) * self._lag_mean
+        self._delta = self._kb * (i_mean + d_s) / self._one_kb
 
     def _ptos_law(self, e: float, abs_e: float, v_hat: float, d_hat: float) -> tuple[float, Mode]:
         """(11) with f_p of (4) inlined: (u [A] before saturation, HOLD or PTOS)."""
@@ -312,10 +393,13 @@ class PtosController:
             obs.reset(y)
             self._u_prev = 0.0
             self._i_hat = 0.0
+            self._def_v = self._def_d = self._delta = 0.0
         if self._lagged:
             v_hat, d_hat = self._observe_lagged(y, self._u_prev)
         else:
             v_hat, d_hat = obs.update(y, self._u_prev)
+        if self._deficit:
+            self._next_deficit(0.0, self._deficit_corrected(v_hat, d_hat)[1])
         if r is not None:
             self._r = float(r)
         y_now = obs.position if y is None else y

@@ -78,6 +78,15 @@ class PtosParams:
             1.5 ms (computed by test_core_current_lag.py). That area is the equivalent
             first-order time constant: the speed still to come after a step of the command is
             b times it.
+        kappa_i: current deficit of the drive's current loop per unit acceleration,
+            A s^2/rad: a PI current loop without back-EMF feed-forward follows its reference
+            with i = i* - kappa_i omega_r' (its integral must ramp with the back-EMF
+            p psi omega_r), so the drive's gain is b / (1 + kappa_i b) while it accelerates
+            and b at constant speed (0: none, the paper's model). The speed stage (21) uses
+            it (see :mod:`ptos_servo.core.controller`). For a surface PMSM with a per-sample
+            integral gain k_i at f_s: kappa_i = p psi / (k_i f_s) = k_t / (1.5 k_i f_s); the
+            simulated paper's drive (config/ptos_pmsm_drive.yaml): 0.712 / (1.5 x 0.1905 x
+            20000) = 1.2458e-4 (kappa_i b = 0.1395), published values only.
     """
 
     b: float = spec_field(1120.0, "plant gain b = k_t / J of (1)", "rad/(s^2 A)",
@@ -115,6 +124,10 @@ class PtosParams:
         0.0, "time constant tau_i of the drive's current loop, modelled as a first-order lag "
         "by the observer and the speed stage (21) (0: no lag, the paper's model)", "s",
         low=0.0, high=1.0)
+    kappa_i: float = spec_field(
+        0.0, "current deficit of the drive's current loop per unit acceleration, i = i* - "
+        "kappa_i omega_r' (PI loop without back-EMF feed-forward: p psi / (k_i f_s)), used by "
+        "the speed stage (21) (0: none, the paper's model)", "A s^2/rad", low=0.0, high=1.0)
 
     def __post_init__(self) -> None:
         validate_fields(self)
