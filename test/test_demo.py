@@ -24,14 +24,14 @@ PTOS = [sys.executable, "-m", "ptos_servo.cli.main"]
 
 def test_campaigns_cover_the_paper() -> None:
     campaigns = all_campaigns()
-    assert list(campaigns) == ["table2", "fig9", "fig10", "fig11_12", "fig14"]
+    assert list(campaigns) == ["table2", "fig9", "fig10", "fig11_12", "fig14", "tuned"]
     table2 = campaigns["table2"].scenarios
     assert [s.paper for s in table2] == [paper.TABLE2_PTOS[2], paper.TABLE2_PTOS_VM100[2],
                                         paper.TABLE2_PTOS[4], paper.TABLE2_PTOS_VM100[4],
                                         paper.TABLE2_PTOS[8], paper.TABLE2_PTOS_VM100[8],
                                         paper.TABLE2_PTOS[16], paper.TABLE2_PTOS_VM100[16]]
     assert all(s.plant == "double_integrator" for s in table2)
-    assert all(s.plant == "pmsm" for c in list(campaigns.values())[1:] for s in c.scenarios)
+    assert all(s.plant == "pmsm" for c in list(campaigns.values())[1:5] for s in c.scenarios)
     assert max(s.simulator.get("load_torque", 0.0) for s in campaigns["fig10"].scenarios) == paper.RATED_TORQUE
     assert sorted(s.controller["b"] for s in campaigns["fig14"].scenarios) == [840.0, 1120.0, 1400.0]
     for campaign in campaigns.values():

@@ -5,6 +5,7 @@
     ptos demo --realtime               the nodes on the wall clock instead of lockstep
     ptos demo --out runs/mydemo        where to write (default: runs/demo-<date-time>)
     ptos demo --only faults            the fault-injection campaign (not in the default set)
+    ptos demo --only tuned             the paper's gains beside ptos tune's (not in the default set)
 
 Each run starts simulator, controller, set-point driver and recorder as separate nodes
 (``ptos run --record``). Per campaign it writes ``<out>/<campaign>/``: ``bags/`` (one MCAP
@@ -19,9 +20,10 @@ import argparse
 import time
 from pathlib import Path
 
-CAMPAIGN_NAMES = ("table2", "fig9", "fig10", "fig11_12", "fig14", "faults")
-#: Campaigns run only when named with --only (the fault-injection runs take minutes).
-ON_REQUEST = ("faults",)
+CAMPAIGN_NAMES = ("table2", "fig9", "fig10", "fig11_12", "fig14", "tuned", "faults")
+#: Campaigns run only when named with --only (the fault-injection runs take minutes; tuned adds
+#: 14 runs and a robustness study to the paper's reproduction).
+ON_REQUEST = ("tuned", "faults")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -42,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
     from ptos_servo.demo.report import scenario_result
     from ptos_servo.demo.runner import run_scenario
 
-    campaigns = [c for name, c in all_campaigns().items() if not args.only or name in args.only]
+    campaigns = [c for name, c in all_campaigns().items()
+                 if (name in args.only if args.only else name not in ON_REQUEST)]
     out = args.out or Path("runs") / time.strftime("demo-%Y%m%d-%H%M%S")
     if out.exists() and any(out.iterdir()):
         from ptos_servo.errors import UserError

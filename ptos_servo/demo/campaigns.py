@@ -136,6 +136,18 @@ def fig14() -> Campaign:
                     runs, "experiment (Fig. 14); curves, not numbers")
 
 
+def tuned() -> Campaign:
+    """The paper's gains beside ``ptos tune``'s on Table 2's targets and Fig. 9's moves (#13.6,
+    :mod:`ptos_servo.demo.tuned`; the tuned gains from ``config/ptos_tuned_pmsm.yaml``)."""
+    from ptos_servo.demo import tuned as t
+
+    gains = {"paper": t.gain_overrides(t.paper_params()), "tuned": t.gain_overrides(t.tuned_params())}
+    return Campaign("tuned", "Paper's gains vs tuned gains (ptos tune): Table 2 and Fig. 9 targets",
+                    tuple(Scenario(**run) for run in t.runs(gains)),
+                    "Table 2 (simulation) and Fig. 9 (experiment); the tuned gains are not the paper's")
+
+
 def all_campaigns() -> dict[str, Campaign]:
-    """Every campaign of the demo, by name, in run order."""
-    return {c.name: c for c in (table2(), fig9(), fig10(), fig11_12(), fig14())}
+    """Every campaign of the demo, by name, in run order (``tuned`` only on request, see
+    ``cli/demo.py``)."""
+    return {c.name: c for c in (table2(), fig9(), fig10(), fig11_12(), fig14(), tuned())}

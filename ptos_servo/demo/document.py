@@ -28,10 +28,21 @@ ASSUMPTIONS = """\
 """
 
 
+def extra_sections(campaign: Campaign, results: Sequence[ScenarioResult]) -> tuple[list[str], dict[str, Any]]:
+    """A campaign's own report sections and summary entries (the ``tuned`` campaign's
+    comparison and robustness, :mod:`ptos_servo.demo.tuned`); none for the others."""
+    if campaign.name != "tuned":
+        return [], {}
+    from ptos_servo.demo.tuned import sections
+
+    return sections(results)
+
+
 def write_campaign(campaign: Campaign, results: Sequence[ScenarioResult], checks: Sequence[Check],
                    folder: Path, mode: str) -> dict[str, Any]:
     """Write the campaign's figures, ``report.md`` and ``summary.json``; return the summary."""
     figures = write_campaign_figures(campaign, results, folder)
+    extra_lines, extra = extra_sections(campaign, results)
     summary = {
         "campaign": campaign.name,
         "title": campaign.title,
@@ -40,11 +51,12 @@ def write_campaign(campaign: Campaign, results: Sequence[ScenarioResult], checks
         "figures": [p.name for p in figures],
         "runs": [summary_entry(r, folder) for r in results],
         "checks": [{"label": c.label, "paper": c.paper, "ours": c.ours, "passed": c.passed} for c in checks],
+        **extra,
     }
     (folder / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
                                          encoding="utf-8")
     lines = [f"# {campaign.title}", "", f"Paper: {campaign.reference}. Mode: {mode}.", "",
-             *markdown_table(results), ""]
+             *markdown_table(results), "", *extra_lines]
     if checks:
         lines += ["## Checks against the paper", "", *[f"* {c.line()}" for c in checks], ""]
     lines += ["## Figures", "", *[f"![{p.stem}]({p.name})" for p in figures], "",
