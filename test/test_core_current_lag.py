@@ -140,7 +140,8 @@ def test_pmsm_paper_drive_peak_and_no_reacceleration(v_max):
     p psi a / K_i during an acceleration a (a gain b_eff = b K_i/(K_i + p psi b) = 0.877 b,
     K_i = k_i f_s), a plant-gain error, not a lag. The peak stays up to 4 % over v_max (the
     same as a double integrator with b = 0.877 b gives); pinned here with 0.3 % margin. The
-    speed never rises after the hand-over to PTOS."""
+    speed never rises after the hand-over to PTOS. The speed stage's model of that deficit,
+    kappa_i, brings it within 2 %: test_core_current_deficit.py."""
     result = _pmsm_runs(v_max)
     bound = 1.0 + (PAPER_DRIVE_EXCESS[v_max][1] + 0.3) / 100.0
     assert np.all(result.metrics.peak_speed <= bound * v_max), result.metrics.peak_speed

@@ -71,7 +71,8 @@ def test_pmsm_speed_stage_overshoot_is_bounded(v_max, targets):
     model of the controller and its observer do not know. The +2 % goal is met on the double
     integrator (tests above), not here; the bound below pins today's behaviour, and the peak
     is in the speed stage, never after the hand-over. This is the paper's model (tau_i = 0);
-    the current-lag model tau_i and what it achieves: test_core_current_lag.py."""
+    the current-lag model tau_i and what it achieves: test_core_current_lag.py; with the
+    current-deficit model kappa_i too the peak is within 2 %: test_core_current_deficit.py."""
     from ptos_sim.pmsm import PmsmPlant
 
     p = PtosParams(v_max=v_max)
