@@ -5,8 +5,8 @@ accelerates its integral ramps with the back-EMF p psi omega_r, so i_q trails i_
 kappa_i omega_r', kappa_i = p psi / (k_i f_s) (core/controller.py). The speed stage (21)
 models it (the observer's estimates corrected by superposition, the gain b / (1 + kappa_i b));
 checked here: kappa_i from the drive's values and measured on the simulated drive, the peak
-speed <= 1.02 v_max on the paper's drive, Table 2 / Fig. 9 untouched, the batch kernels equal
-to the scalar controller.
+speed <= 1.02 v_max on the paper's drive, Fig. 9 untouched (Table 2 bit-identical and the batch
+kernels equal to the scalar controller with kappa_i: test_core_current_lag.py).
 """
 
 import math
@@ -21,7 +21,6 @@ from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.params import PtosParams
 from ptos_servo.core.simulate import simulate
 from ptos_servo.paramfile import node_section
-from ptos_sim.double_integrator import DoubleIntegrator
 from ptos_sim.params import PmsmConfig
 from ptos_sim.pmsm import PmsmPlant
 
@@ -108,43 +107,12 @@ def test_paper_drive_under_rated_and_reversed_load(v_max, target):
         assert regulating.size > 0
 
 
-def test_table2_bit_identical_with_kappa_i_zero():
-    for v_max in (math.inf, 100.0):
-        runs = []
-        for p in (PtosParams(v_max=v_max), PtosParams(v_max=v_max, kappa_i=0.0)):
-            plant = DoubleIntegrator(b=p.b, u_max=p.u_max)
-            plant.reset()
-            runs.append(simulate(p, plant, 16 * PI, 0.6))
-        assert np.array_equal(runs[0].u, runs[1].u)
-
-
 def test_fig9_unchanged_by_kappa_i():
     """v_max = inf: the speed stage is off, PTOS (11) keeps the observer's estimates."""
     scenarios = [Scenario(target=t, params=DRIVE.replace(kappa_i=k)) for k in (0.0, DRIVE.kappa_i)
                  for t in (PI, 2 * PI, 4 * PI)]
     m = simulate_batch(scenarios, 0.6, "pmsm", record=False).metrics
     np.testing.assert_array_equal(m.settling_time[:3], m.settling_time[3:])
-
-
-def test_batch_kernels_equal_the_scalar_controller_with_kappa_i():
-    cases = ((2, 20.0, 0.0015, 0.2), (-4, 5.0, 0.0015, 0.0), (16, 100.0, 0.0, -0.1), (1, 1.0, 0.0015, 0.0))
-    scenarios = [Scenario(target=m * PI, params=PtosParams(v_max=v, tau_i=tau, kappa_i=DRIVE.kappa_i), load=d)
-                 for m, v, tau, d in cases]
-    result = simulate_batch(scenarios, 0.6)
-    for j, s in enumerate(scenarios):
-        plant = DoubleIntegrator(b=s.plant_b, disturbance=s.load)
-        plant.reset()
-        trace = simulate(s.params, plant, s.target, 0.6)
-        for name in ("y", "v", "u", "v_hat", "d_hat"):
-            np.testing.assert_allclose(getattr(result, name)[j], getattr(trace, name), rtol=0, atol=1e-9)
-        np.testing.assert_array_equal(result.mode[j], trace.mode)
-    pmsm = [Scenario(target=4 * PI, params=_drive(20.0))]
-    batch = simulate_batch(pmsm, 0.1, "pmsm")
-    plant = PmsmPlant()
-    plant.reset()
-    trace = simulate(pmsm[0].params, plant, 4 * PI, 0.1)
-    np.testing.assert_allclose(batch.u[0], trace.u, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(batch.v[0], trace.v, rtol=0, atol=1e-9)
 
 
 def test_fault_keeps_the_deficit_model_fed_and_reset_clears_it():

@@ -164,20 +164,29 @@ def test_pmsm_settling_without_speed_limit_not_degraded():
     assert np.all(m.overshoot_percent <= 2.0)
 
 
-def test_table2_double_integrator_unchanged_with_tau_i_zero():
+#: the speed stage's current-deficit model of the paper's drive (test_core_current_deficit.py)
+KAPPA_I = PtosParams.from_mapping(node_section(PMSM_YAML, "controller")).kappa_i
+
+
+@pytest.mark.parametrize("field", ("tau_i", "kappa_i"))
+def test_table2_double_integrator_unchanged_with_tau_i_zero(field):
     # the paper's model: bit-identical to a controller built without the field
     for v_max in (math.inf, 100.0):
         runs = []
-        for p in (PtosParams(v_max=v_max), PtosParams(v_max=v_max, tau_i=0.0)):
+        for p in (PtosParams(v_max=v_max), PtosParams(v_max=v_max, **{field: 0.0})):
             plant = DoubleIntegrator(b=p.b, u_max=p.u_max)
             plant.reset()
             runs.append(simulate(p, plant, 16 * PI, 0.6))
         assert np.array_equal(runs[0].u, runs[1].u)
 
 
-def test_batch_kernels_equal_the_scalar_controller_with_tau_i():
-    scenarios = [Scenario(target=m * PI, params=PtosParams(v_max=v, tau_i=TAU_I), load=d)
-                 for m, v, d in ((2, math.inf, 0.0), (-4, 20.0, 0.2), (16, 100.0, -0.1), (1, 5.0, 0.0))]
+@pytest.mark.parametrize("kappa_i", (0.0, KAPPA_I))
+def test_batch_kernels_equal_the_scalar_controller_with_tau_i(kappa_i):
+    """Also with the speed stage's deficit model kappa_i, with and without tau_i."""
+    cases = ((2, math.inf, TAU_I, 0.0), (-4, 20.0, TAU_I, 0.2), (16, 100.0, TAU_I, -0.1), (1, 5.0, TAU_I, 0.0),
+             (-2, 1.0, 0.0, 0.1), (8, 31.0, 0.0, 0.0))
+    scenarios = [Scenario(target=m * PI, params=PtosParams(v_max=v, tau_i=tau, kappa_i=kappa_i), load=d)
+                 for m, v, tau, d in cases]
     result = simulate_batch(scenarios, 0.6)
     for j, s in enumerate(scenarios):
         plant = DoubleIntegrator(b=s.plant_b, disturbance=s.load)
@@ -186,7 +195,7 @@ def test_batch_kernels_equal_the_scalar_controller_with_tau_i():
         for name in ("y", "v", "u", "v_hat", "d_hat"):
             np.testing.assert_allclose(getattr(result, name)[j], getattr(trace, name), rtol=0, atol=1e-9)
         np.testing.assert_array_equal(result.mode[j], trace.mode)
-    pmsm = [Scenario(target=4 * PI, params=PtosParams(v_max=20.0, tau_i=TAU_I))]
+    pmsm = [Scenario(target=4 * PI, params=PtosParams(v_max=20.0, tau_i=TAU_I, kappa_i=kappa_i))]
     batch = simulate_batch(pmsm, 0.1, "pmsm")
     plant = PmsmPlant()
     plant.reset()
