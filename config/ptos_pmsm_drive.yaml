@@ -20,3 +20,8 @@
     # accelerates with b / 1.1395 = 0.878 b (test_core_current_deficit.py). 0 with the
     # feed-forward (current_loop.decoupling: true).
     kappa_i: 1.2458e-4       # current deficit per acceleration [A s^2/rad]
+    # encoder_resolution: the rig's encoder, 2500 lines x 4 = 10 000 counts/rev (Section 5): the
+    # speed stage regulates to v_max - Delta_q, Delta_q = 0.071 rad/s the worst-case speed ripple
+    # its quantisation can cause in the speed loop (core/speed_stage.py): at 1 rad/s the
+    # quantisation (3.2 counts a sample) rippled the cruise by +2.3...3.2 % otherwise.
+    encoder_resolution: 6.283185307179586e-4  # 2 pi / 10 000 [rad]

@@ -20,6 +20,7 @@ from ptos_servo.core.controller import Mode, PtosController
 from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.params import PtosParams
 from ptos_servo.core.simulate import simulate
+from ptos_servo.core.speed_stage import quantization_margin, speed_target
 from ptos_servo.paramfile import node_section
 from ptos_sim.params import PmsmConfig
 from ptos_sim.pmsm import PmsmPlant
@@ -64,8 +65,8 @@ V_MAX = (1.0, 2.0, 5.0, 10.0, 20.0, 31.0, 60.0, 100.0)
 TARGETS = (PI, 2 * PI, 4 * PI, 8 * PI, 16 * PI, -4 * PI)
 
 
-def _grid(v_max: float, kappa_i: float):
-    p = _drive(v_max).replace(kappa_i=kappa_i)
+def _grid(v_max: float, kappa_i: float, encoder_resolution: float = DRIVE.encoder_resolution):
+    p = _drive(v_max).replace(kappa_i=kappa_i, encoder_resolution=encoder_resolution)
     scenarios = [Scenario(target=t, params=p) for t in TARGETS]
     duration = 1.2 * band_entry_time(16 * PI, p.b, p.u_max, v_max) + 0.4
     return simulate_batch(scenarios, duration, "pmsm", pmsm_config=PAPER_DRIVE, record=False).metrics
@@ -74,20 +75,50 @@ def _grid(v_max: float, kappa_i: float):
 @pytest.mark.parametrize("v_max", V_MAX)
 def test_paper_drive_peak_within_2_percent(v_max):
     """Peak true speed of the simulated paper's drive <= 1.02 v_max for pi..16pi and a move
-    back (the long moves cruise for up to 50 s at 1 rad/s); without kappa_i up to +4 %.
-    Measured [%] with kappa_i: 0.9-1.2 (2 rad/s) ... 0.3 (100 rad/s); at 1 rad/s see below."""
+    back (the long moves cruise for up to 50 s at 1 rad/s). Without kappa_i and the encoder's
+    margin up to +4 %; with kappa_i alone +0.3..1.2 % from 2 rad/s up but +2.3..3.2 % at 1 rad/s
+    (the encoder's quantisation, 3.2 counts a sample, ripples the cruise)."""
     m = _grid(v_max, DRIVE.kappa_i)
     assert np.all(m.overshoot_percent <= 2.0) and not np.any(np.isnan(m.settling_time))
-    if v_max == 1.0:
-        # the rig's encoder (10 000 counts/rev) gives 3.2 counts a sample at 1 rad/s: its
-        # quantisation ripples the cruising speed by +2.3..3.2 % (as on the double integrator
-        # with that encoder, test_core_speed_limit.py); pinned, not the 2 % goal
-        assert np.all(m.peak_speed <= 1.035 * v_max), m.peak_speed
-        return
     assert np.all(m.peak_speed <= 1.02 * v_max), m.peak_speed
+    margin = quantization_margin(_drive(v_max))
+    assert m.peak_speed[TARGETS.index(16 * PI)] >= v_max - 1.5 * margin  # the cruise is not slowed more
     if v_max <= 31.0:
-        before = _grid(v_max, 0.0)
+        before = _grid(v_max, 0.0, 0.0)
         assert before.peak_speed.max() > 1.025 * v_max  # the case the model is for
+    if v_max >= 2.0:
+        assert np.all(_grid(v_max, DRIVE.kappa_i, 0.0).peak_speed <= 1.02 * v_max)
+
+
+def test_encoder_resolution_is_the_rigs_and_its_margin_the_l1_bound():
+    """Delta_q = q/2 x the l1 norm of the speed loop's response to a measurement impulse:
+    checked against the loop simulated by the controller itself (a unit position impulse on
+    the encoder at cruise, the exact double integrator)."""
+    assert DRIVE.encoder_resolution == pytest.approx(2 * PI / PAPER_DRIVE.encoder.counts_per_rev, rel=1e-12)
+    p = PtosParams(v_max=1.0, encoder_resolution=DRIVE.encoder_resolution)
+    bare = PtosParams(v_max=1.0)
+
+    def cruise(kick: float) -> np.ndarray:
+        c = PtosController(bare)
+        c.reset(0.0)
+        c.observer.reset(0.0, v_hat=1.0)
+        c._sigma, c._mode = 1.0, Mode.SPEED_REGULATION
+        y, v, out = 0.0, 1.0, []
+        for k in range(2000):
+            u = c.step(y - (kick if k == 1 else 0.0), 1e6).u_applied
+            y, v = y + v * p.T + 0.5 * p.b * u * p.T**2, v + p.b * u * p.T
+            out.append(v)
+        return np.array(out)
+
+    response = (cruise(1e-6) - cruise(0.0)) / 1e-6
+    assert quantization_margin(p) == pytest.approx(0.5 * p.encoder_resolution * np.abs(response).sum(), rel=1e-6)
+    assert quantization_margin(p) == pytest.approx(0.0713, abs=1e-4)
+    assert speed_target(p) == pytest.approx(1.0 - 0.0713, abs=1e-4)
+    assert quantization_margin(bare) == 0.0 and speed_target(bare) == 1.0
+    from ptos_servo.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="quantisation margin"):
+        PtosParams(v_max=0.1, encoder_resolution=DRIVE.encoder_resolution)
 
 
 @pytest.mark.parametrize("v_max, target", [(2.0, PI), (10.0, 4 * PI), (31.0, 4 * PI), (100.0, 16 * PI)])

@@ -38,7 +38,8 @@ import numpy as np
 from ptos_sim.motor import MotorCoefficients, motor_step
 
 # controller table columns (C_K_P: k_p (1 + kappa_i b), C_BT: b (T + tau)/(1 + kappa_i b), the speed
-# stage's gain and prediction horizon on the drive's gain; :func:`deficit_terms`)
+# stage's gain and prediction horizon on the drive's gain, :func:`deficit_terms`; C_V_MAX: the
+# speed regulated to, :func:`speed_target`; both in ptos_servo.core.speed_stage)
 C_K2, C_LIN, C_TWO_B_ALPHA_U, C_J_P, C_Y_L, C_U_MAX, C_V_MAX, C_K_P, C_E_H, C_LIMITED, C_BT = range(11)
 # current-lag model (tau_i > 0): flag, a = exp(-T/tau_i), b tau_i, E_y, G_q
 C_LAGGED, C_LAG_A, C_B_TAU_I, C_LAG_EY, C_LAG_G0, C_LAG_G1 = range(11, 17)

@@ -12,7 +12,8 @@ The law is the scalar controller's (the compiled kernels in
 quantity comes from the scalar code: gains from PtosParams, the hand-over distance from
 :func:`~ptos_servo.core.controller.handover_distance`, the current-lag terms from
 :func:`~ptos_servo.core.controller.current_lag_terms`, the speed stage's deficit terms from
-:func:`~ptos_servo.core.controller.deficit_terms`, the observer's (F, G, H) and its
+:func:`~ptos_servo.core.speed_stage.deficit_terms`, the regulated speed from
+:func:`~ptos_servo.core.speed_stage.speed_target`, the observer's (F, G, H) and its
 delayed-input column G_d (G1, zero without the controller's input_delay) from
 :class:`~ptos_servo.core.observer.ExtendedStateObserver`, the PMSM's coefficients from
 :class:`~ptos_sim.motor.MotorCoefficients` / :class:`~ptos_sim.current_loop.LoopCoefficients`.
@@ -39,7 +40,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from ptos_servo.core import batch_kernels as K
-from ptos_servo.core.controller import current_lag_terms, deficit_terms, handover_distance
+from ptos_servo.core.controller import current_lag_terms, handover_distance
+from ptos_servo.core.speed_stage import deficit_terms, speed_target
 from ptos_servo.core.observer import ExtendedStateObserver
 from ptos_servo.core.params import PtosParams
 from ptos_servo.errors import ParameterError
@@ -140,7 +142,7 @@ def _controller_table(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.nda
             c[K.C_J_P] = p.J_p
             c[K.C_Y_L] = p.y_l
             c[K.C_U_MAX] = p.u_max
-            c[K.C_V_MAX] = p.v_max
+            c[K.C_V_MAX] = speed_target(p)
             c[K.C_E_H] = handover_distance(p)
             c[K.C_LIMITED] = 1.0 if p.speed_limited else 0.0
             a, b_tau_i, e_y, g_q = current_lag_terms(p)

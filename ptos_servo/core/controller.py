@@ -91,8 +91,16 @@ acceleration stopped: +1.7...4.0 % over v_m. The speed stage therefore
 PTOS (11) keeps the observer's v_hat, d_hat (v_max = inf: Fig. 9 unchanged to the bit). Measured
 on the simulated paper's drive (with tau_i): peak <= +1.2 % for v_max = 2...100 rad/s, pi...16pi
 (no load; <= 2 % with loads up to rated, test_core_current_deficit.py; +1.7...4.0 % without
-kappa_i); at 1 rad/s the rig's encoder (3.2 counts a sample) ripples the cruising speed by
-+2.3...3.2 %, as on the double integrator with that encoder: the 2 % goal is not met there.
+kappa_i); at 1 rad/s the rig's encoder (3.2 counts a sample) rippled the cruising speed by
++2.3...3.2 %, as on the double integrator with that encoder.
+
+Encoder quantisation (``encoder_resolution`` q > 0; 0 is the paper's model, bit for bit): the
+speed stage uses v_m' = v_m - Delta_q instead of v_m in (21), in its entry check and in the
+hand-over distance e_h, Delta_q = (q/2) sum |h_k| the worst-case true-speed excursion that a
+measurement error in [0, q) can cause in the speed loop (21) with the observer on the nominal
+plant (1) (h: that loop's impulse response from the encoder to v;
+:func:`ptos_servo.core.speed_stage.quantization_margin`): 0.071 rad/s for the rig's 10 000
+counts/rev, so the cruise at v_m = 1 rad/s is 7 % slower and the peak stays <= v_m + 2 %.
 
 Why the peak stays at v_max: for |e| <= e_h <= e_v the PTOS reference |f_p(e)| <= v_m, and an
 unsaturated PTOS sample gives v_pred = v_hat + b T k2 (f_p - v_hat), between v_hat and f_p
@@ -112,6 +120,7 @@ from typing import NamedTuple
 
 from ptos_servo.core.observer import ExtendedStateObserver
 from ptos_servo.core.params import PtosParams
+from ptos_servo.core.speed_stage import deficit_terms, speed_target
 
 
 class Mode(enum.IntEnum):
@@ -158,7 +167,7 @@ def handover_distance(params: PtosParams) -> float:
     """
     if not params.speed_limited:
         return math.inf
-    v_m = params.v_max
+    v_m = speed_target(params)
     if v_m <= params.J_p:
         e_v = v_m * params.k2 / params.k1
     else:
@@ -188,26 +197,6 @@ def current_lag_terms(params: PtosParams) -> tuple[float, float, float, tuple[fl
     return a, b * tau, e_y, (e_v - float(gain[0]) * e_y, -float(gain[1]) * e_y)
 
 
-class DeficitTerms(NamedTuple):
-    """Constants of the speed stage's current-deficit model (kappa_i; module docstring)."""
-
-    kb: float  # kappa_i b, dimensionless (0: no deficit model)
-    one_kb: float  # 1 + kappa_i b
-    bT_s: float  # the entry prediction's b (T + tau) / (1 + kappa_i b) [rad/s per A]
-    k_p_s: float  # the gain of (21) on the drive's gain b / (1 + kappa_i b): k_p (1 + kappa_i b) [A s/rad]
-    lag_mean: float  # tau_i (1 - a) / T: the modelled current's mean over a sample is u + (i_hat - u) lag_mean
-
-
-def deficit_terms(params: PtosParams) -> DeficitTerms:
-    """:class:`DeficitTerms` of ``params`` (kappa_i = 0: kb = 0 and the paper's bT, k_p)."""
-    kb = params.kappa_i * params.b
-    one_kb = 1.0 + kb
-    a, b_tau_i, _, _ = current_lag_terms(params)
-    lag_mean = b_tau_i * (1.0 - a) / (params.b * params.T) if params.tau_i > 0.0 else 0.0
-    return DeficitTerms(kb, one_kb, params.b * (params.T + params.input_delay) / one_kb,
-                        params.k_p * one_kb, lag_mean)
-
-
 class PtosController:
     """Robust PTOS with extended state observer and speed-regulation stage."""
 
@@ -231,7 +220,7 @@ class PtosController:
         self._J_p = params.J_p
         self._y_l = params.y_l
         self._u_max = params.u_max
-        self._v_max = params.v_max
+        self._v_max = speed_target(params)  # v_m - Delta_q (encoder quantisation), v_m by default
         self._k_p = params.k_p
         self._e_h = handover_distance(params)
         self._limited = params.speed_limited

@@ -87,6 +87,12 @@ class PtosParams:
             integral gain k_i at f_s: kappa_i = p psi / (k_i f_s) = k_t / (1.5 k_i f_s); the
             simulated paper's drive (config/ptos_pmsm_drive.yaml): 0.712 / (1.5 x 0.1905 x
             20000) = 1.2458e-4 (kappa_i b = 0.1395), published values only.
+        encoder_resolution: the resolution q of the drive's position encoder that the speed
+            stage allows for, rad (2 pi / counts per revolution; 0: exact position, the
+            paper's simulation): (21) regulates to v_max - Delta_q, Delta_q the worst-case
+            speed excursion q/2 of quantisation can cause in the speed loop
+            (:func:`ptos_servo.core.speed_stage.quantization_margin`); v_max must exceed
+            2 Delta_q.
     """
 
     b: float = spec_field(1120.0, "plant gain b = k_t / J of (1)", "rad/(s^2 A)",
@@ -128,6 +134,10 @@ class PtosParams:
         0.0, "current deficit of the drive's current loop per unit acceleration, i = i* - "
         "kappa_i omega_r' (PI loop without back-EMF feed-forward: p psi / (k_i f_s)), used by "
         "the speed stage (21) (0: none, the paper's model)", "A s^2/rad", low=0.0, high=1.0)
+    encoder_resolution: float = spec_field(
+        0.0, "resolution of the drive's encoder (2 pi / counts per rev) the speed stage (21) "
+        "allows for: it regulates to v_max minus the worst-case speed ripple of quantisation "
+        "(0: exact position)", "rad", low=0.0, high=1.0)
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -145,6 +155,14 @@ class PtosParams:
         if self.input_delay > 0.0 and self.observer != "zoh":
             raise ParameterError("input_delay > 0 needs observer = 'zoh' (the paper's variant "
                                  "has no delay model)")
+        if self.encoder_resolution > 0.0 and self.speed_limited:
+            from ptos_servo.core.speed_stage import quantization_margin
+
+            margin = quantization_margin(self)
+            if self.v_max <= 2.0 * margin:
+                raise ParameterError(
+                    f"v_max = {self.v_max!r}: with encoder_resolution = {self.encoder_resolution!r} "
+                    f"it must exceed 2 x the quantisation margin {margin:.4g} rad/s")
         if self.tau_i > 0.0 and (self.observer != "zoh" or self.input_delay > 0.0):
             raise ParameterError("tau_i > 0 needs observer = 'zoh' and input_delay = 0 (the "
                                  "current-lag model extends the ZOH observer without a delay)")
