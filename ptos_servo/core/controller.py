@@ -221,10 +221,8 @@ class PtosController:
         self._y_l = params.y_l
         self._u_max = params.u_max
         self._v_max = speed_target(params)  # v_m - Delta_q (encoder quantisation), v_m by default
-        self._k_p = params.k_p
         self._e_h = handover_distance(params)
         self._limited = params.speed_limited
-        self._bT = params.b * (params.T + params.input_delay)  # prediction horizon T + tau
         self._lagged = params.tau_i > 0.0
         self._lag_a, self._b_tau_i, self._lag_e_y, self._lag_g = current_lag_terms(params)
         self._load_deficit(params)
@@ -233,6 +231,7 @@ class PtosController:
         """Constants of the speed stage's current-deficit model (kappa_i; module docstring)."""
         terms = deficit_terms(params)
         self._deficit = terms.kb > 0.0
+        # bT_s: b (T + tau) / (1 + kappa_i b), the prediction horizon T + tau on the drive's gain
         self._kb, self._one_kb, self._bT_s, self._k_p_s, self._lag_mean = terms
         f, g0, _ = self.observer.matrices
         g = g0 + self.observer.g1  # the deficit is held over the whole sample
