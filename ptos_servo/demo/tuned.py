@@ -102,8 +102,8 @@ def comparison(results: Sequence[ScenarioResult]) -> list[dict[str, Any]]:
             "limit": _finite(move.limit), "ratio": _finite(move.ratio)}
     for row in rows.values():
         a, b = row.get("paper"), row.get("tuned")
-        ts = (a or {}).get("settling_time"), (b or {}).get("settling_time")
-        row["tuned_over_paper"] = ts[1] / ts[0] if None not in ts else None
+        t_paper, t_tuned = (a or {}).get("settling_time"), (b or {}).get("settling_time")
+        row["tuned_over_paper"] = t_tuned / t_paper if t_paper is not None and t_tuned is not None else None
     return list(rows.values())
 
 
