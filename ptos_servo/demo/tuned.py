@@ -39,8 +39,7 @@ ROBUSTNESS_SEED = 1
 ROBUSTNESS_ROWS = (("settling_time_s", "settling time [s]", 1.0),
                    ("settling_ratio", "settling ratio (load-aware limit)", 1.0),
                    ("overshoot_percent", "overshoot [%]", 1.0),
-                   ("steady_state_error_rad", "steady-state error [mrad]", 1e3),
-                   ("speed_excess_percent", "speed excess [%]", 1.0))
+                   ("steady_state_error_rad", "steady-state error [mrad]", 1e3))
 
 
 def tuned_params(base_dir: Path | None = None) -> PtosParams:
