@@ -163,7 +163,10 @@ def handover_distance(params: PtosParams) -> float:
 
     e_m = v_m^2/(2 b alpha u_max) + y_l is (20); e_v solves |f_p(e_v)| = v_m on the branch of
     (4) it lies on: e_v = v_m k2/k1 if v_m <= J_p, else (v_m + J_p)^2 / (2 b alpha u_max).
-    ``math.inf`` without a speed limit. See the module docstring for why.
+    e_v takes the speed the stage regulates to, v_m - Delta_q
+    (:func:`~ptos_servo.core.speed_stage.speed_target`; v_m with an exact encoder), e_m the
+    parameter v_m (the longer braking distance). ``math.inf`` without a speed limit. See the
+    module docstring for why.
     """
     if not params.speed_limited:
         return math.inf
