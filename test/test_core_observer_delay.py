@@ -30,7 +30,7 @@ def test_zero_delay_is_the_plain_zoh_observer_bit_for_bit():
     a22 = np.array([[1.0, b * T], [0.0, 1.0]])
     assert np.array_equal(f, a22 - np.outer(h, a12))
     assert np.array_equal(g0, np.array([b * T, 0.0]) - h * (b * T * T / 2.0))
-    assert PtosController(P)._bT == b * T
+    assert PtosController(P)._bT_s == b * T  # the prediction horizon, kappa_i = 0
 
 
 def test_delayed_model_is_the_exact_split_sample():

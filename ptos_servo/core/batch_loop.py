@@ -11,7 +11,9 @@ The law is the scalar controller's (the compiled kernels in
 :mod:`ptos_servo.core.batch_kernels` mirror :meth:`PtosController.step`); every derived
 quantity comes from the scalar code: gains from PtosParams, the hand-over distance from
 :func:`~ptos_servo.core.controller.handover_distance`, the current-lag terms from
-:func:`~ptos_servo.core.controller.current_lag_terms`, the observer's (F, G, H), its
+:func:`~ptos_servo.core.controller.current_lag_terms`, the speed stage's deficit terms from
+:func:`~ptos_servo.core.speed_stage.deficit_terms`, the regulated speed from
+:func:`~ptos_servo.core.speed_stage.speed_target`, the observer's (F, G, H), its
 delayed-input column G_d (G1, zero without the controller's input_delay) and the current
 lag's known-input gain G_q from
 :class:`~ptos_servo.core.observer.ExtendedStateObserver`, the PMSM's coefficients from
@@ -41,6 +43,7 @@ import numpy as np
 from ptos_servo.core import batch_kernels as K
 from ptos_servo.core.controller import current_lag_terms, handover_distance
 from ptos_servo.core.observer import ExtendedStateObserver, current_lag
+from ptos_servo.core.speed_stage import deficit_terms, speed_target
 from ptos_servo.core.params import PtosParams
 from ptos_servo.errors import ParameterError
 from ptos_servo.validation import spec_field, validate_fields
@@ -140,11 +143,12 @@ def _controller_table(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.nda
             c[K.C_J_P] = p.J_p
             c[K.C_Y_L] = p.y_l
             c[K.C_U_MAX] = p.u_max
-            c[K.C_V_MAX] = p.v_max
-            c[K.C_K_P] = p.k_p
+            c[K.C_V_MAX] = speed_target(p)
             c[K.C_E_H] = handover_distance(p)
             c[K.C_LIMITED] = 1.0 if p.speed_limited else 0.0
-            c[K.C_BT] = p.b * (p.T + p.input_delay)
+            deficit = deficit_terms(p)
+            c[K.C_DEFICIT] = 1.0 if deficit.kb > 0.0 else 0.0
+            c[K.C_KB], c[K.C_ONE_KB], c[K.C_BT], c[K.C_K_P], c[K.C_LAG_MEAN] = deficit
             observer = ExtendedStateObserver(p)
             c[K.C_LAGGED] = 1.0 if p.tau_i > 0.0 else 0.0
             c[K.C_LAG_A], c[K.C_B_TAU_I] = current_lag_terms(p)
