@@ -13,6 +13,8 @@ it; the controller node only converts messages and times and calls it:
   [position_min, position_max] clamped (a warning); ignored while not ENABLED;
 * :meth:`~ControlLoop.reset_fault` -- leave FAULT (or DISABLED) when the cause is gone:
   the axis then holds where it is;
+* :meth:`~ControlLoop.disable` -- servo off at once (DISABLED, no braking; the lifecycle's
+  inactive state);
 * :meth:`~ControlLoop.quick_stop` -- brake to rest under control, then 0 A (DISABLED):
   target := y + sign(v_hat) f_p^-1(|v_hat|), the stopping point of the PTOS braking curve
   (4) ((|v_hat| + J_p)^2 / (2 b alpha u_max) at speed, about the v_hat |v_hat| /
@@ -342,6 +344,14 @@ class ControlLoop:
         self._at_rest = 0
         self._log.logger.info(f"quick stop: braking from {v:.3g} rad/s to {self._target:.6g} rad")
         return self._sup.quick_stop_time
+
+    def disable(self, now: float) -> None:
+        """Servo off at once, without braking (the lifecycle's inactive state: the gate
+        already commands 0 A): DISABLED; a FAULT stays a FAULT. Leave it with
+        :meth:`reset_fault` (the axis then holds where it is)."""
+        if self._state is not DriveState.FAULT:
+            self._state = DriveState.DISABLED
+            self._stop_deadline = math.inf
 
     def stop_done(self) -> bool:
         """True when a quick stop is over (the axis is at 0 A: DISABLED or FAULT)."""
