@@ -26,7 +26,19 @@ Trigger (``trigger`` parameter, read-only):
   owns the sampling instant; a late sample is reused, an early one overwritten).
 
 The encoder subscription's matched event counts the publishers on ``encoder``; more than
-one is a fault. SIGINT/SIGTERM: :meth:`ControllerNode.request_stop` starts the loop's quick
+one is a fault.
+
+Lifecycle (a managed node, ``rclpy.lifecycle``; services ``~/change_state``,
+``~/get_state``, ``~/get_available_states``, ``~/get_available_transitions``,
+``~/get_transition_graph``): *configure* validates the parameters and builds the loop (the
+observer designed; invalid parameters: FAILURE, one log line, stays unconfigured);
+*activate* servos on, holding the present position (a latched fault must be reset first);
+*deactivate* is the quick stop (brake to rest under control, then 0 A) and the transition
+completes once the axis is at rest; *cleanup* drops the loop; *shutdown* sends 0 A last.
+Outside ``active`` no torque: :class:`~ptos_servo.drive.lifecycle.LifecycleGate` (0 A,
+mode DISABLED on controller_state; no iq_command at all until the servo was on once, so a
+holding brake stays on). ``autostart`` (default true) configures and activates at start:
+a bare ``ros2 run`` servos on as before. SIGINT/SIGTERM: :meth:`ControllerNode.request_stop` starts the loop's quick
 stop (brake to rest, then 0 A), :meth:`ControllerNode.shutdown` sends 0 A last. Everything
 beyond wiring is in :mod:`ptos_servo.drive`; all times come from the node clock, so
 ``use_sim_time`` works.
@@ -41,6 +53,7 @@ from builtin_interfaces.msg import Time
 from ptos_msgs.msg import ControllerState, CurrentCommand
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -49,11 +62,14 @@ from std_srvs.srv import Trigger
 from ptos_servo.core.params import PtosParams
 from ptos_servo.diagnostics import MODE_NOT_READY, FaultTimes, LoopHealth, Status, drive_status
 from ptos_servo.drive.joint import EncoderInput, JointSelector
+from ptos_servo.drive.lifecycle import LifecycleGate, LifecycleParams
 from ptos_servo.drive.loop import ControlLoop, LoopOutput
 from ptos_servo.drive.ratelimit import RateLimitedLog
+from ptos_servo.nodes.lifecycle import DriveLifecycle
 from ptos_servo.nodes.diagnostics import DiagnosticsPublisher, overridable, overridden_qos
 from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
 from ptos_servo.nodes.qos import LOOP_DEPTH
+from ptos_servo.errors import ParameterError
 from ptos_servo.supervision import FAULT_NAMES, SupervisionParams
 
 
@@ -68,20 +84,27 @@ def _seconds(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-class ControllerNode(Node):
-    """Robust PTOS position servo drive (500 Hz by default)."""
+class ControllerNode(DriveLifecycle, LifecycleNode):
+    """Robust PTOS position servo drive (500 Hz by default), a managed node."""
 
     _last: LoopOutput | None  # the last output published (diagnostics)
     _bits: int  # its fault bits
 
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
-        self._ptos = DataclassParameters(self, PtosParams)
-        self._safety = DataclassParameters(self, SupervisionParams)
-        self._input = DataclassParameters(self, EncoderInput)
+        self._lifecycle = DataclassParameters(self, LifecycleParams)
+        autostart = self._lifecycle.value.autostart
+        # a managed start validates at configure; autostart refuses invalid values at once
+        self._ptos = DataclassParameters(self, PtosParams, deferred=not autostart)
+        self._safety = DataclassParameters(self, SupervisionParams, deferred=not autostart)
+        self._input = DataclassParameters(self, EncoderInput, deferred=not autostart)
         reject_undeclared(self)
-        params, safety = self._ptos.value, self._safety.value
-        self._loop = ControlLoop(params, safety, self._now(), self.get_logger())
+        self._gate = LifecycleGate()
+        self._loop: ControlLoop | None = None  # built by configure
+        period = self.get_parameter("T").value
+        self._setpoint_period = self.get_parameter("setpoint_period").value  # read-only
+        log_interval = self.get_parameter("log_interval").value
+        self._lifecycle_log = RateLimitedLog(self.get_logger(), log_interval)
         self._stamp: Time | None = None  # of the last encoder sample
         self._setpoints_taken = 0  # every set-point taken from the inbox (lockstep barrier)
         self._command = CurrentCommand()
@@ -101,19 +124,20 @@ class ControllerNode(Node):
         self._setpoint_sub = self._inbox.create_subscription(
             Float64, self.resolve_topic_name("setpoint"), lambda _msg: None,
             overridden_qos(self, "setpoint", SETPOINT_DEPTH))
-        self._init_diagnostics(params, safety)
+        self._init_diagnostics(period, log_interval)
         events = SubscriptionEventCallbacks(matched=self._on_matched)
         self._encoder_sub = self.create_subscription(
             JointState, "encoder", self._on_encoder, 10, event_callbacks=events,
             qos_overriding_options=overridable())
         self._sources = self.count_publishers(self._encoder_sub.topic_name)
-        self._loop.set_sources(self._sources)
         self.create_service(Trigger, "~/reset_fault", self._on_reset_fault)
-        self._sample_triggered = safety.trigger == "sample"
-        self.create_timer(params.T, self._on_watchdog if self._sample_triggered else self._on_timer)
-        self.get_logger().info(
-            f"PTOS controller: T = {params.T} s, trigger = {safety.trigger}, "
-            f"k1 = {params.k1:.4g}, k2 = {params.k2:.4g}, J_p = {params.J_p:.4g}, v_max = {params.v_max}")
+        self._sample_triggered = self.get_parameter("trigger").value == "sample"
+        self.create_timer(period, self._on_watchdog if self._sample_triggered else self._on_timer)
+        if autostart:  # a bare `ros2 run`: servo on as an unmanaged drive would
+            self.trigger_configure()
+            self.trigger_activate()
+        else:
+            self.get_logger().info("lifecycle: unconfigured (autostart false), waiting for configure")
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -122,7 +146,8 @@ class ControllerNode(Node):
     def _on_matched(self, info) -> None:
         """Publishers matched on ``encoder`` (current_count) changed."""
         self._sources = info.current_count
-        self._loop.set_sources(info.current_count)
+        if self._loop is not None:
+            self._loop.set_sources(info.current_count)
         self.get_logger().info(f"encoder publishers: {info.current_count}")
 
     def _take_setpoint(self, now: float) -> None:
@@ -135,7 +160,12 @@ class ControllerNode(Node):
                 if taken is None:
                     return
                 self._setpoints_taken += 1
-                self._loop.setpoint(taken[0].data, now)
+                if self._gate.takes_setpoints and self._loop is not None:
+                    self._loop.setpoint(taken[0].data, now)
+                else:
+                    self._lifecycle_log.say(
+                        "setpoint", "warning", f"set-point {taken[0].data} rad ignored: "
+                        f"lifecycle state {self._gate.phase.name.lower()} (activate first)", now)
 
     def _await_due_setpoints(self, stamp: Time) -> None:
         """Lockstep (``setpoint_period`` > 0): the sample at a set-point's instant is used
@@ -143,7 +173,7 @@ class ControllerNode(Node):
         SETPOINT_WAIT of wall time), so it takes effect at exactly that sample, run after
         run; the set-point driver publishes it when /clock shows its instant. The sample
         count due by stamp t is floor(t / setpoint_period) + 1, as the simulator's schedule."""
-        period_ns = round(self._safety.value.setpoint_period * 1e9)
+        period_ns = round(self._setpoint_period * 1e9)
         if period_ns <= 0:
             return
         due = (stamp.sec * 1_000_000_000 + stamp.nanosec) // period_ns + 1
@@ -169,14 +199,16 @@ class ControllerNode(Node):
         self._apply_pending(now)
         self._take_setpoint(now)
         self._await_due_setpoints(msg.header.stamp)
+        if self._loop is None:  # unconfigured: no loop, the state is still reported
+            self._publish(msg.header.stamp, self._gate.unconfigured(y))
+            return
         stamp = _seconds(msg.header.stamp)
         # received at the later of the node clock and the stamp: in lockstep the stamp is the
         # simulated time itself, and /clock may reach this node after the sample it announces
         # (a node clock lagging the samples is no encoder timeout when it catches up)
         self._loop.receive(y, stamp, max(now, stamp))
         if self._sample_triggered:
-            out = self._loop.cycle(now)
-            self._publish(msg.header.stamp, out)
+            out = self._publish(msg.header.stamp, self._cycle(now))
             self._commanded(out)
 
     def _on_reset_fault(self, _request: Trigger.Request, response: Trigger.Response):
@@ -184,20 +216,27 @@ class ControllerNode(Node):
         # count of the last matched event handled; a SIGKILLed publisher stays matched until
         # its DDS participant's lease expires, and rightly counts until then
         self._sources = self._encoder_sub.get_publisher_count()
+        if self._loop is None:
+            response.success, response.message = False, "refused: unconfigured (no control loop)"
+            return response
         self._loop.set_sources(self._sources)
         response.success, response.message = self._loop.reset_fault(self._now())
+        if response.success and not self._gate.drives:  # inactive: servo stays off
+            self._loop.disable(self._now())
+            response.message += " once activated (inactive: 0 A)"
         return response
 
     def _on_timer(self) -> None:
         now = self._now()
         self._apply_pending(now)
         self._take_setpoint(now)
+        if self._loop is None:
+            return
         out = self._loop.watchdog(now)
         if out is not None:
             self._publish(self.get_clock().now().to_msg(), out)
         elif self._loop.has_sample:
-            out = self._loop.cycle(now)
-            self._publish(self._stamp, out)
+            out = self._publish(self._stamp, self._cycle(now))
             self._commanded(out)
 
     def _drain_encoder(self) -> None:
@@ -216,20 +255,36 @@ class ControllerNode(Node):
         self._drain_encoder()
         now = self._now()
         self._apply_pending(now)
-        if not self._loop.has_sample:
+        if self._loop is None or not self._loop.has_sample:
             self._take_setpoint(now)  # before the first sample (then each sample takes them)
+        if self._loop is None:
+            return
         out = self._loop.watchdog(now)
         if out is not None:
             self._publish(self.get_clock().now().to_msg(), out)
 
     # --- cycles -------------------------------------------------------------------------
+    def _cycle(self, now: float) -> LoopOutput:
+        """One loop step; outside ``active`` the loop is kept disabled (its observer fed,
+        faults latching) and the gate makes the output 0 A."""
+        out = self._loop.cycle(now)  # type: ignore[union-attr]  # callers checked
+        if not self._gate.drives:
+            self._loop.disable(now)  # type: ignore[union-attr]
+        return out
+
     def _apply_pending(self, now: float) -> None:
+        if self._loop is None:  # unconfigured: configure takes them (and validates)
+            return
         params, safety = self._ptos.take_pending(), self._safety.take_pending()
         if params is not None or safety is not None:
             self._loop.configure(params, safety, now)
             self.get_logger().info(f"parameters applied: {params or ''} {safety or ''}")
 
-    def _publish(self, stamp: Time, out: LoopOutput) -> None:
+    def _publish(self, stamp: Time, out: LoopOutput) -> LoopOutput:
+        """Publish ``out`` as the lifecycle state lets it out (the gate); returns that."""
+        if not self._gate.publishes:
+            return out
+        out = self._gate.gate(out)
         self._last = out
         if out.fault_bits != self._bits:
             self._bits = out.fault_bits
@@ -251,13 +306,14 @@ class ControllerNode(Node):
         state.mode = out.mode
         state.fault_bits = out.fault_bits
         self._state_pub.publish(state)
+        return out
 
     # --- diagnostics and encoder joint (issue 12) ----------------------------------------
-    def _init_diagnostics(self, params: PtosParams, safety: SupervisionParams) -> None:
+    def _init_diagnostics(self, period: float, log_interval: float) -> None:
         """The joint selection, the loop health and /diagnostics (1 Hz, wall time)."""
-        joint = self._input.value.joint_name
-        self._joint = JointSelector(joint, RateLimitedLog(self.get_logger(), safety.log_interval))
-        self._health = LoopHealth(params.T)
+        joint = self.get_parameter("joint_name").value
+        self._joint = JointSelector(joint, RateLimitedLog(self.get_logger(), log_interval))
+        self._health = LoopHealth(period)
         self._fault_times = FaultTimes()
         self._bits = 0
         self._last = None
@@ -281,14 +337,22 @@ class ControllerNode(Node):
                                  abs(out.u_applied) >= u_max * (1.0 - 1e-9))
 
     def _diagnostic_status(self) -> Status:
-        out, params = self._last, self._ptos.value
+        out, params = self._last, self._design()
         return drive_status(
             mode=MODE_NOT_READY if out is None else out.mode, faults=self._fault_times,
             summary=self._health.summary(time.monotonic()), names=FAULT_NAMES, period=params.T,
             realtime=self._stamp_is_wall, d_hat=math.nan if out is None else out.d_hat,
             u_max=params.u_max, current_limit=params.current_limit,
             position=math.nan if out is None else out.position,
-            target=math.nan if out is None else out.setpoint, joint=self._input.value.joint_name)
+            target=math.nan if out is None else out.setpoint,
+            joint=self.get_parameter("joint_name").value)
+
+    def _design(self) -> PtosParams:
+        """The PTOS design in use (the defaults' while unconfigured with invalid values)."""
+        try:
+            return self._ptos.value
+        except ParameterError:
+            return PtosParams()
 
     # --- stopping -----------------------------------------------------------------------
     def request_stop(self) -> float:
@@ -296,19 +360,33 @@ class ControllerNode(Node):
 
         The loop bounds the stop on the node clock; on simulated time (lockstep, which may
         run slower than the wall clock on a busy machine) the wall bound is 3 times that.
+        Not active: nothing to brake (0 s).
         """
+        if self._loop is None or not self._gate.drives:
+            return 0.0
         bound = self._loop.quick_stop(self._now())
         sim_time = self.get_parameter("use_sim_time").value
         return bound * (3.0 if sim_time else 1.0) + 0.1
 
     def stop_done(self) -> bool:
         """True when the quick stop is over (the loop commands 0 A)."""
-        return self._loop.stop_done()
+        return self._loop is None or self._loop.stop_done()
 
     def shutdown(self) -> None:
-        """Last words: command 0 A and wait (bounded) until the subscribers have it."""
-        position = self._state.position if self._loop.has_sample else math.nan
-        self._publish(self.get_clock().now().to_msg(), self._loop.last_words(position))
+        """Last words (the lifecycle's shutdown transition): command 0 A and wait (bounded)
+        until the subscribers have it."""
+        if self._gate.publishes:  # not finalized already (a shutdown transition)
+            self.trigger_shutdown()
+
+    def _last_words(self) -> None:
+        """Command 0 A (once the servo was on: see the gate) and wait until it is delivered."""
+        loop = self._loop
+        if loop is not None:
+            position = self._state.position if loop.has_sample else math.nan
+            out = loop.last_words(position)
+        else:
+            out = self._gate.unconfigured(self._state.position)
+        self._publish(self.get_clock().now().to_msg(), out)
         self._command_pub.wait_for_all_acked(Duration(seconds=0.5))
         self.get_logger().info("stopped: last command 0 A")
 

@@ -114,12 +114,14 @@ class DataclassParameters(Generic[D]):
         node: the node to declare on.
         cls: a frozen dataclass whose ``__post_init__`` validates (all fields defaulted).
         prefix: a name prefix for all parameters ("" for none).
+        deferred: accept invalid start-up values (a managed node validates them when it is
+            configured, :meth:`validate`); :attr:`value` raises until they are valid.
 
     Raises:
-        ParameterError: the start-up values (defaults + overrides) are invalid.
+        ParameterError: the start-up values (defaults + overrides) are invalid (not deferred).
     """
 
-    def __init__(self, node: Node, cls: type[D], prefix: str = "") -> None:
+    def __init__(self, node: Node, cls: type[D], prefix: str = "", deferred: bool = False) -> None:
         self._cls = cls
         specs = field_specs(cls)  # the one definition: each field's own FieldSpec
         self._prefix = prefix
@@ -130,11 +132,35 @@ class DataclassParameters(Generic[D]):
             declared = node.declare_parameter(full, default, _descriptor(full, specs[name]))
             values[name] = declared.value
         self._values = values
-        self.value: D = build(cls, values)
+        self._value: D | None = None
+        self._invalid = ""  # why the present values are invalid (deferred)
+        try:
+            self._value = build(cls, values)
+        except ParameterError as err:
+            if not deferred:
+                raise
+            self._invalid = str(err)
         self._pending: D | None = None
         self._pending_values: dict[str, Any] | None = None
         node.add_on_set_parameters_callback(self._on_set)
         setattr(node, _GROUPS_ATTRIBUTE, [*parameter_groups(node), self])
+
+    @property
+    def value(self) -> D:
+        """The current validated value (ParameterError while deferred values are invalid)."""
+        if self._value is None:
+            raise ParameterError(self._invalid)
+        return self._value
+
+    @value.setter
+    def value(self, new: D) -> None:
+        self._value = new
+
+    def validate(self) -> D:
+        """The current value with any pending change taken (a managed node's configure);
+        raises :class:`~ptos_servo.errors.ParameterError` while the values are invalid."""
+        self.take_pending()
+        return self.value
 
     @property
     def cls(self) -> type[D]:

@@ -91,6 +91,27 @@ class LoopProbe:
         self.spin_until(future.done, 10.0, "the reset_fault response")
         return future.result()
 
+    def change_state(self, transition: str, node_name: str = "controller",
+                     timeout: float = 30.0) -> bool:
+        """Call /<node>/change_state with the transition ``transition`` (its label:
+        configure, activate, deactivate, cleanup, shutdown); True when it succeeded."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
+        client = self._client(ChangeState, f"/{node_name}/change_state")
+        future = client.call_async(ChangeState.Request(transition=Transition(label=transition)))
+        self.spin_until(future.done, timeout, f"the {transition} transition")
+        return future.result().success
+
+    def lifecycle_state(self, node_name: str = "controller") -> str:
+        """The label of /<node>'s lifecycle state (/<node>/get_state)."""
+        from lifecycle_msgs.srv import GetState
+
+        client = self._client(GetState, f"/{node_name}/get_state")
+        future = client.call_async(GetState.Request())
+        self.spin_until(future.done, 10.0, "the get_state response")
+        return future.result().current_state.label
+
     def _client(self, kind, service: str):
         """The client of ``service``, created once and kept: a new client per call has its
         response reader discovered anew, and on a loaded machine a response came to none

@@ -1,0 +1,125 @@
+"""The managed (lifecycle) controller over DDS: controller, simulator and probe as separate
+processes; truth from ``motor_state`` (the double integrator reports the applied i_q* and
+the true speed exactly). Lockstep where numbers are judged; every wait is on an event,
+bounded.
+"""
+
+from __future__ import annotations
+
+import pytest
+from ros_probe import SLACK, probe, ptos_node_argv  # noqa: F401 (fixture)
+
+pytestmark = pytest.mark.ros
+
+FAULT, HOLD, QUICK_STOP, DISABLED = 4, 3, 5, 6
+DI = ("plant:=double_integrator", "motor_state_rate:=500.0")
+B, U_MAX = 1120.0, 1.5  # the double integrator's gain [rad/s^2/A] and the paper's u_max [A]
+
+
+def _states_since(probe, n: int) -> list:
+    return [m for _, m in probe.states[n:]]
+
+
+def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_stop(
+        processes, probe) -> None:
+    controller = processes.start("controller", ptos_node_argv(
+        "controller", "use_sim_time:=true", "autostart:=false", "v_max:=150.0"))
+    # unanswered samples step on at 0 A after lockstep_timeout (no answer: no hang)
+    processes.start("simulator", ptos_node_argv("simulator", *DI, "mode:=lockstep",
+                                                "lockstep_start_delay:=0.2", "lockstep_timeout:=0.02"))
+    probe.spin_until(lambda: len(probe.states) > 20, 60.0, "controller_state while unconfigured")
+    assert probe.lifecycle_state() == "unconfigured"
+    # reported, disabled, and not a single command: the motor gets no torque
+    assert {(m.mode, m.u_applied) for m in _states_since(probe, 0)} == {(DISABLED, 0.0)}
+    assert probe.change_state("configure") and probe.lifecycle_state() == "inactive"
+    n = len(probe.states)
+    probe.spin_until(lambda: len(probe.states) > n + 20, 60.0, "controller_state while inactive")
+    assert {(m.mode, m.u_applied) for m in _states_since(probe, 0)} == {(DISABLED, 0.0)}
+    assert probe.commands == []
+    assert probe.motor and {(m.iq_ref, m.speed) for _, m in probe.motor} == {(0.0, 0.0)}
+
+    # activate: servo on, holding where the axis is (nothing moves without a set-point)
+    assert probe.change_state("activate") and probe.lifecycle_state() == "active"
+    n = len(probe.states)
+    probe.wait_holding(n)
+    held = _states_since(probe, n)
+    assert {m.setpoint for m in held if m.mode == HOLD} == {0.0}
+    assert max(abs(m.angle) for _, m in probe.motor) < 1e-9
+
+    # deactivate mid-move at 150 rad/s: brake to rest under control, then 0 A
+    probe.publish_setpoint(900.0)
+    probe.spin_until(lambda: probe.motor and probe.motor[-1][1].speed > 140.0, 60.0, "140 rad/s")
+    stopped_at = len(probe.motor)
+    assert probe.change_state("deactivate")  # the response comes once the axis is at rest
+    assert probe.lifecycle_state() == "inactive"
+    probe.spin_until(lambda: len(probe.motor) > stopped_at + 50
+                     and probe.motor[-1][1].iq_ref == 0.0, 30.0, "motor_state at 0 A")
+    after = [m for _, m in probe.motor[stopped_at:]]
+    zero = next(i for i, m in enumerate(after) if m.iq_ref == 0.0 and abs(m.speed) < 2.0
+                and all(x.iq_ref == 0.0 for x in after[i:]))
+    v0 = max(m.speed for m in after)
+    assert v0 > 140.0 and min(m.iq_ref for m in after[:zero]) < -1.0  # it braked
+    assert all(abs(m.speed) < 2.0 for m in after[zero:]), [m.speed for m in after[zero:zero + 10]]
+    braking = (after[zero].header.stamp.sec + after[zero].header.stamp.nanosec * 1e-9) - (
+        after[0].header.stamp.sec + after[0].header.stamp.nanosec * 1e-9)
+    # the PTOS braking at alpha u_max from v0 (alpha = 0.95), its linear zone, rest samples
+    assert braking < v0 / (B * U_MAX * 0.95) + 0.2, braking
+    log = controller.log_path.read_text()
+    assert "quick stop done (at rest): 0 A" in log and "lifecycle: quick stop done, 0 A -> inactive" in log
+
+    # inactive after servo-on: explicit 0 A answers, mode DISABLED; a set-point moves nothing
+    n, c = len(probe.states), len(probe.commands)
+    probe.publish_setpoint(-50.0)
+    probe.spin_until(lambda: len(probe.states) > n + 100, 30.0, "controller_state while inactive")
+    assert {(m.mode, m.u_applied) for m in _states_since(probe, n + 1)} == {(DISABLED, 0.0)}
+    assert len(probe.commands) > c and {m.iq for _, m in probe.commands[c:]} == {0.0}
+    rest = probe.motor[-1][1].angle
+
+    # activate again: holds the present position (that of its first sample: the frictionless
+    # rotor drifts at the residual speed below standstill_speed meanwhile), not the old
+    # target nor the ignored one; the axis stays there
+    n = len(probe.states)
+    assert probe.change_state("activate")
+    probe.wait_holding(n)
+    hold = [m for m in _states_since(probe, n) if m.mode == HOLD]
+    assert hold[0].setpoint == hold[0].position and abs(hold[0].setpoint - rest) < 0.5
+    assert {m.setpoint for m in hold} == {hold[0].setpoint}
+    m = len(probe.motor)
+    probe.spin_until(lambda: len(probe.motor) > m + 100, 30.0, "motor_state while holding")
+    assert all(abs(x.angle - hold[0].setpoint) < 0.01 for _, x in probe.motor[m:])
+    assert abs(probe.motor[-1][1].speed) < 0.1
+
+    # cleanup and shutdown: 0 A, the state reported; finalized
+    assert probe.change_state("deactivate") and probe.change_state("cleanup")
+    assert probe.lifecycle_state() == "unconfigured"
+    n = len(probe.states)
+    probe.spin_until(lambda: len(probe.states) > n + 20, 30.0, "controller_state unconfigured")
+    assert {(m.mode, m.u_applied) for m in _states_since(probe, n)} == {(DISABLED, 0.0)}
+    assert probe.change_state("shutdown") and probe.lifecycle_state() == "finalized"
+    assert probe.commands[-1][1].iq == 0.0
+
+
+def test_configure_with_an_invalid_parameter_fails_and_stays_unconfigured(processes, probe) -> None:
+    # each value within its range, the combination not: omega_o <= 2 pi / (10 T) = 314 rad/s
+    controller = processes.start("controller", ptos_node_argv(
+        "controller", "autostart:=false", "omega_o:=1000.0"))
+    assert probe.lifecycle_state() == "unconfigured"
+    assert not probe.change_state("configure")
+    assert probe.lifecycle_state() == "unconfigured"
+    probe.spin_until(lambda: "configure failed" in controller.log_path.read_text(), 10.0, "the log line")
+    line = next(x for x in controller.log_path.read_text().splitlines() if "configure failed" in x)
+    assert "omega_o" in line and "staying unconfigured" in line, line
+    [result] = probe.set_parameters("controller", omega_o=200.0)
+    assert result.successful, result.reason
+    assert probe.change_state("configure") and probe.lifecycle_state() == "inactive"
+
+
+def test_autostart_default_is_active_and_the_lifecycle_services_exist(processes, probe) -> None:
+    processes.start("controller", ptos_node_argv("controller", *SLACK))
+    processes.start("simulator", ptos_node_argv("simulator", *DI))
+    assert probe.lifecycle_state() == "active"
+    probe.wait_holding()
+    services = dict(probe.node.get_service_names_and_types())
+    for name in ("change_state", "get_state", "get_available_states",
+                 "get_available_transitions", "get_transition_graph", "reset_fault"):
+        assert f"/controller/{name}" in services, sorted(services)
