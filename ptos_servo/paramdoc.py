@@ -24,6 +24,7 @@ from typing import Any, Sequence
 
 from ptos_servo.core.params import PtosParams
 from ptos_servo.drive.joint import EncoderInput
+from ptos_servo.drive.lifecycle import LifecycleParams
 from ptos_servo.supervision import SupervisionParams
 from ptos_servo.validation import FieldSpec, field_specs, leaves
 from ptos_sim.params import PmsmConfig
@@ -31,7 +32,7 @@ from ptos_sim.stepping import SimulatorSettings
 
 #: The parameter dataclasses of each node, in the order the node declares them.
 NODE_PARAMETERS: dict[str, tuple[type, ...]] = {
-    "controller": (PtosParams, SupervisionParams, EncoderInput),
+    "controller": (LifecycleParams, PtosParams, SupervisionParams, EncoderInput),
     "simulator": (SimulatorSettings, PmsmConfig),
 }
 

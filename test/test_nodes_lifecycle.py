@@ -123,3 +123,33 @@ def test_autostart_default_is_active_and_the_lifecycle_services_exist(processes,
     for name in ("change_state", "get_state", "get_available_states",
                  "get_available_transitions", "get_transition_graph", "reset_fault"):
         assert f"/controller/{name}" in services, sorted(services)
+
+
+def test_deferred_parameters_are_validated_at_validate(ros_context) -> None:
+    """A managed node accepts invalid start-up values and validates them at configure."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from ptos_servo.errors import ParameterError
+    from ptos_servo.nodes.parameters import DataclassParameters
+    from ptos_servo.supervision import SupervisionParams
+
+    node = rclpy.create_node("deferred", context=ros_context, parameter_overrides=[
+        Parameter("position_min", value=5.0), Parameter("position_max", value=1.0)])
+    try:
+        with pytest.raises(ParameterError, match="position_min"):
+            DataclassParameters(node, SupervisionParams)  # not deferred: refused at once
+        other = rclpy.create_node("deferred2", context=ros_context, parameter_overrides=[
+            Parameter("position_min", value=5.0), Parameter("position_max", value=1.0)])
+        try:
+            group = DataclassParameters(other, SupervisionParams, deferred=True)
+            for attempt in (lambda: group.value, group.validate):
+                with pytest.raises(ParameterError, match="position_min"):
+                    attempt()
+            [result] = other.set_parameters([Parameter("position_max", value=10.0)])
+            assert result.successful, result.reason
+            assert group.validate().position_max == 10.0 and group.value.position_min == 5.0
+        finally:
+            other.destroy_node()
+    finally:
+        node.destroy_node()
