@@ -153,3 +153,51 @@ def test_deferred_parameters_are_validated_at_validate(ros_context) -> None:
             other.destroy_node()
     finally:
         node.destroy_node()
+
+
+def _ptos(*words: str, timeout: float = 120.0):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", *words],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_ptos_lifecycle_gets_lists_and_sets_as_ros2_lifecycle(processes) -> None:
+    processes.start("controller", ptos_node_argv("controller", "autostart:=false"))
+    got = _ptos("lifecycle", "get", "/controller")
+    assert (got.returncode, got.stdout.strip()) == (0, "unconfigured"), got.stderr
+    listed = _ptos("lifecycle", "list", "/controller")
+    assert listed.returncode == 0 and {"configure", "shutdown"} <= set(listed.stdout.split())
+    refused = _ptos("lifecycle", "set", "/controller", "activate")  # not from unconfigured
+    assert refused.returncode == 1 and "activate FAILED in state unconfigured" in refused.stdout
+    done = _ptos("lifecycle", "set", "controller", "configure", "activate")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.splitlines() == ["/controller: configure: unconfigured -> inactive",
+                                        "/controller: activate: inactive -> active"]
+    bad = _ptos("lifecycle", "set", "/controller", "enable")
+    assert bad.returncode == 2 and bad.stderr.startswith("ptos: error: unknown transition 'enable'")
+
+
+def test_a_managed_lockstep_run_records_the_same_bag_as_an_autostarted_one(tmp_path) -> None:
+    """``ptos run --managed`` configures and activates the controller itself (reported)
+    before the other nodes start: the loop is then exactly the autostarted one."""
+    from ptos_servo.bag.reader import BagReader
+
+    bags = []
+    for name, extra in (("managed", ["--managed"]), ("autostart", [])):
+        result = _ptos("run", *extra, "--mode", "lockstep", "--plant", "double_integrator",
+                       "--record", str(tmp_path / name), "--setpoints", "--sequence 0 3.1416 --hold 0.25",
+                       "--log-dir", str(tmp_path / f"{name}_logs"), timeout=180.0)
+        assert result.returncode == 0, result.stdout + result.stderr
+        if extra:
+            assert "ptos run: /controller: configure: unconfigured -> inactive" in result.stdout
+            assert "ptos run: /controller: activate: inactive -> active" in result.stdout
+        recorded: dict[str, list[bytes]] = {}
+        for message in BagReader(tmp_path / name).messages():
+            recorded.setdefault(message.topic, []).append(message.data)
+        bags.append(recorded)
+    managed, autostarted = bags
+    assert sorted(managed) == sorted(autostarted) and len(managed["/iq_command"]) > 200
+    for topic in managed:
+        assert managed[topic] == autostarted[topic], topic

@@ -17,6 +17,13 @@ start seconds after the controller subscribed, and a stalled controller takes a 
 late; a schedule on wall time alone then went by without a move, or the run ended inside
 its last move. With ``--record`` it also waits until the recorder subscribes every topic.
 
+``--managed`` starts the controller unconfigured (``autostart:=false``) and drives its
+lifecycle itself: right after starting it, ``configure`` then ``activate`` through the
+controller's lifecycle services (each transition reported on the console), before the
+set-point driver and the simulator start, so no set-point finds it inactive; a failed
+transition ends the run (status 1). Stopping stays the signal's: SIGINT makes the
+controller brake to rest under control, then 0 A (its lifecycle shutdown).
+
 ``--replay-setpoints BAG`` drives the loop (realtime) with a recorded run's set-points (and
 ``--replay-topics load_torque``) instead: ``ptos replay`` republishes them with their
 recorded timing from the first one on, once the controller, the simulator and the recorder
@@ -74,6 +81,9 @@ def register(subparsers) -> None:
     parser.add_argument("--record", type=Path, metavar="OUT",
                         help="record the run's topics with `ptos record OUT` (needs the record command)")
     parser.add_argument("--log-dir", type=Path, help="write each process's output to DIR/<name>.log")
+    parser.add_argument("--managed", action="store_true",
+                        help="start the controller unconfigured and drive its lifecycle "
+                             "(configure, activate; reported) before the other nodes start")
     parser.set_defaults(handler=run)
 
 
@@ -101,6 +111,8 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
                                  *extra_topics]))
     controller = ["controller", *files, "--ros-args", "-p",
                   f"use_sim_time:={'true' if lockstep else 'false'}"]
+    if getattr(args, "managed", False):
+        controller += ["-p", "autostart:=false"]
     out.append(("controller", controller))
     recording = args.record is not None
     simulator = ["simulator", *files, "--ros-args", "-p", f"mode:={args.mode}",
@@ -204,6 +216,24 @@ def wait_for_end(group, children: dict, duration: float | None) -> int:
     return 0
 
 
+#: The transitions ``--managed`` drives, in order, and the longest wait for each [s].
+BRING_UP = ("configure", "activate")
+TRANSITION_TIMEOUT = 60.0
+
+
+def bring_up(controller) -> bool:
+    """``--managed``: configure and activate the controller just started (each transition
+    reported on the console); False when one failed or the controller exited."""
+    from ptos_servo.nodes.lifecycle_client import drive
+
+    ok = drive("/controller", BRING_UP, lambda line: print(f"ptos run: {line}", flush=True),
+               TRANSITION_TIMEOUT)
+    if not ok or not controller.running:
+        print("ptos run: the controller did not come up; stopping", flush=True)
+        return False
+    return True
+
+
 def run(args: argparse.Namespace) -> int:
     from ptos_servo.processes import ProcessGroup, ptos_argv
 
@@ -218,8 +248,12 @@ def run(args: argparse.Namespace) -> int:
     status = 0
     try:
         with ProcessGroup(log_dir=args.log_dir) as group:
-            children = {name: group.start(name, ptos_argv(*argv)) for name, argv in plan}
+            children = {}
             try:
+                for name, argv in plan:
+                    children[name] = group.start(name, ptos_argv(*argv))
+                    if name == "controller" and args.managed and not bring_up(children[name]):
+                        return 1
                 status = wait_for_end(group, children, args.duration)
             finally:
                 # inputs first, then the controller (its last command, 0 A, reaches the

@@ -1,0 +1,111 @@
+"""Drive a managed node's lifecycle from outside: ``ptos lifecycle`` and ``ptos run --managed``.
+
+The standard ``lifecycle_msgs`` services every managed node has (``<node>/change_state``,
+``<node>/get_state``, ``<node>/get_available_transitions``), as ``ros2 lifecycle set|get``
+call them. Every wait is bounded (discovery on a loaded machine takes seconds).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any, Callable, Sequence
+
+from ptos_servo.errors import UserError
+
+#: Transitions by label (lifecycle_msgs/Transition), as ``ros2 lifecycle set`` names them.
+TRANSITIONS: tuple[str, ...] = ("configure", "activate", "deactivate", "cleanup", "shutdown")
+
+
+class LifecycleClient:
+    """Clients of one managed node's lifecycle services on a private rclpy context.
+
+    Args:
+        target: the node's fully qualified name, e.g. ``/controller`` or ``/axis1/controller``.
+        timeout: the longest wait for a service or a response [s].
+    """
+
+    def __init__(self, target: str, timeout: float = 30.0) -> None:
+        import rclpy
+        from lifecycle_msgs.srv import ChangeState, GetAvailableTransitions, GetState
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        self.target = target if target.startswith("/") else f"/{target}"
+        self.timeout = timeout
+        self._context = rclpy.Context()
+        rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
+        self._node = rclpy.create_node(f"ptos_lifecycle_{os.getpid()}", context=self._context,
+                                       start_parameter_services=False)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        self._change = self._node.create_client(ChangeState, f"{self.target}/change_state")
+        self._get = self._node.create_client(GetState, f"{self.target}/get_state")
+        self._available = self._node.create_client(
+            GetAvailableTransitions, f"{self.target}/get_available_transitions")
+
+    def _call(self, client: Any, request: Any) -> Any:
+        deadline = time.monotonic() + self.timeout
+        while not client.service_is_ready():
+            if time.monotonic() > deadline:
+                raise UserError(f"{client.srv_name}: no such service within {self.timeout} s "
+                                "(is the node running and managed?)")
+            self._executor.spin_once(timeout_sec=0.05)
+        future = client.call_async(request)
+        self._executor.spin_until_future_complete(future, timeout_sec=max(0.0, deadline - time.monotonic()))
+        if not future.done():
+            raise UserError(f"{client.srv_name}: no response within {self.timeout} s")
+        return future.result()
+
+    def state(self) -> str:
+        """The node's lifecycle state label (unconfigured, inactive, active, finalized)."""
+        from lifecycle_msgs.srv import GetState
+
+        return self._call(self._get, GetState.Request()).current_state.label
+
+    def available(self) -> list[str]:
+        """Labels of the transitions possible from the present state."""
+        from lifecycle_msgs.srv import GetAvailableTransitions
+
+        response = self._call(self._available, GetAvailableTransitions.Request())
+        return [t.transition.label for t in response.available_transitions]
+
+    def change(self, transition: str) -> bool:
+        """Trigger ``transition`` (a label of :data:`TRANSITIONS`); True when it succeeded."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
+        request = ChangeState.Request(transition=Transition(label=transition))
+        return bool(self._call(self._change, request).success)
+
+    def close(self) -> None:
+        self._executor.shutdown(timeout_sec=1.0)
+        self._node.destroy_node()
+        self._context.try_shutdown()
+
+    def __enter__(self) -> "LifecycleClient":
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+
+def drive(target: str, transitions: Sequence[str], report: Callable[[str], None],
+          timeout: float = 30.0) -> bool:
+    """Trigger ``transitions`` on ``target`` in order, reporting each
+    (``/controller: configure -> inactive``); stops at the first that fails (reported with
+    the state the node stayed in) and returns False, else True."""
+    unknown = [t for t in transitions if t not in TRANSITIONS]
+    if unknown:
+        raise UserError(f"unknown transition {unknown[0]!r}: choose from {', '.join(TRANSITIONS)}")
+    with LifecycleClient(target, timeout) as client:
+        for transition in transitions:
+            before = client.state()
+            ok = client.change(transition)
+            after = client.state()
+            if not ok:
+                report(f"{client.target}: {transition} FAILED in state {before}, stays {after} "
+                       "(the node's log says why)")
+                return False
+            report(f"{client.target}: {transition}: {before} -> {after}")
+    return True
