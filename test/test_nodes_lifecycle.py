@@ -24,9 +24,10 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
         processes, probe) -> None:
     controller = processes.start("controller", ptos_node_argv(
         "controller", "use_sim_time:=true", "autostart:=false", "v_max:=150.0"))
-    # unanswered samples step on at 0 A after lockstep_timeout (no answer: no hang)
+    # unanswered samples step on at 0 A after lockstep_timeout (no answer: no hang; an
+    # answer later than that on this loaded machine would be a 0 A step too: not too short)
     processes.start("simulator", ptos_node_argv("simulator", *DI, "mode:=lockstep",
-                                                "lockstep_start_delay:=0.2", "lockstep_timeout:=0.02"))
+                                                "lockstep_start_delay:=0.2", "lockstep_timeout:=0.1"))
     probe.spin_until(lambda: len(probe.states) > 20, 60.0, "controller_state while unconfigured")
     assert probe.lifecycle_state() == "unconfigured"
     # reported, disabled, and not a single command: the motor gets no torque
@@ -97,6 +98,58 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
     assert {(m.mode, m.u_applied) for m in _states_since(probe, n)} == {(DISABLED, 0.0)}
     assert probe.change_state("shutdown") and probe.lifecycle_state() == "finalized"
     assert probe.commands[-1][1].iq == 0.0
+
+
+def test_realtime_loaded_axis_is_braked_until_activate_then_held_where_it_is(processes, probe) -> None:
+    """Realtime, T_L = 0.1 N m: no command before the servo is on, so the simulator's holding
+    brake keeps the rotor at 0 while unconfigured and inactive (a 0 A command would release
+    it and the load would turn the axis); activated, it holds the position it had. (The
+    excursion is judged in lockstep below: a realtime loop of Python processes on this
+    loaded machine rings under load whether started managed or not.)"""
+    processes.start("controller", ptos_node_argv("controller", "autostart:=false", *SLACK))
+    processes.start("simulator", ptos_node_argv("simulator", *DI, "load_torque:=0.1"))
+    probe.spin_until(lambda: len(probe.states) > 100, 60.0, "controller_state while unconfigured")
+    assert probe.change_state("configure")
+    n = len(probe.states)
+    probe.spin_until(lambda: len(probe.states) > n + 100, 60.0, "controller_state while inactive")
+    assert probe.commands == [] and {m.mode for m in _states_since(probe, 0)} == {DISABLED}
+    assert {(m.angle, m.speed) for _, m in probe.motor} == {(0.0, 0.0)}  # the brake holds
+    assert probe.change_state("activate")
+    n = len(probe.states)
+    probe.wait_holding(n)
+    held = [x for x in _states_since(probe, n) if x.mode == HOLD]
+    assert {x.setpoint for x in held} == {0.0}  # where the brake held it
+
+
+def test_lockstep_activation_catches_a_falling_loaded_axis_and_holds_it(processes, probe) -> None:
+    """Lockstep (no brake in the model), T_L = 0.1 N m: inactive, the axis falls at 0 A;
+    activated, it is braked within the braking distance of its speed and held at the
+    position of the activation's first sample (the same as the pure loop test)."""
+    load = 0.1 / 0.712  # [A]
+    processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true", "autostart:=false"))
+    processes.start("simulator", ptos_node_argv("simulator", *DI, "mode:=lockstep", "load_torque:=0.1",
+                                                "lockstep_start_delay:=0.2", "lockstep_timeout:=0.1"))
+    assert probe.change_state("configure")
+    probe.spin_until(lambda: probe.motor and probe.motor[-1][1].angle < -1.0, 60.0, "the axis falling")
+    assert probe.commands == [] and {m.iq_ref for _, m in probe.motor} == {0.0}
+    n, m = len(probe.states), len(probe.motor)
+    assert probe.change_state("activate")
+    probe.wait_holding(n)
+    hold = [x for x in _states_since(probe, n) if x.mode == HOLD]
+    target = hold[0].setpoint
+    k = len(probe.motor)
+    probe.spin_until(lambda: len(probe.motor) > k + 250, 30.0, "0.5 s of simulated holding")
+    after = [x for _, x in probe.motor[m:]]
+    # the speed when the servo came on, and the braking distance from it at alpha u_max - load;
+    # the law starts from e = 0 (not on its braking curve) and answers a sample late: a
+    # bound of twice that distance and two samples at speed (seen: 1.9 times, -15.8 rad/s)
+    start = next(i for i, x in enumerate(after) if x.iq_ref != 0.0)
+    v = after[start].speed
+    reach = v * v / (2 * B * (0.95 * U_MAX - load))
+    overshoot = target - min(x.angle for x in after)
+    assert v < -5.0 and overshoot < 2 * reach + 2 * abs(v) * 0.002 + 0.02, (v, overshoot, reach)
+    assert all(abs(x.angle - target) < 1e-3 for x in after[-100:]), (target, after[-1].angle)
+    assert abs(after[-1].speed) < 0.05
 
 
 def test_configure_with_an_invalid_parameter_fails_and_stays_unconfigured(processes, probe) -> None:
