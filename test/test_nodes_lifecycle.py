@@ -254,3 +254,26 @@ def test_a_managed_lockstep_run_records_the_same_bag_as_an_autostarted_one(tmp_p
     assert sorted(managed) == sorted(autostarted) and len(managed["/iq_command"]) > 200
     for topic in managed:
         assert managed[topic] == autostarted[topic], topic
+
+
+def test_an_exception_in_a_transition_is_error_processing_back_to_unconfigured(ros_context) -> None:
+    """In process: activate raising (its loop gone) is logged, on_error leaves the node
+    unconfigured with no loop (0 A), and it can be configured and activated again."""
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    from ptos_servo.drive.lifecycle import Phase
+    from ptos_servo.nodes.controller import ControllerNode
+
+    node = ControllerNode(context=ros_context, cli_args=["--ros-args", "-p", "autostart:=false"])
+    try:
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node._state_machine.current_state[1] == "inactive" and node._loop is not None
+        node._loop = None  # activate now raises
+        assert node.trigger_activate() == TransitionCallbackReturn.ERROR
+        assert node._state_machine.current_state[1] == "unconfigured"
+        assert node._gate.phase is Phase.UNCONFIGURED and node._loop is None and not node._gate.drives
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        assert node._state_machine.current_state[1] == "active" and node._gate.drives
+    finally:
+        node.destroy_node()
