@@ -3,7 +3,7 @@
 <package format="3">
   <name>ptos_msgs</name>
   <version>0.1.0</version>
-  <description>Messages of the ptos_servo package: current commands, controller state and PMSM state (SI units).</description>
+  <description>Messages of the ptos_servo package: current commands, controller state and PMSM state; the MoveTo action (SI units).</description>
   <maintainer email="maintainers@ptos-servo.org">ptos_servo maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,6 +12,7 @@
 
   <depend>std_msgs</depend>
   <depend>builtin_interfaces</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 
