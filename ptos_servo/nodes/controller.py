@@ -9,7 +9,8 @@ every cycle, and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) once a secon
 time (:mod:`ptos_servo.diagnostics`). ``encoder``, ``setpoint`` and ``iq_command`` take QoS
 overrides (``qos_overrides./<topic>.subscription|publisher.reliability|history|depth``).
 Service ``~/reset_fault`` (std_srvs/Trigger): leave a latched FAULT (refused with a reason
-while its cause persists); the axis then holds where it is. Parameters: the fields
+while its cause persists); the axis then holds where it is. Action ``~/move_to``
+(ptos_msgs/action/MoveTo): :mod:`ptos_servo.nodes.move_action`. Parameters: the fields
 of :class:`~ptos_servo.core.params.PtosParams`, of
 :class:`~ptos_servo.supervision.SupervisionParams` and of
 :class:`~ptos_servo.drive.joint.EncoderInput` (each defined once, with its FieldSpec).
@@ -52,6 +53,7 @@ from ptos_servo.drive.joint import EncoderInput, JointSelector
 from ptos_servo.drive.loop import ControlLoop, LoopOutput
 from ptos_servo.drive.ratelimit import RateLimitedLog
 from ptos_servo.nodes.diagnostics import DiagnosticsPublisher, overridable, overridden_qos
+from ptos_servo.nodes.move_action import MoveActionServer
 from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
 from ptos_servo.nodes.qos import LOOP_DEPTH
 from ptos_servo.supervision import FAULT_NAMES, SupervisionParams
@@ -82,6 +84,7 @@ class ControllerNode(Node):
         reject_undeclared(self)
         params, safety = self._ptos.value, self._safety.value
         self._loop = ControlLoop(params, safety, self._now(), self.get_logger())
+        self._move = MoveActionServer(self, lambda: self._loop, lambda: self._ptos.value)
         self._stamp: Time | None = None  # of the last encoder sample
         self._setpoints_taken = 0  # every set-point taken from the inbox (lockstep barrier)
         self._command = CurrentCommand()
@@ -136,6 +139,7 @@ class ControllerNode(Node):
                     return
                 self._setpoints_taken += 1
                 self._loop.setpoint(taken[0].data, now)
+                self._move.preempt()
 
     def _await_due_setpoints(self, stamp: Time) -> None:
         """Lockstep (``setpoint_period`` > 0): the sample at a set-point's instant is used
@@ -251,6 +255,7 @@ class ControllerNode(Node):
         state.mode = out.mode
         state.fault_bits = out.fault_bits
         self._state_pub.publish(state)
+        self._move.output(_seconds(stamp), out, self._now())
 
     # --- diagnostics and encoder joint (issue 12) ----------------------------------------
     def _init_diagnostics(self, params: PtosParams, safety: SupervisionParams) -> None:

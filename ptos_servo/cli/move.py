@@ -1,0 +1,128 @@
+"""``ptos move``: move the axis with the controller's MoveTo action and print the result.
+
+    ptos move 6.283                       to 2 pi rad, the controller's v_max, the 2 % band
+    ptos move 0 --v-max 50 --band 0.01    at most 50 rad/s, settled within +-0.01 rad
+    ptos move 3.14 --ns /axis1 --json     the axis /axis1 (its /axis1/controller/move_to)
+
+A progress line (position, error, velocity estimate, mode, elapsed) on stderr while the
+axis moves; the result on stdout (``--json``: one JSON object, NaN as null). Ctrl-C cancels
+the goal (the axis brakes to rest and holds). Exit status: 0 settled, 1 aborted, canceled or
+no action server, 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+#: extra wall time [s] the client waits for the result beyond the goal's timeout (a lockstep
+#: run's simulated time may be slower than the wall clock: the timeout counts 3 times)
+RESULT_SLACK = 10.0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("move", help="move the axis (MoveTo action) and report the move",
+                                   description=__doc__,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("target", type=float, help="position to move to [rad]")
+    parser.add_argument("--v-max", type=float, default=0.0, metavar="V",
+                        help="speed limit of this move [rad/s] (default: the controller's)")
+    parser.add_argument("--band", type=float, default=0.0, metavar="B",
+                        help="settling band half-width [rad] (default: 2 %% of the move)")
+    parser.add_argument("--timeout", type=float, default=0.0, metavar="S",
+                        help="abort when not settled S seconds after the start "
+                             "(default: the controller's, 10 s)")
+    parser.add_argument("--ns", default="", metavar="NS",
+                        help="namespace of the axis, e.g. /axis1 (default: none)")
+    parser.add_argument("--wait", type=float, default=30.0, metavar="S",
+                        help="longest wait for the action server [s] (default 30)")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.set_defaults(handler=run)
+
+
+def action_name(ns: str) -> str:
+    """The controller's MoveTo action under namespace ``ns`` ('' or '/axis1')."""
+    from ptos_servo.errors import UserError
+
+    ns = ns.strip()
+    if ns and not all(part.replace("_", "a").isalnum() for part in ns.strip("/").split("/")):
+        raise UserError(f"--ns {ns!r}: not a ROS namespace")
+    prefix = "/" + ns.strip("/") if ns.strip("/") else ""
+    return f"{prefix}/controller/move_to"
+
+
+def result_dict(result: Any, status: str) -> dict[str, Any]:
+    """The MoveTo result as a JSON-ready dict (NaN as None) with the goal's final status."""
+    keys = ("success", "final_position", "settling_time", "overshoot", "peak_speed",
+            "error_code", "error_message")
+    out: dict[str, Any] = {"status": status}
+    for key in keys:
+        value = getattr(result, key)
+        out[key] = None if isinstance(value, float) and not math.isfinite(value) else value
+    return out
+
+
+def describe(result: Any) -> str:
+    """One line about the result."""
+    if result.success:
+        return (f"settled at {result.final_position:.6g} rad in {result.settling_time:.4f} s "
+                f"(overshoot {result.overshoot:.3g} %, peak speed {result.peak_speed:.4g} rad/s)")
+    return f"move_to failed ({result.error_message}); position {result.final_position:.6g} rad"
+
+
+def run(args: argparse.Namespace) -> int:
+    from ptos_servo.drive.move import MoveGoal
+
+    goal = MoveGoal(target=args.target, v_max=args.v_max, settle_band=args.band,
+                    timeout=args.timeout)  # ParameterError: one line, exit 2
+    name = action_name(args.ns)
+
+    import rclpy
+    from action_msgs.msg import GoalStatus
+    from ptos_msgs.action import MoveTo
+    from rclpy.action import ActionClient
+
+    rclpy.init(args=["ptos", "--ros-args", *args.ros_args] if args.ros_args else None)
+    try:
+        node = rclpy.create_node("move")
+        client = ActionClient(node, MoveTo, name)
+        if not client.wait_for_server(timeout_sec=args.wait):
+            print(f"ptos move: no action server {name} after {args.wait} s", file=sys.stderr)
+            return 1
+
+        def progress(message) -> None:
+            f = message.feedback
+            print(f"\r{f.position:12.6f} rad  error {f.error:+.6f} rad  v_hat {f.velocity_estimate:+9.3f} "
+                  f"rad/s  mode {f.mode}  {f.elapsed:6.3f} s", end="", file=sys.stderr, flush=True)
+
+        request = MoveTo.Goal(target=goal.target, v_max=goal.v_max, settle_band=goal.settle_band,
+                              timeout=goal.timeout)
+        sent = client.send_goal_async(request, feedback_callback=progress)
+        rclpy.spin_until_future_complete(node, sent, timeout_sec=args.wait)
+        handle = sent.result()
+        if handle is None or not handle.accepted:
+            print(f"ptos move: the goal was not accepted by {name}", file=sys.stderr)
+            return 1
+        done = handle.get_result_async()
+        try:
+            rclpy.spin_until_future_complete(node, done, timeout_sec=3 * goal.time_limit + RESULT_SLACK)
+        except KeyboardInterrupt:
+            canceling = handle.cancel_goal_async()
+            rclpy.spin_until_future_complete(node, canceling, timeout_sec=5.0)
+            rclpy.spin_until_future_complete(node, done, timeout_sec=5.0)
+        print(file=sys.stderr)
+        answer = done.result()
+        if answer is None:
+            print(f"ptos move: no result from {name}", file=sys.stderr)
+            return 1
+        status = {GoalStatus.STATUS_SUCCEEDED: "succeeded", GoalStatus.STATUS_ABORTED: "aborted",
+                  GoalStatus.STATUS_CANCELED: "canceled"}.get(answer.status, str(answer.status))
+        result = answer.result
+        print(json.dumps(result_dict(result, status)) if args.json else describe(result))
+        node.destroy_node()
+        return 0 if result.success and answer.status == GoalStatus.STATUS_SUCCEEDED else 1
+    finally:
+        rclpy.try_shutdown()

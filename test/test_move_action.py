@@ -1,0 +1,204 @@
+"""The controller's MoveTo action over DDS, in lockstep (``ptos run --mode lockstep``).
+
+* success: ``ptos move`` (the CLI client) on a recorded run; its settling time and overshoot
+  equal ``ptos analyze`` of the recorded bag (the same samples, the same metric), its peak
+  speed (of v_hat) the analysis' (of the simulator's true speed) within 2 %;
+* every other path with an in-process action client: feedback every 20 ms of sample time,
+  preemption by a new goal and by a set-point on the topic, cancel (brake to rest, hold,
+  then the next goal is taken), timeout, an invalid goal, a fault (a second encoder source)
+  named in the result.
+
+Waits are on events (goal responses, results, messages seen), each bounded.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+from ros_probe import PTOS_CONFIG, Probe
+
+from ptos_servo.core.params import PtosParams
+from ptos_servo.drive.move import (ERROR_CANCELED, ERROR_FAULT, ERROR_INVALID, ERROR_NONE,
+                                   ERROR_PREEMPTED, ERROR_TIMEOUT, FEEDBACK_PERIOD)
+from ptos_servo.drive.state import stopping_distance
+from ptos_servo.processes import ptos_argv
+from ptos_servo.supervision import FAULT_MULTIPLE_SOURCES, FAULT_NAMES
+
+pytestmark = pytest.mark.ros
+
+PTOS = [sys.executable, "-m", "ptos_servo.cli.main"]
+WAIT = 60.0  # s: bound of each wait on the loop (a loaded machine runs lockstep slowly)
+
+
+def start_run(processes, tmp_path, *extra: str):
+    return processes.start("run", ptos_argv("run", "--mode", "lockstep", "--log-dir",
+                                            str(tmp_path / "logs"), *extra))
+
+
+def test_ptos_move_settles_with_the_metrics_of_ptos_analyze(processes, tmp_path) -> None:
+    bag = tmp_path / "bag"
+    run = start_run(processes, tmp_path, "--plant", "pmsm", "--record", str(bag))
+    move = subprocess.run([*PTOS, "move", "6.283", "--json", "--wait", str(WAIT)],
+                          capture_output=True, text=True, timeout=3 * WAIT)
+    assert move.returncode == 0, move.stdout + move.stderr
+    result = json.loads(move.stdout)
+    assert result["status"] == "succeeded" and result["success"] and result["error_code"] == ERROR_NONE
+    assert "rad/s" in move.stderr  # the progress line
+    processes.stop(run)  # SIGINT: the recorder closes the bag
+
+    analyzed = subprocess.run([*PTOS, "analyze", str(bag), "--json"], capture_output=True,
+                              text=True, timeout=120)
+    assert analyzed.returncode == 0, analyzed.stderr
+    moves = json.loads(analyzed.stdout)["moves"]
+    assert len(moves) == 1, moves
+    assert moves[0]["target"] == 6.283
+    assert result["settling_time"] == moves[0]["settling_time"]
+    assert result["overshoot"] == moves[0]["overshoot"]
+    assert result["peak_speed"] == pytest.approx(moves[0]["peak_speed"], rel=0.02)
+    assert abs(result["final_position"] - 6.283) <= 0.02 * 6.283
+    assert 0.08 < result["settling_time"] < 0.2  # the paper's 0.128 s for 2 pi (Fig. 9)
+
+
+class Mover:
+    """An action client of /controller/move_to on the probe's node (bounded waits)."""
+
+    def __init__(self, probe: Probe) -> None:
+        from ptos_msgs.action import MoveTo
+        from rclpy.action import ActionClient
+
+        self.probe, self.MoveTo = probe, MoveTo
+        self.client = ActionClient(probe.node, MoveTo, "/controller/move_to")
+        probe.spin_until(lambda: self.client.server_is_ready(), WAIT, "the move_to server")
+        self.feedback: dict[bytes, list] = {}
+
+    def send(self, target: float, **fields: float):
+        """Send a goal; its accepted handle (feedback kept per goal)."""
+        goal = self.MoveTo.Goal(target=target, **fields)
+        store: list = []
+
+        def keep(message) -> None:
+            store.append(message.feedback)
+
+        sent = self.client.send_goal_async(goal, feedback_callback=keep)
+        self.probe.spin_until(sent.done, WAIT, "the goal response")
+        handle = sent.result()
+        assert handle.accepted
+        self.feedback[bytes(handle.goal_id.uuid)] = store
+        handle.result_future = handle.get_result_async()
+        return handle
+
+    def fed(self, handle) -> list:
+        return self.feedback[bytes(handle.goal_id.uuid)]
+
+    def result(self, handle):
+        self.probe.spin_until(handle.result_future.done, WAIT, "the goal's result")
+        return handle.result_future.result()
+
+
+def at_rest(probe: Probe, target: float) -> None:
+    """Until controller_state shows the axis holding ``target`` [rad] at rest."""
+    def resting() -> bool:
+        last = probe.states[-1][1]
+        return (last.setpoint == target and abs(last.velocity_estimate) < 0.05
+                and abs(last.position - target) < 0.01)
+
+    probe.spin_until(resting, WAIT, f"the axis at rest at {target} rad")
+
+
+def test_every_path_of_the_action(processes, tmp_path, ros_context) -> None:
+    from action_msgs.msg import GoalStatus
+
+    start_run(processes, tmp_path, "--plant", "double_integrator")
+    probe = Probe(ros_context)
+    try:
+        mover = Mover(probe)
+        probe.spin_until(lambda: len(probe.states) > 0, WAIT, "the loop running")
+
+        # a new goal preempts the running one; the new one settles
+        slow = mover.send(40.0, v_max=20.0)
+        probe.spin_until(lambda: len(mover.fed(slow)) >= 5, WAIT, "feedback of the first goal")
+        elapsed = [f.elapsed for f in mover.fed(slow)]
+        assert all(abs(b - a - FEEDBACK_PERIOD) < 1e-6 for a, b in zip(elapsed, elapsed[1:])), elapsed
+        back = mover.send(0.0)
+        first = mover.result(slow)
+        assert first.status == GoalStatus.STATUS_ABORTED
+        assert first.result.error_code == ERROR_PREEMPTED
+        assert first.result.error_message == "preempted by a new goal"
+        assert 0.0 < first.result.final_position < 40.0
+        assert abs(max(abs(f.velocity_estimate) for f in mover.fed(slow)) - 20.0) < 1.0  # its v_max
+        second = mover.result(back)
+        assert second.status == GoalStatus.STATUS_SUCCEEDED and second.result.success
+        assert math.isfinite(second.result.settling_time)
+
+        # a set-point on the topic preempts
+        slow = mover.send(40.0, v_max=20.0)
+        probe.spin_until(lambda: len(mover.fed(slow)) >= 3, WAIT, "feedback")
+        probe.publish_setpoint(5.0)
+        topic = mover.result(slow)
+        assert topic.status == GoalStatus.STATUS_ABORTED
+        assert topic.result.error_code == ERROR_PREEMPTED and "topic" in topic.result.error_message
+        at_rest(probe, 5.0)
+
+        # cancel: brake to rest and hold (enabled), then the next goal is taken
+        slow = mover.send(40.0, v_max=20.0)
+        probe.spin_until(lambda: any(f.velocity_estimate > 15.0 for f in mover.fed(slow)),
+                         WAIT, "the axis at speed")
+        canceling = slow.cancel_goal_async()
+        probe.spin_until(canceling.done, WAIT, "the cancel response")
+        canceled = mover.result(slow)
+        assert canceled.status == GoalStatus.STATUS_CANCELED
+        assert canceled.result.error_code == ERROR_CANCELED
+        probe.spin_until(lambda: probe.states[-1][1].setpoint != 40.0, WAIT, "the halt target")
+        halt = probe.states[-1][1].setpoint  # the stopping point: a little beyond where it was
+        braking = stopping_distance(canceled.result.peak_speed, PtosParams.from_yaml(PTOS_CONFIG))
+        assert 0.0 < halt - canceled.result.final_position <= braking + 1e-9, (halt, canceled.result)
+        at_rest(probe, halt)
+        assert probe.states[-1][1].mode == 3  # MODE_HOLD: enabled, holding
+        again = mover.result(mover.send(halt - 3.0))
+        assert again.status == GoalStatus.STATUS_SUCCEEDED
+
+        # timeout, and an invalid goal
+        late = mover.result(mover.send(40.0, v_max=20.0, timeout=0.1))
+        assert late.status == GoalStatus.STATUS_ABORTED and late.result.error_code == ERROR_TIMEOUT
+        assert math.isnan(late.result.settling_time)
+        bad = mover.result(mover.send(1.0, settle_band=-1.0))
+        assert bad.result.error_code == ERROR_INVALID and "settle_band" in bad.result.error_message
+
+        # a fault aborts, named: a second publisher on the encoder topic
+        slow = mover.send(0.0, v_max=20.0)
+        probe.spin_until(lambda: len(mover.fed(slow)) >= 3, WAIT, "feedback")
+        probe.encoder_pub  # noqa: B018 -- the probe becomes a second encoder source
+        faulted = mover.result(slow)
+        assert faulted.status == GoalStatus.STATUS_ABORTED
+        assert faulted.result.error_code == ERROR_FAULT
+        assert FAULT_NAMES[FAULT_MULTIPLE_SOURCES] in faulted.result.error_message
+    finally:
+        probe.close()
+
+
+def test_the_result_codes_are_the_messages() -> None:
+    from ptos_msgs.action import MoveTo
+
+    from ptos_servo.drive import move
+
+    for name in ("NONE", "PREEMPTED", "CANCELED", "FAULT", "TIMEOUT", "INVALID", "NOT_ENABLED"):
+        assert getattr(MoveTo.Result, f"ERROR_{name}") == getattr(move, f"ERROR_{name}"), name
+
+
+@pytest.mark.parametrize("args", [["nan"], ["1.0", "--v-max", "-1"], ["1.0", "--band", "-0.1"],
+                                  ["1.0", "--timeout", "nan"], ["1.0", "--ns", "a b"]])
+def test_ptos_move_bad_input_is_one_line_and_exit_2(args) -> None:
+    result = subprocess.run([*PTOS, "move", *args], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and result.stderr.startswith("ptos: error:"), result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_ptos_move_without_a_server_fails_with_1() -> None:
+    result = subprocess.run([*PTOS, "move", "1.0", "--ns", "/nobody", "--wait", "1"],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1, result.stderr
+    assert "no action server /nobody/controller/move_to" in result.stderr
