@@ -63,6 +63,23 @@ def test_ptos_move_settles_with_the_metrics_of_ptos_analyze(processes, tmp_path)
     assert 0.08 < result["settling_time"] < 0.2  # the paper's 0.128 s for 2 pi (Fig. 9)
 
 
+def test_the_result_does_not_depend_on_the_sample_a_goal_lands_on(processes, tmp_path) -> None:
+    """Lockstep, the axis at rest before the goal: two runs (the goal landing on whichever
+    sample it reaches) give the same move, so the same result to rounding of the stamps."""
+    results = []
+    for name in ("first", "second"):
+        run = start_run(processes, tmp_path / name, "--plant", "double_integrator")
+        move = subprocess.run([*PTOS, "move", "3.1416", "--json", "--wait", str(WAIT)],
+                              capture_output=True, text=True, timeout=3 * WAIT)
+        assert move.returncode == 0, move.stdout + move.stderr
+        results.append(json.loads(move.stdout))
+        processes.stop(run)
+    first, second = results
+    for key in ("settling_time", "overshoot", "peak_speed", "final_position"):
+        assert first[key] == pytest.approx(second[key], rel=1e-12, abs=1e-12), key
+    assert first["error_code"] == second["error_code"] == ERROR_NONE
+
+
 class Mover:
     """An action client of /controller/move_to on the probe's node (bounded waits)."""
 

@@ -16,7 +16,8 @@ before that sample would. The move (and its settling time) starts at that sample
 whose controller_state holds the target, as ``ptos analyze`` splits a recorded run. In
 lockstep the trajectory from that sample on is deterministic, and so are the result's
 metrics (equal to ``ptos analyze`` of the recorded run); which sample a goal lands on
-depends, as for a set-point published without ``setpoint_period``, on when it arrives.
+depends, as for a set-point published without ``setpoint_period``, on when it arrives; with
+the axis at rest before the goal the result does not (the move from rest is the same).
 
 A goal's v_max (> 0) is applied with ``ControlLoop.configure`` (the node's PtosParams with
 that v_max) together with its target and the node's own parameters are restored when the
