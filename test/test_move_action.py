@@ -219,3 +219,22 @@ def test_ptos_move_without_a_server_fails_with_1() -> None:
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 1, result.stderr
     assert "no action server /nobody/controller/move_to" in result.stderr
+
+
+def test_ctrl_c_cancels_the_goal_of_ptos_move(processes, tmp_path) -> None:
+    """SIGINT to ``ptos move``: the goal is canceled (the axis halts), exit status 1."""
+    import signal
+    import time
+
+    start_run(processes, tmp_path, "--plant", "double_integrator")
+    move = processes.start("move", ptos_argv("move", "40", "--v-max", "20", "--wait", str(WAIT)),
+                           capture=True)
+    log = tmp_path / "logs" / "controller.log"
+    deadline = time.monotonic() + WAIT
+    while not (log.is_file() and "move_to 40.0 rad" in log.read_text()):
+        assert time.monotonic() < deadline and move.popen.poll() is None, "the goal did not start"
+        time.sleep(0.1)  # polling a log file: the goal's start is the event
+    move.popen.send_signal(signal.SIGINT)
+    out, err = move.popen.communicate(timeout=WAIT)
+    assert move.popen.returncode == 1, out + err
+    assert "canceled" in out, out

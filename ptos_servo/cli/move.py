@@ -80,12 +80,13 @@ def run(args: argparse.Namespace) -> int:
                     timeout=args.timeout)  # ParameterError: one line, exit 2
     name = action_name(args.ns)
 
-    import rclpy
     from action_msgs.msg import GoalStatus
     from ptos_msgs.action import MoveTo
     from rclpy.action import ActionClient
 
-    rclpy.init(args=["ptos", "--ros-args", *args.ros_args] if args.ros_args else None)
+    from ptos_servo.nodes.runtime import init_ros
+
+    rclpy = init_ros(args.ros_args)  # no rclpy signal handlers: Ctrl-C cancels the goal
     try:
         node = rclpy.create_node("move")
         client = ActionClient(node, MoveTo, name)
