@@ -255,7 +255,7 @@ class ControllerNode(Node):
         state.mode = out.mode
         state.fault_bits = out.fault_bits
         self._state_pub.publish(state)
-        self._move.output(_seconds(stamp), out, self._now())
+        self._move.output(stamp, out)
 
     # --- diagnostics and encoder joint (issue 12) ----------------------------------------
     def _init_diagnostics(self, params: PtosParams, safety: SupervisionParams) -> None:

@@ -3,7 +3,7 @@
 Wiring only: the goal's life is :class:`ptos_servo.drive.move.MoveTracker`'s, the motion the
 :class:`~ptos_servo.drive.loop.ControlLoop`'s. The controller node calls two hooks:
 
-* :meth:`MoveActionServer.output` after each published output (stamp [s], LoopOutput): the
+* :meth:`MoveActionServer.output` after each published output (its stamp, LoopOutput): the
   running goal's tracker takes it (feedback every FEEDBACK_PERIOD of sample time, 50 Hz;
   the result when it ends), then a goal waiting to start is applied;
 * :meth:`MoveActionServer.preempt` for each set-point taken from the ``setpoint`` topic: the
@@ -36,6 +36,7 @@ import dataclasses
 import math
 from typing import Callable
 
+from builtin_interfaces.msg import Time
 from ptos_msgs.action import MoveTo
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
@@ -95,8 +96,16 @@ class MoveActionServer:
         return MoveTo.Result(**dataclasses.asdict(result))
 
     # --- hooks of the controller node ---------------------------------------------------------
-    def output(self, stamp: float, out: LoopOutput, now: float) -> None:
-        """After each published output stamped ``stamp`` [s] (node clock ``now`` [s])."""
+    def output(self, stamp: Time, out: LoopOutput) -> None:
+        """After each published output with its header stamp (nothing to do: returns at once)."""
+        running = self._running
+        if running is None and not self._waiting:
+            return
+        now = self._node.get_clock().now().nanoseconds * 1e-9
+        return self._output(stamp.sec + stamp.nanosec * 1e-9, out, now)
+
+    def _output(self, stamp: float, out: LoopOutput, now: float) -> None:
+        """The output stamped ``stamp`` [s] at node-clock time ``now`` [s]."""
         running = self._running
         if running is not None and running.tracker is not None:
             tracker = running.tracker
