@@ -21,7 +21,8 @@ the axis at rest before the goal the result does not (the move from rest is the 
 
 A goal's v_max (> 0) is applied with ``ControlLoop.configure`` (the node's PtosParams with
 that v_max) together with its target and the node's own parameters are restored when the
-goal ends. A new goal preempts the running one (aborted: "preempted by a new goal");
+goal ends (parameters set on the node during a goal apply at once, as always, and replace
+the goal's v_max). A new goal preempts the running one (aborted: "preempted by a new goal");
 cancel brakes the axis to rest on the PTOS braking curve and holds there (the target becomes
 the stopping point y + sign(v_hat) f_p^-1(|v_hat|), :func:`~ptos_servo.drive.state.stopping_distance`,
 as a drive's halt: the axis stays enabled and takes the next goal). A fault aborts (the
