@@ -50,6 +50,7 @@ from ptos_servo.drive.move import (ERROR_CANCELED, ERROR_INVALID, ERROR_NONE, ER
                                    ERROR_PREEMPTED, MoveGoal, MoveResult, MoveTracker)
 from ptos_servo.drive.state import DriveState, stopping_distance
 from ptos_servo.errors import PtosError
+from ptos_servo.supervision import describe_faults
 
 #: the action's name, relative to the controller node (e.g. /controller/move_to)
 ACTION_NAME = "~/move_to"
@@ -152,8 +153,9 @@ class MoveActionServer:
             return
         loop = self._loop()
         if loop.state not in (DriveState.ENABLED, DriveState.NOT_READY):
-            goal.finish(self._result(ERROR_NOT_ENABLED,
-                                     f"the drive cannot take a target in state {loop.state.name}"))
+            faults = f" ({describe_faults(loop.faults)})" if loop.faults else ""
+            goal.finish(self._result(ERROR_NOT_ENABLED, "the drive cannot take a target in state "
+                                     f"{loop.state.name}{faults}"))
             return
         if limited is not None:
             loop.configure(limited, None, now)
