@@ -9,7 +9,8 @@ every cycle, and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) once a secon
 time (:mod:`ptos_servo.diagnostics`). ``encoder``, ``setpoint`` and ``iq_command`` take QoS
 overrides (``qos_overrides./<topic>.subscription|publisher.reliability|history|depth``).
 Service ``~/reset_fault`` (std_srvs/Trigger): leave a latched FAULT (refused with a reason
-while its cause persists); the axis then holds where it is. Parameters: the fields
+while its cause persists); the axis then holds where it is. Action ``~/move_to``
+(ptos_msgs/action/MoveTo): :mod:`ptos_servo.nodes.move_action`. Parameters: the fields
 of :class:`~ptos_servo.core.params.PtosParams`, of
 :class:`~ptos_servo.supervision.SupervisionParams` and of
 :class:`~ptos_servo.drive.joint.EncoderInput` (each defined once, with its FieldSpec).
@@ -69,6 +70,7 @@ from ptos_servo.drive.loop import ControlLoop, LoopOutput
 from ptos_servo.drive.ratelimit import RateLimitedLog
 from ptos_servo.nodes.lifecycle import DriveLifecycle
 from ptos_servo.nodes.diagnostics import DiagnosticsPublisher, overridable, overridden_qos
+from ptos_servo.nodes.move_action import MoveActionServer
 from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
 from ptos_servo.nodes.qos import LOOP_DEPTH
 from ptos_servo.errors import ParameterError
@@ -107,6 +109,8 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
         self._setpoint_period = self.get_parameter("setpoint_period").value  # read-only
         log_interval = self.get_parameter("log_interval").value
         self._lifecycle_log = RateLimitedLog(self.get_logger(), log_interval)
+        self._move = MoveActionServer(self, lambda: self._loop if self._gate.takes_setpoints else None,
+                                      lambda: self._ptos.value)
         self._stamp: Time | None = None  # of the last encoder sample
         self._setpoints_taken = 0  # every set-point taken from the inbox (lockstep barrier)
         self._command = CurrentCommand()
@@ -164,6 +168,7 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
                 self._setpoints_taken += 1
                 if self._gate.takes_setpoints and self._loop is not None:
                     self._loop.setpoint(taken[0].data, now)
+                    self._move.preempt()
                 else:
                     self._lifecycle_log.say(
                         "setpoint", "warning", f"set-point {taken[0].data} rad ignored: "
@@ -308,6 +313,7 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
         state.mode = out.mode
         state.fault_bits = out.fault_bits
         self._state_pub.publish(state)
+        self._move.output(stamp, out)
         return out
 
     # --- diagnostics and encoder joint (issue 12) ----------------------------------------

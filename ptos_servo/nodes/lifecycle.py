@@ -52,6 +52,7 @@ class ControllerNode(Protocol):
     _gate: LifecycleGate
     _sources: int
     _sample_triggered: bool
+    _move: Any  # MoveActionServer: goals end when the servo goes off
 
     def get_logger(self) -> Any: ...
     def _now(self) -> float: ...
@@ -130,18 +131,21 @@ class DriveLifecycle:
     @_logged
     def on_deactivate(self: ControllerNode, state: LifecycleState) -> TransitionCallbackReturn:
         """Quick stop (brake to rest under control), then 0 A; done when at rest."""
+        self._move.preempt("the controller was deactivated")
         self._brake()
         return self._entered(Phase.INACTIVE, "quick stop done, 0 A")
 
     @_logged
     def on_cleanup(self: ControllerNode, state: LifecycleState) -> TransitionCallbackReturn:
         """Drop the loop (parameters may then change freely, validated at configure)."""
+        self._move.preempt("the controller was cleaned up")
         self._loop = None
         return self._entered(Phase.UNCONFIGURED, "cleaned up")
 
     @_logged
     def on_shutdown(self: ControllerNode, state: LifecycleState) -> TransitionCallbackReturn:
         """From any state: a quick stop if active, then the last words (0 A)."""
+        self._move.preempt("the controller is shutting down")
         if self._gate.drives:
             self._brake()
         self._last_words()
@@ -151,6 +155,7 @@ class DriveLifecycle:
     def on_error(self: ControllerNode, state: LifecycleState) -> TransitionCallbackReturn:
         """A transition raised: 0 A, back to unconfigured."""
         self.get_logger().error(f"lifecycle: error in a transition from {state.label}: 0 A, unconfigured")
+        self._move.preempt("the controller failed a transition")
         self._gate.move_to(Phase.UNCONFIGURED)
         self._loop = None
         return _SUCCESS
