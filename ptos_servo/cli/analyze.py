@@ -4,6 +4,12 @@ Prints one table row a move (or, with ``--json``, ``{"moves": [...]}`` with a ``
 added to each move), and with ``--plots DIR`` writes ``DIR/moves.png`` (the four panels,
 the bags overlaid) and ``DIR/moves_dq.png`` (when motor state is recorded).
 
+A bag of a multi-axis run (``ptos run --axes N --record``) is analysed per axis
+(:mod:`ptos_servo.analysis.axes`): every namespace holding the controller topic, or only
+those of ``--axis``; the table gets an ``axis`` column, each JSON move an ``axis`` key, and
+each axis is one run of the figures (labelled ``<bag> <axis>``). A single-axis bag reads as
+before (no axis column or key).
+
 Exit status: 0 when every bag was read (also when a bag holds no moves: a line on stderr
 says so, e.g. a bag without a controller_state topic); 2 with a one-line error for a path
 that is not a readable bag, a missing explicitly chosen topic or field, or bad parameters.
@@ -40,6 +46,9 @@ def register(subparsers: Any) -> None:
                     "when a bag holds no moves; 2 on an unreadable bag or bad option.")
     parser.add_argument("bags", nargs="+", metavar="BAG", help="bag directory or .mcap file")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    parser.add_argument("--axis", action="append", metavar="NS",
+                        help="analyse only this axis (namespace, e.g. /axis2) of a multi-axis "
+                             "bag (repeatable; default: every axis found)")
     parser.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR")
     parser.add_argument("--label", action="append", metavar="TEXT",
                         help="legend label of a bag (repeat in BAG order; default: bag name)")
@@ -68,24 +77,28 @@ def _topic(value: str | None) -> str | None:
     return None if value is None or value.lower() == "none" else value
 
 
-def _table(rows: list[tuple[str, int, Any]]) -> str:
-    headers = ["bag", "#"] + [c[0] for c in COLUMNS]
-    width = max([3] + [len(bag) for bag, _, _ in rows])
+def _table(rows: list[tuple[str, str, int, Any]]) -> str:
+    with_axis = any(axis for _, axis, _, _ in rows)
+    names = [f"{bag} {axis}" if with_axis else bag for bag, axis, _, _ in rows]
+    headers = ["bag axis" if with_axis else "bag", "#"] + [c[0] for c in COLUMNS]
+    width = max([len(headers[0])] + [len(name) for name in names])
     lines = [f"{headers[0]:<{width}} {headers[1]:>2} " + " ".join(
         f"{h:>{len(fmt.format(0.0))}}" for h, (_, _, fmt, _) in zip(headers[2:], COLUMNS))]
-    for bag, index, move in rows:
+    for name, (_, _, index, move) in zip(names, rows):
         cells = []
         for _, attr, fmt, scale in COLUMNS:
             value = getattr(move, attr) * scale
             cell = fmt.format(value) if math.isfinite(value) else "-"
             cells.append(cell.rjust(len(fmt.format(0.0))))
-        lines.append(f"{bag:<{width}} {index:>2} " + " ".join(cells))
+        lines.append(f"{name:<{width}} {index:>2} " + " ".join(cells))
     return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
     import json
 
+    from ptos_servo.analysis import axes as bag_axes
+    from ptos_servo.analysis.bag_fields import list_topics, open_bag
     from ptos_servo.analysis.moves import analyze
     from ptos_servo.analysis.run_data import BagTopics, RunData
     from ptos_servo.errors import UserError
@@ -99,25 +112,29 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"{len(labels)} --label options for {len(args.bags)} bags")
     runs, rows, records = [], [], []
     for i, bag in enumerate(args.bags):
-        label = labels[i] if i < len(labels) else None
+        label = labels[i] if i < len(labels) else Path(bag).stem
         explicit = args.topic_encoder or args.topic_setpoint
-        try:
-            run_data = RunData.from_bag(bag, topics, label=label)
-        except TopicNotFoundError as exc:
-            if explicit:
-                raise
-            reason = str(exc).removeprefix(f"{Path(bag)}: ")
-            print(f"ptos analyze: {bag}: holds no moves: {reason}", file=sys.stderr)
-            continue
-        moves = analyze(run_data, u_max=args.u_max, b=args.b, v_max=args.v_max)
-        if not moves:
-            print(f"ptos analyze: {bag}: holds no moves (the set-point never changes)",
-                  file=sys.stderr)
-            continue
-        runs.append(run_data)
-        for k, move in enumerate(moves, start=1):
-            rows.append((bag, k, move))
-            records.append({"bag": bag} | move.as_dict())
+        found = bag_axes.bag_axes(list_topics(open_bag(bag)), topics.controller)
+        for axis in bag_axes.select_axes(found, args.axis, bag):
+            where = f"{bag} {axis}" if axis else bag
+            try:
+                run_data = RunData.from_bag(bag, bag_axes.axis_topics(topics, axis),
+                                            label=f"{label} {axis}" if axis else label)
+            except TopicNotFoundError as exc:
+                if explicit:
+                    raise
+                reason = str(exc).removeprefix(f"{Path(bag)}: ")
+                print(f"ptos analyze: {where}: holds no moves: {reason}", file=sys.stderr)
+                continue
+            moves = analyze(run_data, u_max=args.u_max, b=args.b, v_max=args.v_max)
+            if not moves:
+                print(f"ptos analyze: {where}: holds no moves (the set-point never changes)",
+                      file=sys.stderr)
+                continue
+            runs.append(run_data)
+            for k, move in enumerate(moves, start=1):
+                rows.append((bag, axis, k, move))
+                records.append({"bag": bag} | ({"axis": axis} if axis else {}) | move.as_dict())
     if args.json:
         print(json.dumps({"moves": records}, indent=2))
     elif rows:

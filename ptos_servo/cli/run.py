@@ -4,6 +4,7 @@
     ptos run --mode lockstep --setpoints "--square 6.283 --period 1 --cycles 3"
     ptos run --plant double_integrator --duration 5 --record runs/square
     ptos run --replay-setpoints runs/square --record runs/square_again
+    ptos run --axes 2 --mode lockstep --setpoints "1.0" --record runs/two
 
 Each node runs in its own session (:class:`~ptos_servo.processes.ProcessGroup`); Ctrl-C or
 SIGTERM stops every process started (SIGINT, then SIGTERM, then SIGKILL), as does the end
@@ -16,6 +17,10 @@ reports it in use (``ptos setpoint --wait-controller``): on a loaded machine the
 start seconds after the controller subscribed, and a stalled controller takes a set-point
 late; a schedule on wall time alone then went by without a move, or the run ended inside
 its last move. With ``--record`` it also waits until the recorder subscribes every topic.
+
+``--axes N`` starts N such loops in the namespaces /axis1 ... /axisN (one recorder for all;
+``--setpoints`` once for every axis or once per axis; in lockstep each axis on its own
+``<ns>/clock``): :mod:`ptos_servo.cli.axes`.
 
 ``--replay-setpoints BAG`` drives the loop (realtime) with a recorded run's set-points (and
 ``--replay-topics load_torque``) instead: ``ptos replay`` republishes them with their
@@ -60,9 +65,14 @@ def register(subparsers) -> None:
     parser.add_argument("--mode", choices=("realtime", "lockstep"), default="realtime")
     parser.add_argument("--plant", type=plant_argument, choices=PLANT_CHOICES, default="pmsm",
                         help="simulated plant (double-integrator is accepted too)")
-    parser.add_argument("--setpoints", metavar="ARGS",
+    parser.add_argument("--setpoints", metavar="ARGS", action="append",
                         help='arguments of "ptos setpoint", e.g. "--sequence 0 3.14 0 --hold 0.5"; '
-                             "the run ends after the schedule")
+                             "the run ends after the schedule. With --axes N: once (every axis) "
+                             "or N times (axis 1, 2, ... in order)")
+    parser.add_argument("--axes", type=int, metavar="N",
+                        help="N namespaced loops /axis1 ... /axisN, each with its own controller, "
+                             "simulator (and set-point driver); one recorder for all. Lockstep: "
+                             "each axis has its own clock, <ns>/clock (see cli/axes.py)")
     parser.add_argument("--replay-setpoints", type=Path, metavar="BAG",
                         help="realtime: replay BAG's set-points (and --replay-topics) into the "
                              "loop with their recorded timing; the run ends with the replay")
@@ -78,7 +88,8 @@ def register(subparsers) -> None:
 
 
 def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
-    """(name, ptos arguments) of every process, in start order."""
+    """(name, ptos arguments) of every process, in start order. With ``--axes`` the names
+    are ``axisK.<role>`` (``axis2.controller``; :mod:`ptos_servo.cli.axes`)."""
     configs = args.config or default_configs()
     missing = [str(path) for path in configs if not Path(path).is_file()]
     if missing:
@@ -87,26 +98,43 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
 
     check_parameter_files(configs)  # malformed YAML: one line before any process starts
     files = [word for path in configs for word in ("--config", str(path))]
-    lockstep = args.mode == "lockstep"
+    if args.record is not None and args.record.exists():
+        raise UserError(f"--record {args.record}: exists already (a bag is never overwritten)")
+    if args.axes is not None:
+        from ptos_servo.cli.axes import axes_commands
+
+        return axes_commands(args, files)
+    setpoints = args.setpoints or []
+    if len(setpoints) > 1:
+        raise UserError("--setpoints: once (more than once only with --axes N: one per axis)")
     replay = args.replay_setpoints is not None
-    if replay and (lockstep or args.setpoints):
-        raise UserError("--replay-setpoints: realtime only (recorded timing is wall time), "
-                        "and not with --setpoints")
     out: list[tuple[str, list[str]]] = []
     if args.record is not None:
-        if args.record.exists():
-            raise UserError(f"--record {args.record}: exists already (a bag is never overwritten)")
         extra_topics = [t for t in args.replay_topics if replay and t not in RECORD_TOPICS]
         out.append(("recorder", ["record", str(args.record), "--topics", *RECORD_TOPICS,
                                  *extra_topics]))
+    return out + loop_commands(args, files, setpoints[0] if setpoints else None,
+                               recording=args.record is not None)
+
+
+def loop_commands(args: argparse.Namespace, files: list[str], setpoints: str | None,
+                  recording: bool) -> list[tuple[str, list[str]]]:
+    """(role, ptos arguments) of one loop: controller, set-point driver (``setpoints``, the
+    words of ``ptos setpoint``), simulator, replay; ``recording``: a recorder records it
+    (the drivers and the lockstep simulator wait for its subscriptions)."""
+    lockstep = args.mode == "lockstep"
+    replay = args.replay_setpoints is not None
+    if replay and (lockstep or setpoints):
+        raise UserError("--replay-setpoints: realtime only (recorded timing is wall time), "
+                        "and not with --setpoints")
+    out: list[tuple[str, list[str]]] = []
     controller = ["controller", *files, "--ros-args", "-p",
                   f"use_sim_time:={'true' if lockstep else 'false'}"]
     out.append(("controller", controller))
-    recording = args.record is not None
     simulator = ["simulator", *files, "--ros-args", "-p", f"mode:={args.mode}",
                  "-p", f"plant:={args.plant}"]
-    if args.setpoints:
-        words = shlex.split(args.setpoints)
+    if setpoints:
+        words = shlex.split(setpoints)
         # the controller and the recorder; the schedule on the controller's progress
         extra = ["--subscribers", str(1 + recording), "--wait-controller"]
         if recording:
@@ -124,7 +152,7 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
     out.append(("simulator", simulator))
     if replay:
         out.append(("replay", replay_command(args.replay_setpoints, args.replay_topics,
-                                             args.record is not None)))
+                                             recording)))
     return out
 
 
@@ -185,20 +213,28 @@ def schedule_spacing(schedule) -> float:
     return spacing
 
 
+def role(name: str) -> str:
+    """A process's role: its name without its axis (``axis2.controller`` -> ``controller``)."""
+    return name.rsplit(".", 1)[-1]
+
+
 def wait_for_end(group, children: dict, duration: float | None) -> int:
     """Watch the run's processes (not the motor's safety: that is :mod:`ptos_servo.supervision`)
-    until the set-point driver (or replay) has finished, ``duration`` [s] has passed,
+    until every set-point driver (or replay) has finished, ``duration`` [s] has passed,
     or a node exited on its own; return the run's exit status."""
     deadline = None if duration is None else time.monotonic() + duration
+    drivers = [child for name, child in children.items() if role(name) in DRIVERS]
     while deadline is None or time.monotonic() < deadline:
         ended = [c for c in group.children if not c.running]
-        if ended:
-            driver = next((children[n] for n in DRIVERS if n in children), None)
-            if driver is not None and ended == [driver] and driver.popen.returncode == 0:
+        done = [c for c in ended if c in drivers and c.popen.returncode == 0]
+        if ended and done == ended:
+            if drivers and len(done) == len(drivers):
                 time.sleep(0.2)  # let the last samples reach the recorder
                 return 0
+        elif ended:
             for child in ended:
-                print(f"ptos run: {child.name} exited with status {child.popen.returncode}")
+                if child not in done:
+                    print(f"ptos run: {child.name} exited with status {child.popen.returncode}")
             return 1
         time.sleep(0.05)
     return 0
@@ -224,9 +260,10 @@ def run(args: argparse.Namespace) -> int:
             finally:
                 # inputs first, then the controller (its last command, 0 A, reaches the
                 # motor), then the simulator; the recorder last: it sees the whole shutdown
-                for name in (*DRIVERS, "controller", "simulator", "recorder"):
-                    if name in children:
-                        group.stop(children[name])
+                for stopping in (*DRIVERS, "controller", "simulator", "recorder"):
+                    for name, child in children.items():
+                        if role(name) == stopping:
+                            group.stop(child)
     except KeyboardInterrupt:
         status = 130
     finally:

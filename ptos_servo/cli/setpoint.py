@@ -38,6 +38,9 @@ def register(subparsers) -> None:
     parser.add_argument("--cycles", type=int, default=1, help="square-wave cycles")
     parser.add_argument("--offset", type=float, default=0.0, help="square-wave low level [rad]")
     parser.add_argument("--use-sim-time", action="store_true", help="schedule on /clock time")
+    parser.add_argument("--ns", metavar="NAMESPACE",
+                        help="the axis's namespace, e.g. /axis2 (publishes /axis2/setpoint; "
+                             "the same as --ros-args -r __ns:=/axis2)")
     parser.add_argument("--subscribers", type=int, default=1, metavar="N",
                         help="start once N subscribers are matched (default 1: the controller; "
                              "a lockstep run adds the simulator and a recorder)")
@@ -63,6 +66,13 @@ def schedule_of(args: argparse.Namespace):
     return setpoints.sequence([args.target], args.hold)
 
 
+def namespace_arguments(namespace: str | None) -> list[str]:
+    """ROS arguments placing the node in ``namespace`` (``axis2`` or ``/axis2``; none: [])."""
+    if not namespace:
+        return []
+    return ["-r", f"__ns:=/{namespace.strip('/')}"]
+
+
 def run(args: argparse.Namespace) -> int:
     import rclpy
     from rclpy.duration import Duration
@@ -73,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
     from ptos_servo.errors import PtosError
 
     schedule = schedule_of(args)
-    rclpy.init(args=["ptos", "--ros-args", *args.ros_args] if args.ros_args else None)
+    ros_args = [*namespace_arguments(args.ns), *args.ros_args]
+    rclpy.init(args=["ptos", "--ros-args", *ros_args] if ros_args else None)
     try:
         node = rclpy.create_node("setpoint", parameter_overrides=[
             Parameter("use_sim_time", value=bool(args.use_sim_time))])

@@ -1,0 +1,137 @@
+"""Multi-axis runs (issue 12.5): ``ptos run --axes N`` plans N namespaced loops, each with its
+own controller, simulator, set-point driver and (lockstep) its own ``<ns>/clock``; a recorded
+two-axis lockstep run is analysed per axis, each axis moving to its own target as the
+offline core does."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from ptos_servo.analysis.axes import axis_topics, bag_axes, normalise_axis, select_axes
+from ptos_servo.analysis.run_data import BagTopics
+from ptos_servo.errors import TopicNotFoundError, UserError
+
+PTOS = [sys.executable, "-m", "ptos_servo.cli.main"]
+
+
+def _plan(*words: str) -> list[tuple[str, list[str]]]:
+    from ptos_servo.cli import run
+    from ptos_servo.cli.main import build_parser
+
+    return run.commands(build_parser().parse_args(["run", *words]))
+
+
+def _after_ros_args(argv: list[str]) -> list[str]:
+    return argv[argv.index("--ros-args") + 1:]
+
+
+def test_two_lockstep_axes_are_two_loops_on_their_own_clocks(tmp_path) -> None:
+    plan = dict(_plan("--axes", "2", "--mode", "lockstep", "--record", str(tmp_path / "bag"),
+                      "--setpoints", "--sequence 0 1 --hold 0.2",
+                      "--setpoints", "--sequence 0 -2 --hold 0.3"))
+    assert list(plan) == ["recorder"] + [f"axis{k}.{role}" for k in (1, 2)
+                                         for role in ("controller", "setpoint", "simulator")]
+    for k in (1, 2):
+        for role in ("controller", "setpoint", "simulator"):
+            ros = _after_ros_args(plan[f"axis{k}.{role}"])
+            assert ["-r", f"__ns:=/axis{k}", "-r", f"/clock:=/axis{k}/clock"] == ros[-4:], role
+    # each axis its own schedule: its words, its stop time
+    assert plan["axis1.setpoint"][1:6] == ["--sequence", "0", "1", "--hold", "0.2"]
+    assert "stop_time:=0.4" in plan["axis1.simulator"]
+    assert "stop_time:=0.6" in plan["axis2.simulator"]
+    assert "lockstep_recorders:=1" in plan["axis2.simulator"]
+    recorded = plan["recorder"][plan["recorder"].index("--topics") + 1:]
+    assert "/axis1/controller_state" in recorded and "/axis2/motor_state" in recorded
+    assert len(recorded) == 10
+
+
+def test_realtime_axes_share_the_wall_clock_and_one_schedule() -> None:
+    plan = dict(_plan("--axes", "3", "--setpoints", "1.0"))
+    assert [n for n in plan if n.endswith(".setpoint")] == [f"axis{k}.setpoint" for k in (1, 2, 3)]
+    for name, argv in plan.items():
+        assert not any(w.startswith("/clock:=") for w in argv), name
+        assert f"__ns:=/{name.split('.')[0]}" in argv
+
+
+def test_single_axis_plan_is_unchanged() -> None:
+    names = [n for n, _ in _plan("--mode", "lockstep", "--setpoints", "1.0")]
+    assert names == ["controller", "setpoint", "simulator"]
+    assert not any("__ns" in w for _, argv in _plan() for w in argv)
+
+
+@pytest.mark.parametrize("words", [
+    ["--axes", "0"],
+    ["--axes", "2", "--setpoints", "1", "--setpoints", "2", "--setpoints", "3"],
+    ["--setpoints", "1", "--setpoints", "2"],
+    ["--axes", "2", "--replay-setpoints", "somewhere"],
+])
+def test_axis_user_errors(words) -> None:
+    with pytest.raises(UserError):
+        _plan(*words)
+
+
+def test_bag_axes_and_their_topics() -> None:
+    topics = ["/axis10/controller_state", "/axis2/controller_state", "/axis2/motor_state",
+              "/axis1/controller_state", "/diagnostics"]
+    assert bag_axes(topics, "controller_state") == ["/axis1", "/axis2", "/axis10"]
+    assert bag_axes(["/controller_state", "/motor_state"], "controller_state") == [""]
+    assert bag_axes(topics, "/joint_states") == [""]  # an absolute topic: as given
+    assert bag_axes(topics, None) == [""]
+    assert normalise_axis("axis2/") == normalise_axis("/axis2") == "/axis2"
+    assert select_axes(["/axis1", "/axis2"], ["axis2"], "bag") == ["/axis2"]
+    with pytest.raises(TopicNotFoundError, match="no axis /axis3; the bag's axes: /axis1, /axis2"):
+        select_axes(["/axis1", "/axis2"], ["/axis3"], "bag")
+    chosen = axis_topics(BagTopics(encoder="/joint_states"), "/axis2")
+    assert (chosen.controller, chosen.motor, chosen.encoder, chosen.setpoint) == (
+        "/axis2/controller_state", "/axis2/motor_state", "/joint_states", None)
+    assert axis_topics(BagTopics(), "") == BagTopics()
+
+
+TARGETS = {"/axis1": 3.1416, "/axis2": -1.5708}
+HOLD = 0.4
+
+
+@pytest.mark.ros
+def test_recorded_two_axis_lockstep_run_analysed_per_axis(tmp_path) -> None:
+    """Each axis of a recorded two-axis lockstep run (double integrator) moves to its own
+    target at its own set-point instant; analysed per axis, its move equals the offline
+    core's single move within one sample; ``--axis`` selects one axis."""
+    from ptos_servo.core.experiments import PlantSetup, single_move
+    from ptos_servo.core.params import PtosParams
+
+    bag = tmp_path / "bag"
+    result = subprocess.run(
+        [*PTOS, "run", "--axes", "2", "--mode", "lockstep", "--plant", "double_integrator",
+         "--record", str(bag), "--log-dir", str(tmp_path / "logs"),
+         *(w for target in TARGETS.values()
+           for w in ("--setpoints", f"--sequence 0 {target} --hold {HOLD}"))],
+        capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stdout + result.stderr
+    for k in (1, 2):
+        log = (tmp_path / "logs" / f"axis{k}.simulator.log").read_text()
+        assert "lockstep: controller found" in log, log
+    analysed = subprocess.run([*PTOS, "analyze", str(bag), "--json"], capture_output=True,
+                              text=True, timeout=120)
+    assert analysed.returncode == 0, analysed.stderr
+    moves = json.loads(analysed.stdout)["moves"]
+    assert [(m["axis"], m["target"]) for m in moves] == list(TARGETS.items())
+    for move in moves:
+        offline = single_move(PtosParams(), PlantSetup(), move["target"])
+        assert move["start"] == pytest.approx(HOLD, abs=1e-6)  # its own simulated time
+        assert move["settling_time"] == pytest.approx(offline.settling_time, abs=0.0021)
+        assert move["overshoot"] == pytest.approx(offline.overshoot_percent, abs=0.2)
+    one = subprocess.run([*PTOS, "analyze", str(bag), "--json", "--axis", "axis2"],
+                         capture_output=True, text=True, timeout=120)
+    assert one.returncode == 0, one.stderr
+    assert json.loads(one.stdout)["moves"] == moves[1:]
+    table = subprocess.run([*PTOS, "analyze", str(bag)], capture_output=True, text=True,
+                           timeout=120)
+    assert table.stdout.splitlines()[0].startswith("bag axis")
+    assert sum(f"{bag} /axis{k}" in table.stdout for k in (1, 2)) == 2
+    missing = subprocess.run([*PTOS, "analyze", str(bag), "--axis", "/axis3"],
+                             capture_output=True, text=True, timeout=120)
+    assert missing.returncode == 2 and "no axis /axis3" in missing.stderr
