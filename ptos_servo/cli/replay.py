@@ -1,4 +1,14 @@
-"""``ptos replay BAG``: republish a bag's messages with their recorded timing."""
+"""``ptos replay BAG``: republish a bag's messages with their recorded timing.
+
+``--remap FROM:=TO`` (repeatable) publishes a bag topic under another name (rcl's remapping,
+local to the replayer: ``--remap /setpoint:=/axis2/setpoint``); ``--topics`` names the bag's
+topics, ``--wait-subscribers`` the names published. ``--start-paused`` starts paused: the
+services ``/ptos_replayer/resume`` (or ``toggle_paused``) start playback, ``pause`` stops
+it again, ``is_paused`` asks (std_srvs/srv/Trigger; :mod:`ptos_servo.nodes.replayer`).
+Before the first message the replayer waits (bounded, ``--wait-matched``, default 5 s)
+until every publisher has matched a subscription, so that a subscriber discovered late does
+not lose the first messages.
+"""
 
 from __future__ import annotations
 
@@ -35,6 +45,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="longest wait for --wait-subscribers (and --wait-controller), and "
                              "at the end for reliable subscribers to acknowledge every message "
                              "[s] (default 30)")
+    parser.add_argument("--remap", action="append", type=remap_rule, default=[],
+                        metavar="FROM:=TO",
+                        help="publish bag topic FROM as TO (repeatable), e.g. "
+                             "/setpoint:=/axis2/setpoint")
+    parser.add_argument("--start-paused", action="store_true",
+                        help="start paused; the service ~/resume (std_srvs/Trigger, or "
+                             "~/toggle_paused) starts playing")
     parser.add_argument("--to-end", action="store_true",
                         help="last as long as the whole bag (its last message of any topic), "
                              "not only until the last replayed message")
@@ -47,6 +64,37 @@ def topic_count(word: str) -> tuple[str, int]:
     if not topic or not count.isdigit() or int(count) < 1:
         raise argparse.ArgumentTypeError(f"{word!r} is not TOPIC=N with N >= 1")
     return topic, int(count)
+
+
+def remap_rule(word: str) -> str:
+    """``FROM:=TO`` (two topic names) as given; ArgumentTypeError otherwise."""
+    source, sep, target = word.partition(":=")
+    if not sep or not source.strip() or not target.strip() or ":=" in target:
+        raise argparse.ArgumentTypeError(f"{word!r} is not FROM:=TO")
+    return word
+
+
+def spin_in_background(node):
+    """Spin ``node`` (its services) on a thread of its own; returns a function that stops
+    the thread and releases the executor."""
+    import threading
+
+    from ptos_servo.nodes.runtime import make_executor, spin_until
+
+    executor = make_executor("single")
+    executor.add_node(node)
+    done = threading.Event()
+    thread = threading.Thread(target=spin_until, args=(executor, done.is_set, 0.05),
+                              name="replayer services", daemon=True)
+    thread.start()
+
+    def stop() -> None:
+        done.set()
+        thread.join()
+        executor.remove_node(node)
+        executor.shutdown()
+
+    return stop
 
 
 def wait_for_controller(node, timeout: float, stop) -> None:
@@ -63,6 +111,19 @@ def wait_for_controller(node, timeout: float, stop) -> None:
         watch.close()
 
 
+def make_replayer(cls, reader, args: argparse.Namespace):
+    """The replayer node of ``args``; a remapping rcl refuses is a one-line UserError."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+
+    from ptos_servo.errors import UserError
+
+    try:
+        return cls(reader, args.topics, clock=args.clock > 0, remap=args.remap,
+                   start_paused=args.start_paused)
+    except rclpy_implementation.RCLError as exc:
+        raise UserError(f"--remap {' '.join(args.remap)}: {' '.join(str(exc).split())}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     from ptos_servo.nodes.runtime import init_ros, stop_requested
 
@@ -75,7 +136,8 @@ def run(args: argparse.Namespace) -> int:
         rclpy = init_ros()
         from ptos_servo.nodes.replayer import ReplayerNode
 
-        node = ReplayerNode(reader, args.topics, clock=args.clock > 0)
+        node = make_replayer(ReplayerNode, reader, args)
+        stop_spinning = spin_in_background(node)
         try:
             unmatched = node.wait_for_matched(args.wait_matched, stop) if args.wait_matched > 0 else []
             if unmatched:
@@ -86,12 +148,16 @@ def run(args: argparse.Namespace) -> int:
             node.wait_for_subscribers(dict(args.wait_subscribers), args.wait, stop)
             if args.wait_controller:
                 wait_for_controller(node, args.wait, stop)
+            if args.start_paused:
+                print(f"ptos replay: paused; {node.get_fully_qualified_name()}/resume "
+                      "starts playing", flush=True)
             begin = time.monotonic()
             stats = node.play(rate=args.rate, start_offset=args.start_offset, loop=args.loop,
                               clock_hz=args.clock, to_end=args.to_end, stop=stop)
             if not stop.is_set() and not node.wait_for_acked(timeout=args.wait):
                 raise PtosError(f"subscribers did not acknowledge every message within {args.wait} s")
         finally:
+            stop_spinning()
             node.destroy_node()
             rclpy.try_shutdown()
     import numpy as np

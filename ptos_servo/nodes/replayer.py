@@ -10,6 +10,14 @@ matched a subscription: a message published before its reader is matched is lost
 durability), and discovery on a loaded machine takes seconds. :meth:`ReplayerNode.wait_for_subscribers`
 requires given counts (a live loop replayed into, a recorder); after playing,
 :meth:`ReplayerNode.wait_for_acked` waits until reliable subscribers hold every message.
+
+``remap`` rules (``FROM:=TO``, rcl's topic remapping, local to this node) publish a bag topic
+under another name: ``/setpoint:=/axis2/setpoint``. Pause and resume (services of
+``std_srvs/srv/Trigger``, named as ``ros2 bag play``'s player names its own): ``~/pause``,
+``~/resume``, ``~/toggle_paused`` and ``~/is_paused`` (its ``success`` is True while paused,
+its message ``paused`` or ``playing``); the playback time stands still while paused
+(:class:`~ptos_servo.bag.playclock.PlayClock`). The services need the node spun (the replay
+command spins it on a thread of its own while it plays).
 """
 
 from __future__ import annotations
@@ -26,6 +34,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ptos_servo.bag.decode import message_class
 from ptos_servo.bag.errors import UnknownTypeError
 from ptos_servo.bag.metadata import QosProfile
+from ptos_servo.bag.playclock import PlayClock
 from ptos_servo.bag.playback import playback_end, playback_schedule
 from ptos_servo.bag.reader import BagReader
 from ptos_servo.errors import PtosError
@@ -49,9 +58,13 @@ class ReplayerNode(Node):
     """Publishers for a bag's topics; :meth:`play` runs one or more passes."""
 
     def __init__(self, reader: BagReader, topics: Iterable[str] | None = None,
-                 clock: bool = False, node_name: str = "ptos_replayer"):
-        super().__init__(node_name)
+                 clock: bool = False, node_name: str = "ptos_replayer",
+                 remap: Iterable[str] = (), start_paused: bool = False):
+        rules = [word for rule in remap for word in ("-r", rule)]
+        super().__init__(node_name, cli_args=["--ros-args", *rules] if rules else None)
         self.reader = reader
+        self.play_clock = PlayClock(paused=start_paused)
+        self._add_pause_services()
         names = list(reader.topics) if topics is None else list(topics)
         missing = [n for n in names if n not in reader.topics]
         if missing:
@@ -78,6 +91,33 @@ class ReplayerNode(Node):
 
             self._clock_msg = Clock()
             self._clock_publisher = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+
+    def _add_pause_services(self) -> None:
+        """``~/pause``, ``~/resume``, ``~/toggle_paused``, ``~/is_paused`` (std_srvs/Trigger)."""
+        from std_srvs.srv import Trigger
+
+        clock = self.play_clock
+
+        def state() -> str:
+            return "paused" if clock.paused else "playing"
+
+        def answer(changed: bool, response: Any) -> Any:
+            response.success, response.message = changed, state()
+            return response
+
+        def toggle(_request: Any, response: Any) -> Any:
+            clock.toggle()
+            return answer(True, response)
+
+        # success: pause / resume changed the state; is_paused: paused
+        handlers = {
+            "pause": lambda _req, res: answer(clock.pause(), res),
+            "resume": lambda _req, res: answer(clock.resume(), res),
+            "toggle_paused": toggle,
+            "is_paused": lambda _req, res: answer(clock.paused, res),
+        }
+        for name, handler in handlers.items():
+            self.create_service(Trigger, f"~/{name}", handler)
 
     def wait_for_subscribers(self, counts: dict[str, int], timeout: float,
                              stop: threading.Event, poll: float = 0.02) -> bool:
@@ -143,7 +183,8 @@ class ReplayerNode(Node):
     def play(self, *, rate: float = 1.0, start_offset: float = 0.0, loop: bool = False,
              clock_hz: float = 40.0, to_end: bool = False,
              stop: threading.Event | None = None) -> ReplayStats:
-        """Publish the bag (again and again with ``loop``) until done or ``stop`` is set.
+        """Publish the bag (again and again with ``loop``) until done or ``stop`` is set, on
+        :attr:`play_clock` (paused: nothing is published, the schedule waits).
 
         ``to_end``: a pass lasts until the bag's last message of any topic is due, so a
         replay of some topics lasts as long as the recorded run.
@@ -151,24 +192,24 @@ class ReplayerNode(Node):
         stop = stop or threading.Event()
         stats = ReplayStats()
         hz = clock_hz if self._clock_publisher is not None else 0.0
+        clock = self.play_clock
         while not stop.is_set():
-            start, pass_published = time.monotonic(), stats.published
+            clock.restart()
+            pass_published = stats.published
             for event in playback_schedule(self.reader, rate=rate, topics=self.topics,
                                            start_offset=start_offset, clock_hz=hz):
-                delay = start + event.at - time.monotonic()
-                if delay > 0 and stop.wait(delay):
+                if not clock.wait_until(event.at, stop):
                     break
                 if event.message is None:
                     self._publish_clock(event.bag_time)
                     stats.clock_ticks += 1
                     continue
                 self._topic_publishers[event.message.topic].publish(event.message.data)
-                stats.lateness.append(time.monotonic() - start - event.at)
+                stats.lateness.append(clock.elapsed() - event.at)
                 stats.published += 1
             if to_end and not stop.is_set():
-                stop.wait(max(0.0, start + playback_end(self.reader, rate=rate,
-                                                        start_offset=start_offset)
-                              - time.monotonic()))
+                clock.wait_until(playback_end(self.reader, rate=rate, start_offset=start_offset),
+                                 stop)
             if not loop or pass_published == stats.published:
                 break  # one pass, or a loop over nothing to publish
         return stats
