@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from typing import Iterable, Mapping
+from typing import Iterable
 
 from ptos_servo.analysis.run_data import BagTopics
 from ptos_servo.errors import TopicNotFoundError
@@ -67,7 +67,6 @@ def axis_topics(topics: BagTopics, axis: str) -> BagTopics:
     def inside(name: str | None) -> str | None:
         return name if name is None or name.startswith("/") else f"{axis}/{name}"
 
-    changes: Mapping[str, str | None] = {
-        "controller": inside(topics.controller), "motor": inside(topics.motor),
-        "encoder": inside(topics.encoder), "setpoint": inside(topics.setpoint)}
-    return dataclasses.replace(topics, **changes)
+    return dataclasses.replace(topics, controller=inside(topics.controller),
+                               motor=inside(topics.motor), encoder=inside(topics.encoder),
+                               setpoint=inside(topics.setpoint))

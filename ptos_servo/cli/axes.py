@@ -57,12 +57,11 @@ def axis_setpoints(setpoints: list[str] | None, count: int) -> list[str | None]:
     """The set-point words of each of ``count`` axes: none, one for all, or one each."""
     if not setpoints:
         return [None] * count
-    if len(setpoints) == 1:
-        return setpoints * count
-    if len(setpoints) != count:
+    if len(setpoints) not in (1, count):
         raise UserError(f"--setpoints given {len(setpoints)} times for --axes {count}: "
                         "give it once (every axis) or once per axis")
-    return list(setpoints)
+    chosen: list[str | None] = list(setpoints) if len(setpoints) == count else [setpoints[0]] * count
+    return chosen
 
 
 def axes_commands(args: argparse.Namespace, files: list[str]) -> list[tuple[str, list[str]]]:
