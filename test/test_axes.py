@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -135,3 +136,35 @@ def test_recorded_two_axis_lockstep_run_analysed_per_axis(tmp_path) -> None:
     missing = subprocess.run([*PTOS, "analyze", str(bag), "--axis", "/axis3"],
                              capture_output=True, text=True, timeout=120)
     assert missing.returncode == 2 and "no axis /axis3" in missing.stderr
+
+
+class FakeChild:
+    def __init__(self, name: str, returncode: int | None = None) -> None:
+        self.name = name
+        self.popen = type("Popen", (), {"returncode": returncode})()
+
+    @property
+    def running(self) -> bool:
+        return self.popen.returncode is None
+
+
+class FakeGroup:
+    def __init__(self, children: list[FakeChild]) -> None:
+        self.children = children
+
+
+def test_a_multi_axis_run_ends_when_every_driver_has_finished(capsys) -> None:
+    from ptos_servo.cli.run import wait_for_end
+
+    names = [f"axis{k}.{role}" for k in (1, 2) for role in ("controller", "setpoint", "simulator")]
+    children = {n: FakeChild(n) for n in names}
+    group = FakeGroup(list(children.values()))
+    children["axis1.setpoint"].popen.returncode = 0  # one axis done: the run goes on
+    begin = time.monotonic()
+    assert wait_for_end(group, children, duration=0.3) == 0
+    assert time.monotonic() - begin >= 0.3  # ended by the duration, not by one driver
+    children["axis2.setpoint"].popen.returncode = 0
+    assert wait_for_end(group, children, duration=30.0) == 0  # every driver: the end
+    children["axis2.simulator"].popen.returncode = 1  # a node exiting ends it with 1
+    assert wait_for_end(group, children, duration=30.0) == 1
+    assert capsys.readouterr().out.strip() == "ptos run: axis2.simulator exited with status 1"
