@@ -168,3 +168,29 @@ def test_a_multi_axis_run_ends_when_every_driver_has_finished(capsys) -> None:
     children["axis2.simulator"].popen.returncode = 1  # a node exiting ends it with 1
     assert wait_for_end(group, children, duration=30.0) == 1
     assert capsys.readouterr().out.strip() == "ptos run: axis2.simulator exited with status 1"
+
+
+@pytest.mark.ros
+def test_setpoint_ns_publishes_into_the_axis(ros_context, processes) -> None:
+    """``ptos setpoint --ns axis2`` publishes on /axis2/setpoint (its node in /axis2)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64
+
+    from ptos_servo.processes import ptos_argv
+
+    node = rclpy.create_node("axis2_listener", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    got: list[float] = []
+    node.create_subscription(Float64, "/axis2/setpoint", lambda msg: got.append(msg.data), 10)
+    driver = processes.start("setpoint", ptos_argv("setpoint", "1.25", "--ns", "axis2",
+                                                   "--hold", "0.1"))
+    deadline = time.monotonic() + 60
+    while not got:
+        assert time.monotonic() < deadline, "no set-point on /axis2/setpoint"
+        executor.spin_once(timeout_sec=0.05)
+    assert got == [1.25]
+    assert driver.popen.wait(timeout=60) == 0
+    assert node.count_publishers("/setpoint") == 0
+    executor.shutdown()
