@@ -10,10 +10,9 @@ its position, the loop runs at 500 Hz all the same), planned by
 controller reports encoder samples on ``/diagnostics``, over a fixed ``--window`` of wall time:
 
 * CPU: user + system time of each controller and simulator process (/proc/<pid>/stat) over
-  the window / the window (100 % = one core); the controller's also scaled to 500 samples/s
-  (share x 500 / the axis's samples per second: its cost is per sample, and a loop starved by
-  a loaded machine runs fewer cycles; the simulator integrates its plant over wall time
-  whatever the number of samples, so its share is not scaled);
+  the window / the window (100 % = one core), with the samples per second the slowest axis
+  achieved (500 on time: a loop starved by a loaded machine runs fewer cycles, and its CPU
+  share is then not the share of a 500 Hz loop);
 * late commands: the controllers' own judgement on ``/diagnostics``
   (:class:`ptos_servo.diagnostics.LoopHealth`: a command is late when its latency from the
   encoder sample exceeds T; WARN above ``LATE_WARN_FRACTION`` = 1 %), summed over the
@@ -44,7 +43,6 @@ from ptos_servo.processes import ProcessGroup, isolated_ros_environment, ptos_ar
 SAMPLES_KEY, COMMANDS_KEY, LATE_KEY = ("samples (last 1 s)", "commands (last 1 s)",
                                        "late commands (latency > T)")
 LATENCY_KEY = "command latency p99 [ms]"
-RATE = 500.0  # [samples/s] of the loop (T = 2 ms)
 STARTUP_TIMEOUT = 120.0  # [s] for every controller to answer samples (a loaded machine)
 
 
@@ -129,17 +127,13 @@ def one_run(context, axes: int, plant: str, window: float, log_dir: Path) -> dic
     late = {axis: t[2] / max(t[1], 1) for axis, t in totals.items()}
     rate = {axis: t[0] / wall for axis, t in totals.items()}
 
-    def per_axis(role: str, scaled: bool) -> float:
-        """Mean CPU share of the role's processes; ``scaled``: as at 500 samples/s (the
-        share / (samples per second / 500): a starved loop runs fewer cycles)."""
-        shares = [cpu[f"{axis}.{role}"] * (RATE / rate[axis] if scaled else 1.0)
-                  for axis in rate if rate[axis] > 0]
-        return float(np.mean(shares)) if shares else float("nan")
+    def per_axis(role: str) -> float:
+        """Mean CPU share of the role's processes."""
+        return float(np.mean([v for n, v in cpu.items() if n.endswith(f".{role}")]))
 
     latencies = [float(np.nanmedian(v)) for v in listener.latency_p99.values()
                  if np.isfinite(v).any()]
-    return {"controller": per_axis("controller", False), "simulator": per_axis("simulator", False),
-            "controller_500": per_axis("controller", True),
+    return {"controller": per_axis("controller"), "simulator": per_axis("simulator"),
             "worst_late": max(late.values()) if len(late) == axes else 1.0,
             "rate": min(rate.values()) if rate else 0.0,
             "latency": max(latencies) if latencies else float("nan"),
@@ -163,19 +157,18 @@ def main() -> None:
     log_root = Path("/tmp") / f"bench_axes_{os.getpid()}"
     print(f"{os.cpu_count()} cores; plant {args.plant}; window {args.window} s; "
           f"{args.repeats} repeats; logs in {log_root}")
-    print(" N | controller CPU/axis (at 500/s) | simulator CPU/axis | worst axis late | "
+    print(" N | controller CPU/axis | simulator CPU/axis | worst axis late | "
           "latency p99 [ms] | min samples/s | machine busy (others) | load | holds")
     largest, holding = 0, True
     try:
         for n in args.axes:
             runs = [one_run(context, n, args.plant, args.window, log_root / f"n{n}_r{r}")
                     for r in range(args.repeats)]
-            med = {k: float(np.median([r[k] for r in runs])) for k in runs[0]}
+            med = {k: float(np.nanmedian([r[k] for r in runs])) for k in runs[0]}
             holds = med["worst_late"] <= LATE_WARN_FRACTION
             holding = holding and holds  # every smaller N held too
             largest = n if holding else largest
-            print(f"{n:2d} | {100 * med['controller']:19.1f}% ({100 * med['controller_500']:4.0f}%) | "
-                  f"{100 * med['simulator']:17.1f}% | "
+            print(f"{n:2d} | {100 * med['controller']:18.1f}% | {100 * med['simulator']:17.1f}% | "
                   f"{100 * med['worst_late']:14.2f}% | {med['latency']:16.2f} | {med['rate']:13.0f} | "
                   f"{100 * med['machine']:5.0f}% ({100 * med['others']:4.0f}%) of "
                   f"{100 * os.cpu_count():.0f}% | {med['load']:4.1f} | {'yes' if holds else 'no'}",
