@@ -21,7 +21,8 @@ controller reports encoder samples on ``/diagnostics``, over a fixed ``--window`
   window, and how much of it was not this run's.
 
 Medians over ``--repeats``. N holds when the median over repeats of its worst axis's late
-share is at most 1 %. Increasing N stops after the first N that does not hold (unless
+share is at most 1 % and of its slowest axis's rate at least 95 % of 500 samples/s (a loop
+that misses samples answers few commands late: it is not holding 500 Hz). Increasing N stops after the first N that does not hold (unless
 ``--keep-going``). ``latency p99``: the median over the window's seconds of the controllers'
 command latency p99 (the worst axis).
 """
@@ -43,6 +44,9 @@ from ptos_servo.processes import ProcessGroup, isolated_ros_environment, ptos_ar
 SAMPLES_KEY, COMMANDS_KEY, LATE_KEY = ("samples (last 1 s)", "commands (last 1 s)",
                                        "late commands (latency > T)")
 LATENCY_KEY = "command latency p99 [ms]"
+RATE = 500.0  # [samples/s] of the loop (T = 2 ms)
+#: An axis runs at 500 Hz when it gets at least this share of 500 samples/s.
+ON_RATE = 0.95
 STARTUP_TIMEOUT = 120.0  # [s] for every controller to answer samples (a loaded machine)
 
 
@@ -124,7 +128,7 @@ def one_run(context, axes: int, plant: str, window: float, log_dir: Path) -> dic
     ours = sum(cpu.values())
     # per axis (status "/axisK/controller: servo drive"): late share, samples per second
     totals = {name.split("/")[1]: t for name, t in listener.totals.items()}
-    late = {axis: t[2] / max(t[1], 1) for axis, t in totals.items()}
+    late = {axis: t[2] / t[1] if t[1] else 1.0 for axis, t in totals.items()}  # none: all
     rate = {axis: t[0] / wall for axis, t in totals.items()}
 
     def per_axis(role: str) -> float:
@@ -165,7 +169,7 @@ def main() -> None:
             runs = [one_run(context, n, args.plant, args.window, log_root / f"n{n}_r{r}")
                     for r in range(args.repeats)]
             med = {k: float(np.nanmedian([r[k] for r in runs])) for k in runs[0]}
-            holds = med["worst_late"] <= LATE_WARN_FRACTION
+            holds = med["worst_late"] <= LATE_WARN_FRACTION and med["rate"] >= ON_RATE * RATE
             holding = holding and holds  # every smaller N held too
             largest = n if holding else largest
             print(f"{n:2d} | {100 * med['controller']:18.1f}% | {100 * med['simulator']:17.1f}% | "
@@ -177,7 +181,7 @@ def main() -> None:
                 break
     finally:
         context.try_shutdown()
-    print(f"largest N with late commands <= {100 * LATE_WARN_FRACTION:g} %: {largest}")
+    print(f"largest N at 500 Hz with late commands <= {100 * LATE_WARN_FRACTION:g} %: {largest}")
 
 
 if __name__ == "__main__":
