@@ -194,3 +194,39 @@ def test_setpoint_ns_publishes_into_the_axis(ros_context, processes) -> None:
     assert driver.popen.wait(timeout=60) == 0
     assert node.count_publishers("/setpoint") == 0
     executor.shutdown()
+
+
+#: Realtime axes on this loaded machine stall past the default 20 ms watchdogs; the latched
+#: fault would ignore the set-point (as test_replay_live and ros_probe.SLACK do).
+SLACK_YAML = """\
+/**/controller:
+  ros__parameters:
+    encoder_timeout: 0.5
+    following_error_window: .inf
+/**/simulator:
+  ros__parameters:
+    command_timeout: 0.5
+"""
+
+
+@pytest.mark.ros
+def test_realtime_axes_each_take_their_own_setpoints(tmp_path) -> None:
+    """Realtime, two axes: each axis's driver waits for its own controller (in its namespace)
+    and each controller takes only its own axis's set-points (behaviour, not timing: judged
+    from the recorded controller_state set-points)."""
+    from ptos_servo.bag.decode import read_topic_arrays
+    from ptos_servo.workspace import default_configs
+
+    (tmp_path / "slack.yaml").write_text(SLACK_YAML)
+    configs = [w for path in (*default_configs(), tmp_path / "slack.yaml")
+               for w in ("--config", str(path))]
+    bag = tmp_path / "bag"
+    result = subprocess.run(
+        [*PTOS, "run", "--axes", "2", "--plant", "double_integrator", *configs,
+         "--record", str(bag), "--log-dir", str(tmp_path / "logs"),
+         "--setpoints", "--sequence 0 1.0 --hold 0.5", "--setpoints", "--sequence 0 -1.0 --hold 0.5"],
+        capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stdout + result.stderr
+    for axis, own in (("/axis1", 1.0), ("/axis2", -1.0)):
+        setpoints = set(read_topic_arrays(bag, f"{axis}/controller_state", ["setpoint"])["setpoint"])
+        assert own in setpoints and -own not in setpoints, (axis, sorted(setpoints))
