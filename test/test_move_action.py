@@ -238,3 +238,43 @@ def test_ctrl_c_cancels_the_goal_of_ptos_move(processes, tmp_path) -> None:
     out, err = move.popen.communicate(timeout=WAIT)
     assert move.popen.returncode == 1, out + err
     assert "canceled" in out, out
+
+
+def test_goals_need_an_active_controller_and_end_when_it_deactivates(processes, ros_context) -> None:
+    """Lifecycle (#12.1) and action together: a goal to an unconfigured or inactive
+    controller is refused (ERROR_NOT_ENABLED, nothing moves); deactivating ends a running
+    goal with the reason before the quick stop."""
+    from action_msgs.msg import GoalStatus
+    from ros_probe import ptos_node_argv
+
+    from ptos_servo.drive.move import ERROR_NOT_ENABLED
+
+    processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true",
+                                                 "autostart:=false"))
+    processes.start("simulator", ptos_node_argv(
+        "simulator", "plant:=double_integrator", "motor_state_rate:=500.0", "mode:=lockstep",
+        "lockstep_start_delay:=0.2", "lockstep_timeout:=0.1"))
+    probe = Probe(ros_context)
+    try:
+        mover = Mover(probe)
+        probe.spin_until(lambda: len(probe.states) > 20, WAIT, "controller_state while unconfigured")
+        for transition in (None, "configure"):
+            if transition is not None:
+                assert probe.change_state(transition)
+            refused = mover.result(mover.send(1.0))
+            assert refused.status == GoalStatus.STATUS_ABORTED
+            assert refused.result.error_code == ERROR_NOT_ENABLED
+            assert "not active" in refused.result.error_message
+        assert probe.commands == [] and {m.iq_ref for _, m in probe.motor} == {0.0}
+
+        assert probe.change_state("activate")
+        probe.wait_holding(len(probe.states))
+        slow = mover.send(40.0, v_max=20.0)
+        probe.spin_until(lambda: len(mover.fed(slow)) >= 3, WAIT, "feedback")
+        assert probe.change_state("deactivate")
+        ended = mover.result(slow)
+        assert ended.status == GoalStatus.STATUS_ABORTED
+        assert ended.result.error_code == ERROR_PREEMPTED
+        assert "deactivated" in ended.result.error_message
+    finally:
+        probe.close()
