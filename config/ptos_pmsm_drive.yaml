@@ -1,13 +1,19 @@
-# The controller facing the simulated paper's drive (config/pmsm_60cb020c.yaml): add this file
-# after the two default ones, e.g.
+# The controller facing the simulated paper's drive (config/pmsm_60cb020c.yaml). A default
+# wherever the product pairs the controller with the PMSM: `ptos run` (plant pmsm, the
+# default) without --config adds it after the two paper files, and `ptos offline step|compare
+# --plant pmsm` read it (ptos_servo.core.experiments.default_controller; --paper-controller
+# leaves it out). With an explicit --config, list it yourself:
 #   ptos run --config config/ptos_paper.yaml --config config/pmsm_60cb020c.yaml \
 #            --config config/ptos_pmsm_drive.yaml
+# Without it the paper's controller exceeds v_max on the PMSM by 4.3 % at 1 and 5 rad/s and
+# 5.1 % at 20 rad/s (issue 11 item 7: at most 2 %).
 # tau_i models the drive's current loop as a first-order lag (core/controller.py): the area of
 # the normalised i_q step response's deficit with the rotor locked,
 # int (1 - i_q(t)/i_q(inf)) dt = 1.50 ms with Table 1's gains at 20 kHz (test_core_current_lag.py).
-# Not a default: the double integrator has no current loop (tau_i = 0 is the paper's model and
-# keeps Table 2 bit-identical; with 1.5 ms on the double integrator the 2 pi row settles 2.5 ms
-# early).
+# Not for the double integrator (nor the parameters' defaults): it has no current loop
+# (tau_i = 0 is the paper's model and keeps Table 2 bit-identical; with 1.5 ms on the double
+# integrator the 2 pi row settles 2.5 ms early). `ptos demo` reproduces the paper with the
+# paper's controller (config/ptos_paper.yaml) on both plants.
 /**/controller:
   ros__parameters:
     tau_i: 0.0015            # current-loop lag [s]

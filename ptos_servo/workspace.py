@@ -34,17 +34,26 @@ def install_base(root: Path | None = None) -> Path:
 #: The paper's parameter files (controller, simulator) every run starts from.
 DEFAULT_CONFIGS = ("ptos_paper.yaml", "pmsm_60cb020c.yaml")
 
+#: Controller files added after :data:`DEFAULT_CONFIGS` when the controller faces a simulated
+#: plant with more dynamics than the paper's model (1): the PMSM's drive model (current-loop
+#: lag tau_i, current deficit kappa_i, encoder resolution; config/ptos_pmsm_drive.yaml). The
+#: double integrator is the paper's model itself: nothing added (Table 2 bit-identical).
+PLANT_CONFIGS: dict[str, tuple[str, ...]] = {"pmsm": ("ptos_pmsm_drive.yaml",)}
+
 
 def config_dir() -> Path:
     """The checkout's ``config/`` (the paper's parameter files)."""
     return repository_root() / "config"
 
 
-def default_configs() -> list[Path]:
-    """The paper's parameter files: the checkout's ``config/``, else the installed
+def default_configs(plant: str | None = None) -> list[Path]:
+    """The default parameter files: the paper's (:data:`DEFAULT_CONFIGS`), then for
+    ``plant`` (``"pmsm"``, ``"double_integrator"``; None: the paper's only) its
+    :data:`PLANT_CONFIGS`; from the checkout's ``config/``, else the installed
     ``share/ptos_servo/config``; [] when neither has them."""
+    names = DEFAULT_CONFIGS + PLANT_CONFIGS.get(plant or "", ())
     for base in (config_dir(), Path(sys.prefix) / "share" / "ptos_servo" / "config"):
-        found = [base / name for name in DEFAULT_CONFIGS if (base / name).is_file()]
+        found = [base / name for name in names if (base / name).is_file()]
         if found:
             return found
     return []

@@ -12,6 +12,7 @@ import pytest
 
 from ptos_servo.core.experiments import PlantSetup, single_move
 from ptos_servo.core.params import PtosParams
+from ptos_servo.paramfile import node_section
 from ptos_sim.params import PmsmConfig
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -85,8 +86,15 @@ def test_step_on_pmsm_with_load_prints_json_metrics() -> None:
     target = 2 * math.pi
     pmsm = json.loads(_ptos("offline", "step", "--target", repr(target), "--plant", "pmsm",
                             "--load-torque", "0.24", "--json").stdout)
-    expected = single_move(PtosParams(), PlantSetup(kind="pmsm", load_torque=0.24), target)
+    # the controller facing the PMSM: the paper's with the drive model (ptos_pmsm_drive.yaml)
+    drive = PtosParams().replace(**node_section(ROOT / "config" / "ptos_pmsm_drive.yaml",
+                                                "controller"))
+    expected = single_move(drive, PlantSetup(kind="pmsm", load_torque=0.24), target)
     assert pmsm == expected.as_dict()
+    bare = json.loads(_ptos("offline", "step", "--target", repr(target), "--plant", "pmsm",
+                            "--load-torque", "0.24", "--json", "--paper-controller").stdout)
+    assert bare == single_move(PtosParams(), PlantSetup(kind="pmsm", load_torque=0.24),
+                               target).as_dict()
 
 
 def test_step_on_pmsm_text_and_config_errors(tmp_path: Path) -> None:

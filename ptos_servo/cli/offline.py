@@ -9,6 +9,11 @@
   baseline with trapezoidal profile (:mod:`ptos_servo.core.baseline`) on the same plant,
   targets pi..8pi, without and with the load d = -0.2 A (T_L = 0.2 k_t).
 
+The controller is the one ``ptos run`` pairs with the plant: the paper's on the double
+integrator; on the PMSM the paper's with the drive model config/ptos_pmsm_drive.yaml (its
+current loop's lag and deficit, the encoder's resolution), so that every v_max is kept;
+``--paper-controller`` gives the paper's controller alone there too.
+
 The experiments are :mod:`ptos_servo.core.experiments`'; this module parses the options
 into its dataclasses (:func:`plant_setup` from :func:`add_plant_arguments`'s options,
 :func:`ptos_params` from :func:`add_ptos_arguments`') and prints the results.
@@ -71,6 +76,11 @@ def add_ptos_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--omega-o", type=float, default=None, help="observer pole radius [rad/s]")
     parser.add_argument("--b", type=float, default=None, help="the controller's b [rad/(s^2 A)] (plant: --b-plant)")
     parser.add_argument("--observer", choices=("zoh", "paper"), default=None)
+    parser.add_argument(
+        "--paper-controller", action="store_true",
+        help="the paper's controller alone (config/ptos_paper.yaml) also on --plant pmsm, "
+             "without the drive model config/ptos_pmsm_drive.yaml the PMSM's default includes",
+    )
 
 
 def add_plant_arguments(parser: argparse.ArgumentParser) -> None:
@@ -110,12 +120,16 @@ def plant_setup(args: argparse.Namespace) -> Any:
 
 
 def ptos_params(args: argparse.Namespace) -> Any:
-    """The :class:`~ptos_servo.core.params.PtosParams` the PTOS options describe."""
-    from ptos_servo.core.params import PtosParams
+    """The :class:`~ptos_servo.core.params.PtosParams` the PTOS options describe, over the
+    controller the product pairs with ``--plant``
+    (:func:`~ptos_servo.core.experiments.default_controller`: on the PMSM with its drive
+    model, unless ``--paper-controller``)."""
+    from ptos_servo.core.experiments import default_controller
 
     names = ("zeta", "y_l", "alpha", "omega_o", "b", "observer")  # PtosParams fields == option dests
     changes = {name: getattr(args, name) for name in names if getattr(args, name) is not None}
-    return PtosParams().replace(v_max=args.v_max, **changes)
+    base = default_controller(args.plant, paper=args.paper_controller)
+    return base.replace(v_max=args.v_max, **changes)
 
 
 def run_step(args: argparse.Namespace) -> int:

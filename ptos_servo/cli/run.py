@@ -18,6 +18,13 @@ start seconds after the controller subscribed, and a stalled controller takes a 
 late; a schedule on wall time alone then went by without a move, or the run ended inside
 its last move. With ``--record`` it also waits until the recorder subscribes every topic.
 
+Parameter files: without ``--config`` the paper's (config/ptos_paper.yaml,
+config/pmsm_60cb020c.yaml) and, when the plant is the PMSM (the default), the controller's
+model of that drive, config/ptos_pmsm_drive.yaml (current-loop lag tau_i, current deficit
+kappa_i, encoder resolution: with them the speed stage keeps every v_max on the PMSM);
+the double integrator is the paper's model and gets the paper's controller alone. With
+``--config`` the files given and nothing else.
+
 ``--managed`` starts the controller unconfigured (``autostart:=false``) and drives its
 lifecycle itself: right after starting it, ``configure`` then ``activate`` through the
 controller's lifecycle services (each transition reported on the console), before the
@@ -67,8 +74,10 @@ def register(subparsers) -> None:
                                    description=__doc__,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--config", action="append", type=Path, metavar="FILE",
-                        help="ROS 2 parameter file for both nodes (repeatable; "
-                             "default: config/ptos_paper.yaml and config/pmsm_60cb020c.yaml)")
+                        help="ROS 2 parameter file for both nodes (repeatable; given: these "
+                             "files only. Default: config/ptos_paper.yaml and "
+                             "config/pmsm_60cb020c.yaml, and with --plant pmsm the "
+                             "controller's drive model config/ptos_pmsm_drive.yaml)")
     parser.add_argument("--mode", choices=("realtime", "lockstep"), default="realtime")
     parser.add_argument("--plant", type=plant_argument, choices=PLANT_CHOICES, default="pmsm",
                         help="simulated plant (double-integrator is accepted too)")
@@ -100,7 +109,7 @@ def register(subparsers) -> None:
 def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
     """(name, ptos arguments) of every process, in start order. With ``--axes`` the names
     are ``axisK.<role>`` (``axis2.controller``; :mod:`ptos_servo.cli.axes`)."""
-    configs = args.config or default_configs()
+    configs = args.config or default_configs(args.plant)
     missing = [str(path) for path in configs if not Path(path).is_file()]
     if missing:
         raise UserError(f"no such parameter file: {', '.join(missing)}")

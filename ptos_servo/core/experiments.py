@@ -12,6 +12,8 @@ only parses options into them and prints the result.
   load d = -0.2 A (T_L = 0.2 k_t), one :class:`CompareRow` each.
 * :func:`single_move` -- one move from rest at 0 on a :class:`PlantSetup`, its
   :class:`~ptos_servo.core.metrics.MoveMetrics`.
+* :func:`default_controller` -- the controller parameters the product pairs with a plant
+  (the default parameter files of ``ptos run``; the PMSM's include its drive model).
 
 The plant is built by :func:`ptos_sim.stepping.make_plant`, the simulator node's factory,
 with the exact position (the paper's Simulink study) on the double integrator.
@@ -79,6 +81,23 @@ class PlantSetup:
         plant, _ = make_plant(SimulatorSettings(plant=self.kind), config, exact_position=True)
         plant.reset()
         return plant
+
+
+def default_controller(plant: str = "double_integrator", paper: bool = False) -> PtosParams:
+    """The controller the product pairs with ``plant`` (one of ``PLANTS``): the parameters
+    of the default files ``ptos run --plant PLANT`` gives the controller node
+    (:func:`ptos_servo.workspace.default_configs`): the paper's config/ptos_paper.yaml, and
+    facing the PMSM its drive model config/ptos_pmsm_drive.yaml (tau_i, kappa_i,
+    encoder_resolution: without it the paper's controller exceeds v_max by 4-5 % on the
+    PMSM). ``paper``: the paper's controller alone, whatever the plant."""
+    from ptos_servo.workspace import default_configs
+
+    if plant not in PLANTS:
+        raise ParameterError(f"plant = {plant!r}: one of {', '.join(PLANTS)}")
+    files = default_configs(None if paper else plant)
+    if not files:
+        raise ParameterError("the default parameter files (config/) are not found")
+    return PtosParams.from_files(files)
 
 
 def auto_duration(params: PtosParams, target: float) -> float:

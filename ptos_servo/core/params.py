@@ -9,10 +9,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterable, Mapping
 
 from ptos_servo.errors import ParameterError
-from ptos_servo.paramfile import node_section, unknown_names
+from ptos_servo.paramfile import load_parameter_file, node_parameters, node_section, unknown_names
 from ptos_servo.validation import check_range, spec_field, validate_fields
 
 #: Observer variants: ``"zoh"`` is designed on the exact zero-order-hold model of the sampled
@@ -229,6 +229,21 @@ class PtosParams:
     def from_yaml(cls, path: str | Path) -> "PtosParams":
         """Read the ``controller: ros__parameters:`` section of a ROS-style parameter file."""
         return cls.from_mapping(node_section(path, YAML_NODE))
+
+    @classmethod
+    def from_files(cls, paths: Iterable[str | Path]) -> "PtosParams":
+        """The controller a node started with ``--config`` ``paths`` (in order) gets: the
+        ``controller`` sections of the files merged, a later value winning, over the
+        defaults; files without a controller section (the simulator's) add nothing.
+
+        Raises:
+            ParameterError: a file unreadable or malformed, or an unknown or invalid value.
+        """
+        merged: dict[str, Any] = {}
+        for path in paths:
+            section = node_parameters(load_parameter_file(path), YAML_NODE)
+            merged.update(section or {})
+        return cls.from_mapping(merged)
 
     def replace(self, **changes: Any) -> "PtosParams":
         """A validated copy with some fields changed."""
