@@ -227,11 +227,13 @@ def test_ctrl_c_cancels_the_goal_of_ptos_move(processes, tmp_path) -> None:
     import time
 
     start_run(processes, tmp_path, "--plant", "double_integrator")
-    move = processes.start("move", ptos_argv("move", "40", "--v-max", "20", "--wait", str(WAIT)),
+    # 400 rad at 20 rad/s: 20 s of simulated time, several seconds of wall time even when
+    # lockstep runs fast (a 40 rad move was over before the signal reached ptos move)
+    move = processes.start("move", ptos_argv("move", "400", "--v-max", "20", "--wait", str(WAIT)),
                            capture=True)
     log = tmp_path / "logs" / "controller.log"
     deadline = time.monotonic() + WAIT
-    while not (log.is_file() and "move_to 40.0 rad" in log.read_text()):
+    while not (log.is_file() and "move_to 400.0 rad" in log.read_text()):
         assert time.monotonic() < deadline and move.popen.poll() is None, "the goal did not start"
         time.sleep(0.1)  # polling a log file: the goal's start is the event
     move.popen.send_signal(signal.SIGINT)

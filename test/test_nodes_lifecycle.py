@@ -16,6 +16,10 @@ DI = ("plant:=double_integrator", "motor_state_rate:=500.0")
 B, U_MAX = 1120.0, 1.5  # the double integrator's gain [rad/s^2/A] and the paper's u_max [A]
 
 
+def _seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
 def _states_since(probe, n: int) -> list:
     return [m for _, m in probe.states[n:]]
 
@@ -74,16 +78,19 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
     probe.spin_until(lambda: len(probe.states) > n + 100, 30.0, "controller_state while inactive")
     assert {(m.mode, m.u_applied) for m in _states_since(probe, n + 1)} == {(DISABLED, 0.0)}
     assert len(probe.commands) > c and {m.iq for _, m in probe.commands[c:]} == {0.0}
-    rest = probe.motor[-1][1].angle
+    rest = probe.motor[-1][1]
 
-    # activate again: holds the present position (that of its first sample: the frictionless
-    # rotor drifts at the residual speed below standstill_speed meanwhile), not the old
-    # target nor the ignored one; the axis stays there
+    # activate again: holds the present position (that of its first sample), not the old
+    # target nor the ignored one; the axis stays there. Meanwhile the frictionless rotor at
+    # 0 A drifts on at its residual speed (below standstill_speed), for as long as the
+    # activation takes on simulated time: the held position is where that drift took it
     n = len(probe.states)
     assert probe.change_state("activate")
     probe.wait_holding(n)
     hold = [m for m in _states_since(probe, n) if m.mode == HOLD]
-    assert hold[0].setpoint == hold[0].position and abs(hold[0].setpoint - rest) < 0.5
+    drifted = rest.angle + rest.speed * (_seconds(hold[0].header.stamp) - _seconds(rest.header.stamp))
+    assert hold[0].setpoint == hold[0].position and abs(hold[0].setpoint - drifted) < 0.01, \
+        (hold[0].setpoint, rest.angle, rest.speed)
     assert {m.setpoint for m in hold} == {hold[0].setpoint}
     m = len(probe.motor)
     probe.spin_until(lambda: len(probe.motor) > m + 100, 30.0, "motor_state while holding")
