@@ -32,6 +32,11 @@ pytestmark = pytest.mark.ros
 
 PTOS = [sys.executable, "-m", "ptos_servo.cli.main"]
 WAIT = 60.0  # s: bound of each wait on the loop (a loaded machine runs lockstep slowly)
+#: a goal that is still running when the test acts on it: 400 rad at 20 rad/s is 20 s of
+#: simulated time, seconds of wall time even when lockstep runs fast (a 40 rad goal was over
+#: before its feedback reached a test process starved by make test-stress), with a timeout
+#: [s] beyond that (the default 10 s would end it first)
+FAR, FAR_TIMEOUT = 400.0, 60.0
 
 
 def start_run(processes, tmp_path, *extra: str):
@@ -56,8 +61,10 @@ def test_ptos_move_settles_with_the_metrics_of_ptos_analyze(processes, tmp_path)
     moves = json.loads(analyzed.stdout)["moves"]
     assert len(moves) == 1, moves
     assert moves[0]["target"] == 6.283
-    assert result["settling_time"] == moves[0]["settling_time"]
-    assert result["overshoot"] == moves[0]["overshoot"]
+    # the same samples and metric; the time origin is subtracted in two places, so the
+    # figures agree to rounding (1 ulp seen, depending on the sample the goal lands on)
+    assert result["settling_time"] == pytest.approx(moves[0]["settling_time"], rel=1e-12, abs=1e-12)
+    assert result["overshoot"] == pytest.approx(moves[0]["overshoot"], rel=1e-12, abs=1e-12)
     assert result["peak_speed"] == pytest.approx(moves[0]["peak_speed"], rel=0.02)
     assert abs(result["final_position"] - 6.283) <= 0.02 * 6.283
     assert 0.08 < result["settling_time"] < 0.2  # the paper's 0.128 s for 2 pi (Fig. 9)
@@ -136,23 +143,26 @@ def test_every_path_of_the_action(processes, tmp_path, ros_context) -> None:
         probe.spin_until(lambda: len(probe.states) > 0, WAIT, "the loop running")
 
         # a new goal preempts the running one; the new one settles
-        slow = mover.send(40.0, v_max=20.0)
+        slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)
         probe.spin_until(lambda: len(mover.fed(slow)) >= 5, WAIT, "feedback of the first goal")
         elapsed = [f.elapsed for f in mover.fed(slow)]
-        assert all(abs(b - a - FEEDBACK_PERIOD) < 1e-6 for a, b in zip(elapsed, elapsed[1:])), elapsed
+        # every 20 ms of sample time; a client starved of CPU may miss some (the feedback
+        # topic keeps the last few): the gaps are whole periods
+        gaps = [(b - a) / FEEDBACK_PERIOD for a, b in zip(elapsed, elapsed[1:])]
+        assert all(g > 0.5 and abs(g - round(g)) < 1e-4 for g in gaps), elapsed
         back = mover.send(0.0)
         first = mover.result(slow)
         assert first.status == GoalStatus.STATUS_ABORTED
         assert first.result.error_code == ERROR_PREEMPTED
         assert first.result.error_message == "preempted by a new goal"
-        assert 0.0 < first.result.final_position < 40.0
+        assert 0.0 < first.result.final_position < FAR
         assert abs(max(abs(f.velocity_estimate) for f in mover.fed(slow)) - 20.0) < 1.0  # its v_max
         second = mover.result(back)
         assert second.status == GoalStatus.STATUS_SUCCEEDED and second.result.success
         assert math.isfinite(second.result.settling_time)
 
         # a set-point on the topic preempts
-        slow = mover.send(40.0, v_max=20.0)
+        slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)
         probe.spin_until(lambda: len(mover.fed(slow)) >= 3, WAIT, "feedback")
         probe.publish_setpoint(5.0)
         topic = mover.result(slow)
@@ -161,7 +171,7 @@ def test_every_path_of_the_action(processes, tmp_path, ros_context) -> None:
         at_rest(probe, 5.0)
 
         # cancel: brake to rest and hold (enabled), then the next goal is taken
-        slow = mover.send(40.0, v_max=20.0)
+        slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)
         probe.spin_until(lambda: any(f.velocity_estimate > 15.0 for f in mover.fed(slow)),
                          WAIT, "the axis at speed")
         canceling = slow.cancel_goal_async()
@@ -169,7 +179,7 @@ def test_every_path_of_the_action(processes, tmp_path, ros_context) -> None:
         canceled = mover.result(slow)
         assert canceled.status == GoalStatus.STATUS_CANCELED
         assert canceled.result.error_code == ERROR_CANCELED
-        probe.spin_until(lambda: probe.states[-1][1].setpoint != 40.0, WAIT, "the halt target")
+        probe.spin_until(lambda: probe.states[-1][1].setpoint != FAR, WAIT, "the halt target")
         halt = probe.states[-1][1].setpoint  # the stopping point: a little beyond where it was
         braking = stopping_distance(canceled.result.peak_speed, PtosParams.from_yaml(PTOS_CONFIG))
         assert 0.0 < halt - canceled.result.final_position <= braking + 1e-9, (halt, canceled.result)
@@ -227,10 +237,10 @@ def test_ctrl_c_cancels_the_goal_of_ptos_move(processes, tmp_path) -> None:
     import time
 
     start_run(processes, tmp_path, "--plant", "double_integrator")
-    # 400 rad at 20 rad/s: 20 s of simulated time, several seconds of wall time even when
-    # lockstep runs fast (a 40 rad move was over before the signal reached ptos move)
-    move = processes.start("move", ptos_argv("move", "400", "--v-max", "20", "--wait", str(WAIT)),
-                           capture=True)
+    # a goal still running when the signal comes (FAR; a 40 rad lockstep move was over before
+    # the signal reached ptos move)
+    move = processes.start("move", ptos_argv("move", str(FAR), "--v-max", "20", "--timeout",
+                                             str(FAR_TIMEOUT), "--wait", str(WAIT)), capture=True)
     log = tmp_path / "logs" / "controller.log"
     deadline = time.monotonic() + WAIT
     while not (log.is_file() and "move_to 400.0 rad" in log.read_text()):
@@ -271,7 +281,7 @@ def test_goals_need_an_active_controller_and_end_when_it_deactivates(processes, 
 
         assert probe.change_state("activate")
         probe.wait_holding(len(probe.states))
-        slow = mover.send(40.0, v_max=20.0)
+        slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)
         probe.spin_until(lambda: len(mover.fed(slow)) >= 3, WAIT, "feedback")
         assert probe.change_state("deactivate")
         ended = mover.result(slow)
