@@ -15,7 +15,8 @@ import pytest
 
 from ptos_servo.core.params import PtosParams
 from ptos_servo.core.simulate import simulate
-from ptos_servo.drive.loop import REST_SAMPLES, ControlLoop, LoopOutput, stopping_distance
+from ptos_servo.drive.loop import REST_SAMPLES, ControlLoop, LoopOutput
+from ptos_servo.drive.state import stopping_distance
 from ptos_servo.drive.monitors import FollowingErrorMonitor, StallMonitor
 from ptos_servo.drive.ratelimit import RateLimitedLog
 from ptos_servo.drive.state import (MODE_DISABLED, MODE_FAULT, MODE_HOLD, MODE_IDLE,

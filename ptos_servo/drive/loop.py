@@ -34,7 +34,7 @@ from ptos_servo.core.params import PtosParams
 from ptos_servo.drive.monitors import FollowingErrorMonitor, StallMonitor
 from ptos_servo.drive.ratelimit import Logger, NullLogger, RateLimitedLog
 from ptos_servo.drive.state import (MODE_DISABLED, MODE_FAULT, MODE_IDLE, MODE_QUICK_STOP,
-                                    DriveState, LoopOutput, stopping_distance)
+                                    DriveState, LoopOutput, stopping_point)
 from ptos_servo.supervision import (FAULT_ENCODER_NONFINITE, FAULT_ENCODER_STAMP,
                                     FAULT_ENCODER_TIMEOUT, FAULT_FOLLOWING_ERROR,
                                     FAULT_MULTIPLE_SOURCES, FAULT_NO_ENCODER, FAULT_NONE,
@@ -337,8 +337,7 @@ class ControlLoop:
                 self._finish_stop(now)
             return 0.0
         v = self._v_hat
-        stop_at = self._sample[0] + math.copysign(stopping_distance(abs(v), self._params), v)
-        self._target = clamp_to_limits(stop_at, self._sup)
+        self._target = clamp_to_limits(stopping_point(self._sample[0], v, self._params), self._sup)
         self._state = DriveState.QUICK_STOP
         self._stop_deadline = now + self._sup.quick_stop_time
         self._at_rest = 0

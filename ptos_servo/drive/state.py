@@ -14,6 +14,7 @@ has moved yet). Every other fault latches.
 from __future__ import annotations
 
 import enum
+import math
 from typing import NamedTuple
 
 from ptos_servo.core.controller import Mode
@@ -50,6 +51,12 @@ def stopping_distance(v: float, params: PtosParams) -> float:
     if v <= linear * params.y_l:
         return v / linear
     return (v + params.J_p) ** 2 / (2.0 * params.b * params.alpha * params.u_max)
+
+
+def stopping_point(y: float, v: float, params: PtosParams) -> float:
+    """Where the PTOS law brings an axis at y [rad] moving at v [rad/s] to rest on its
+    braking curve: y + sign(v) stopping_distance(|v|) [rad] (quick stop, a halt)."""
+    return y + math.copysign(stopping_distance(abs(v), params), v)
 
 
 class LoopOutput(NamedTuple):

@@ -48,7 +48,7 @@ from ptos_servo.core.params import PtosParams
 from ptos_servo.drive.loop import ControlLoop, LoopOutput
 from ptos_servo.drive.move import (ERROR_CANCELED, ERROR_INVALID, ERROR_NONE, ERROR_NOT_ENABLED,
                                    ERROR_PREEMPTED, MoveGoal, MoveResult, MoveTracker)
-from ptos_servo.drive.state import DriveState, stopping_distance
+from ptos_servo.drive.state import DriveState, stopping_point
 from ptos_servo.errors import PtosError
 from ptos_servo.supervision import describe_faults
 
@@ -179,8 +179,7 @@ class MoveActionServer:
         v = out.v_hat if math.isfinite(out.v_hat) else 0.0
         loop = self._loop()
         if loop is not None and math.isfinite(out.position):
-            stop_at = out.position + math.copysign(stopping_distance(abs(v), self._params()), v)
-            loop.setpoint(stop_at, now)
+            loop.setpoint(stopping_point(out.position, v, self._params()), now)
 
     def _abort(self, goal: _Goal, code: int, message: str) -> None:
         tracker = goal.tracker
