@@ -103,13 +103,14 @@ class LoopProbe:
         self.spin_until(future.done, timeout, f"the {transition} transition")
         return future.result().success
 
-    def lifecycle_state(self, node_name: str = "controller") -> str:
-        """The label of /<node>'s lifecycle state (/<node>/get_state)."""
+    def lifecycle_state(self, node_name: str = "controller", timeout: float = 30.0) -> str:
+        """The label of /<node>'s lifecycle state (/<node>/get_state), bounded by ``timeout``
+        [s] as :meth:`change_state` (10 s was seen exceeded on a loaded machine)."""
         from lifecycle_msgs.srv import GetState
 
         client = self._client(GetState, f"/{node_name}/get_state")
         future = client.call_async(GetState.Request())
-        self.spin_until(future.done, 10.0, "the get_state response")
+        self.spin_until(future.done, timeout, "the get_state response")
         return future.result().current_state.label
 
     def _client(self, kind, service: str):
