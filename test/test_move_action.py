@@ -5,8 +5,8 @@
   speed (of v_hat) the analysis' (of the simulator's true speed) within 2 %;
 * every other path with an in-process action client: feedback every 20 ms of sample time,
   preemption by a new goal and by a set-point on the topic, cancel (brake to rest, hold,
-  then the next goal is taken), timeout, an invalid goal, a fault (a second encoder source)
-  named in the result.
+  then the next goal is taken), timeout (brake to rest, hold), an invalid goal, a fault (a
+  second encoder source) named in the result.
 
 Waits are on events (goal responses, results, messages seen), each bounded.
 """
@@ -188,15 +188,21 @@ def test_every_path_of_the_action(processes, tmp_path, ros_context) -> None:
         again = mover.result(mover.send(halt - 3.0))
         assert again.status == GoalStatus.STATUS_SUCCEEDED
 
-        # timeout, and an invalid goal
-        late = mover.result(mover.send(40.0, v_max=20.0, timeout=0.1))
+        # timeout: aborted, the axis brakes to rest and holds (not on to the target at the
+        # controller's own v_max); and an invalid goal
+        late = mover.result(mover.send(FAR, v_max=20.0, timeout=0.1))
         assert late.status == GoalStatus.STATUS_ABORTED and late.result.error_code == ERROR_TIMEOUT
         assert math.isnan(late.result.settling_time)
+        probe.spin_until(lambda: probe.states[-1][1].setpoint != FAR, WAIT, "the halt target")
+        halt = probe.states[-1][1].setpoint
+        braking = stopping_distance(late.result.peak_speed, PtosParams.from_yaml(PTOS_CONFIG))
+        assert 0.0 <= halt - late.result.final_position <= braking + 1e-9, (halt, late.result)
+        at_rest(probe, halt)
         bad = mover.result(mover.send(1.0, settle_band=-1.0))
         assert bad.result.error_code == ERROR_INVALID and "settle_band" in bad.result.error_message
 
         # a fault aborts, named: a second publisher on the encoder topic
-        slow = mover.send(0.0, v_max=20.0)
+        slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)  # running until the fault
         probe.spin_until(lambda: len(mover.fed(slow)) >= 3, WAIT, "feedback")
         probe.encoder_pub  # noqa: B018 -- the probe becomes a second encoder source
         faulted = mover.result(slow)

@@ -25,8 +25,10 @@ goal ends (parameters set on the node during a goal apply at once, as always, an
 the goal's v_max). A new goal preempts the running one (aborted: "preempted by a new goal");
 cancel brakes the axis to rest on the PTOS braking curve and holds there (the target becomes
 the stopping point y + sign(v_hat) f_p^-1(|v_hat|), :func:`~ptos_servo.drive.state.stopping_distance`,
-as a drive's halt: the axis stays enabled and takes the next goal). A fault aborts (the
-fault named), so does the drive's quick stop (SIGINT) and the goal's timeout. A goal
+as a drive's halt: the axis stays enabled and takes the next goal). The goal's timeout
+aborts it and halts the axis the same way (it does not go on to the target at the node's
+own v_max, which a goal's lower v_max had held back). A fault aborts (the fault named), so
+does the drive's quick stop (SIGINT). A goal
 whose fields are out of range is accepted and aborted at once with ERROR_INVALID and the
 reason (a rejection carries none).
 """
@@ -47,7 +49,8 @@ from rclpy.task import Future
 from ptos_servo.core.params import PtosParams
 from ptos_servo.drive.loop import ControlLoop, LoopOutput
 from ptos_servo.drive.move import (ERROR_CANCELED, ERROR_INVALID, ERROR_NONE, ERROR_NOT_ENABLED,
-                                   ERROR_PREEMPTED, MoveGoal, MoveResult, MoveTracker)
+                                   ERROR_PREEMPTED, ERROR_TIMEOUT, MoveGoal, MoveResult,
+                                   MoveTracker)
 from ptos_servo.drive.state import DriveState, stopping_point
 from ptos_servo.errors import PtosError
 from ptos_servo.supervision import describe_faults
@@ -115,6 +118,8 @@ class MoveActionServer:
             if result is None and running.handle.is_cancel_requested:
                 self._halt(out, now)
                 result = tracker.end(ERROR_CANCELED, "canceled: braking to rest, holding")
+            elif result is not None and result.error_code == ERROR_TIMEOUT:
+                self._halt(out, now)  # not on to the target at the node's own v_max
             feedback = tracker.feedback(stamp)
             if feedback is not None and result is None:
                 running.handle.publish_feedback(MoveTo.Feedback(**feedback._asdict()))
