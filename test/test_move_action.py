@@ -237,22 +237,29 @@ def test_ptos_move_without_a_server_fails_with_1() -> None:
     assert "no action server /nobody/controller/move_to" in result.stderr
 
 
-def test_ctrl_c_cancels_the_goal_of_ptos_move(processes, tmp_path) -> None:
-    """SIGINT to ``ptos move``: the goal is canceled (the axis halts), exit status 1."""
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_ctrl_c_cancels_the_goal_of_ptos_move(processes, tmp_path, signame) -> None:
+    """SIGINT (also when inherited ignored, as by a script's background job) or SIGTERM to
+    ``ptos move``: the goal is canceled (the axis halts), exit status 1."""
     import signal
     import time
 
     start_run(processes, tmp_path, "--plant", "double_integrator")
     # a goal still running when the signal comes (FAR; a 40 rad lockstep move was over before
-    # the signal reached ptos move)
-    move = processes.start("move", ptos_argv("move", str(FAR), "--v-max", "20", "--timeout",
-                                             str(FAR_TIMEOUT), "--wait", str(WAIT)), capture=True)
+    # the signal reached ptos move); started with SIGINT ignored, as `cmd &` in a script
+    # starts it (tools/stress.sh did: Python then installs no KeyboardInterrupt of its own)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        move = processes.start("move", ptos_argv("move", str(FAR), "--v-max", "20", "--timeout",
+                                                 str(FAR_TIMEOUT), "--wait", str(WAIT)), capture=True)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     log = tmp_path / "logs" / "controller.log"
     deadline = time.monotonic() + WAIT
     while not (log.is_file() and "move_to 400.0 rad" in log.read_text()):
         assert time.monotonic() < deadline and move.popen.poll() is None, "the goal did not start"
         time.sleep(0.1)  # polling a log file: the goal's start is the event
-    move.popen.send_signal(signal.SIGINT)
+    move.popen.send_signal(getattr(signal, signame))
     out, err = move.popen.communicate(timeout=WAIT)
     assert move.popen.returncode == 1, out + err
     assert "canceled" in out, out

@@ -26,7 +26,9 @@ for ((i = 0; i < burners; i++)); do
 done
 echo "== stress: ${burners} CPU-bound processes (pids ${pids[*]}) while: $*"
 start=$SECONDS
-"$@" &  # in the background, so that a signal's trap runs at once
+# in the background, so that a signal's trap runs at once; CMD and its children inherit
+# SIGINT ignored (POSIX, no job control): a ptos process that stops on SIGINT sets its handler
+"$@" &
 command_pid=$!
 wait "$command_pid"
 status=$?

@@ -6,7 +6,7 @@
 
 A progress line (position, error, velocity estimate, mode, elapsed) on stderr while the
 axis moves; the result on stdout (``--json``: one JSON object, NaN as null). Ctrl-C cancels
-the goal (the axis brakes to rest and holds). Exit status: 0 settled, 1 aborted, canceled or
+the goal (the axis brakes to rest and holds), as does SIGTERM. Exit status: 0 settled, 1 aborted, canceled or
 no action server, 2 bad input.
 """
 
@@ -21,6 +21,8 @@ from typing import Any
 #: extra wall time [s] the client waits for the result beyond the goal's timeout (a lockstep
 #: run's simulated time may be slower than the wall clock: the timeout counts 3 times)
 RESULT_SLACK = 10.0
+#: wall time [s] the client waits for the cancel response, then for the result, after Ctrl-C
+CANCEL_WAIT = 5.0
 
 
 def register(subparsers) -> None:
@@ -80,17 +82,38 @@ def run(args: argparse.Namespace) -> int:
                     timeout=args.timeout)  # ParameterError: one line, exit 2
     name = action_name(args.ns)
 
+    from ptos_servo.nodes.runtime import init_ros, stop_requested
+
+    rclpy = init_ros(args.ros_args)  # no rclpy signal handlers: Ctrl-C cancels the goal
+    # the handlers set explicitly: a process started in the background of a script inherits
+    # SIGINT ignored (POSIX), and Python then installs no KeyboardInterrupt of its own
+    with stop_requested() as stop:
+        return _move(rclpy, args, goal, name, stop)
+
+
+def _move(rclpy: Any, args: argparse.Namespace, goal: Any, name: str, stop: Any) -> int:
+    """Send ``goal`` to the action ``name``, wait for its result (cancel it once ``stop`` is
+    set: SIGINT/SIGTERM), print it; the exit status."""
+    import time
+
     from action_msgs.msg import GoalStatus
     from ptos_msgs.action import MoveTo
     from rclpy.action import ActionClient
 
-    from ptos_servo.nodes.runtime import init_ros
+    def spin(until: Any, timeout: float) -> None:
+        """Spin the node until ``until()`` or ``timeout`` [s] of wall time has passed."""
+        deadline = time.monotonic() + timeout
+        while not until() and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
 
-    rclpy = init_ros(args.ros_args)  # no rclpy signal handlers: Ctrl-C cancels the goal
     try:
         node = rclpy.create_node("move")
         client = ActionClient(node, MoveTo, name)
-        if not client.wait_for_server(timeout_sec=args.wait):
+        spin(lambda: client.server_is_ready() or stop.is_set(), args.wait)
+        if stop.is_set():
+            print("ptos move: interrupted before the goal was sent", file=sys.stderr)
+            return 1
+        if not client.server_is_ready():
             print(f"ptos move: no action server {name} after {args.wait} s", file=sys.stderr)
             return 1
 
@@ -102,18 +125,17 @@ def run(args: argparse.Namespace) -> int:
         request = MoveTo.Goal(target=goal.target, v_max=goal.v_max, settle_band=goal.settle_band,
                               timeout=goal.timeout)
         sent = client.send_goal_async(request, feedback_callback=progress)
-        rclpy.spin_until_future_complete(node, sent, timeout_sec=args.wait)
+        spin(sent.done, args.wait)  # also after Ctrl-C: a goal accepted meanwhile is canceled
         handle = sent.result()
         if handle is None or not handle.accepted:
             print(f"ptos move: the goal was not accepted by {name}", file=sys.stderr)
             return 1
         done = handle.get_result_async()
-        try:
-            rclpy.spin_until_future_complete(node, done, timeout_sec=3 * goal.time_limit + RESULT_SLACK)
-        except KeyboardInterrupt:
+        spin(lambda: done.done() or stop.is_set(), 3 * goal.time_limit + RESULT_SLACK)
+        if stop.is_set() and not done.done():
             canceling = handle.cancel_goal_async()
-            rclpy.spin_until_future_complete(node, canceling, timeout_sec=5.0)
-            rclpy.spin_until_future_complete(node, done, timeout_sec=5.0)
+            spin(canceling.done, CANCEL_WAIT)
+            spin(done.done, CANCEL_WAIT)
         print(file=sys.stderr)
         answer = done.result()
         if answer is None:
