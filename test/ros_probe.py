@@ -45,6 +45,25 @@ def loop_timing(sample_times, command_delays, T: float = 0.002) -> tuple[bool, s
                      f"{LATE * 1e3:.0f} ms late")
 
 
+#: Lockstep tests of a managed controller start the simulator with LOCKSTEP_IDLE_TIMEOUT, so
+#: that the samples an unconfigured or never-activated controller leaves unanswered (no
+#: command before the servo is on) pass quickly; from the first activation on the controller
+#: answers every sample (0 A while inactive) and :func:`expect_answers` raises the wait to
+#: LOCKSTEP_ANSWER_TIMEOUT, so that an answer late on a loaded machine is waited for instead
+#: of becoming a 0 A step (the run stays deterministic) [s of wall time]
+LOCKSTEP_IDLE_TIMEOUT, LOCKSTEP_ANSWER_TIMEOUT = 0.1, 10.0
+#: the simulator's arguments of such a test
+MANAGED_LOCKSTEP = ("mode:=lockstep", "lockstep_start_delay:=0.2",
+                    f"lockstep_timeout:={LOCKSTEP_IDLE_TIMEOUT}")
+
+
+def expect_answers(probe: Probe, simulator: str = "simulator") -> None:
+    """From now on the controller answers every sample: the simulator waits for each answer
+    up to LOCKSTEP_ANSWER_TIMEOUT (its ``lockstep_timeout`` set over the parameter service)."""
+    results = probe.set_parameters(simulator, lockstep_timeout=LOCKSTEP_ANSWER_TIMEOUT)
+    assert all(r.successful for r in results), [r.reason for r in results]
+
+
 @pytest.fixture
 def probe(ros_context):
     """A :class:`Probe` on the test's context, closed afterwards (import it into a test)."""
@@ -53,4 +72,6 @@ def probe(ros_context):
     p.close()
 
 
-__all__ = ["PMSM_CONFIG", "PTOS_CONFIG", "SLACK", "Probe", "loop_timing", "probe", "ptos_node_argv"]
+__all__ = ["LOCKSTEP_ANSWER_TIMEOUT", "LOCKSTEP_IDLE_TIMEOUT", "MANAGED_LOCKSTEP", "PMSM_CONFIG",
+           "PTOS_CONFIG", "SLACK", "Probe", "expect_answers", "loop_timing", "probe",
+           "ptos_node_argv"]

@@ -32,11 +32,12 @@ pytestmark = pytest.mark.ros
 
 PTOS = [sys.executable, "-m", "ptos_servo.cli.main"]
 WAIT = 60.0  # s: bound of each wait on the loop (a loaded machine runs lockstep slowly)
-#: a goal that is still running when the test acts on it: 400 rad at 20 rad/s is 20 s of
-#: simulated time, seconds of wall time even when lockstep runs fast (a 40 rad goal was over
-#: before its feedback reached a test process starved by make test-stress), with a timeout
-#: [s] beyond that (the default 10 s would end it first)
-FAR, FAR_TIMEOUT = 400.0, 60.0
+#: a goal that is still running when the test acts on it: 900 rad at 20 rad/s is 45 s of
+#: simulated time, tens of seconds of wall time even when lockstep runs fast (a 40 rad goal
+#: was over before its feedback reached a test process starved by make test-stress, and a
+#: probe starved by four CPU hogs saw its third feedback only after a 400 rad goal's 20 s),
+#: with a timeout [s] beyond that (the default 10 s would end it first)
+FAR, FAR_TIMEOUT = 900.0, 120.0  # inside the soft limits (+-1000 rad)
 
 
 def start_run(processes, tmp_path, *extra: str):
@@ -256,7 +257,7 @@ def test_ctrl_c_cancels_the_goal_of_ptos_move(processes, tmp_path, signame) -> N
         signal.signal(signal.SIGINT, previous)
     log = tmp_path / "logs" / "controller.log"
     deadline = time.monotonic() + WAIT
-    while not (log.is_file() and "move_to 400.0 rad" in log.read_text()):
+    while not (log.is_file() and f"move_to {FAR} rad" in log.read_text()):
         assert time.monotonic() < deadline and move.popen.poll() is None, "the goal did not start"
         time.sleep(0.1)  # polling a log file: the goal's start is the event
     move.popen.send_signal(getattr(signal, signame))
@@ -270,15 +271,14 @@ def test_goals_need_an_active_controller_and_end_when_it_deactivates(processes, 
     controller is refused (ERROR_NOT_ENABLED, nothing moves); deactivating ends a running
     goal with the reason before the quick stop."""
     from action_msgs.msg import GoalStatus
-    from ros_probe import ptos_node_argv
+    from ros_probe import MANAGED_LOCKSTEP, expect_answers, ptos_node_argv
 
     from ptos_servo.drive.move import ERROR_NOT_ENABLED
 
     processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true",
                                                  "autostart:=false"))
     processes.start("simulator", ptos_node_argv(
-        "simulator", "plant:=double_integrator", "motor_state_rate:=500.0", "mode:=lockstep",
-        "lockstep_start_delay:=0.2", "lockstep_timeout:=0.1"))
+        "simulator", "plant:=double_integrator", "motor_state_rate:=500.0", *MANAGED_LOCKSTEP))
     probe = Probe(ros_context)
     try:
         mover = Mover(probe)
@@ -292,6 +292,7 @@ def test_goals_need_an_active_controller_and_end_when_it_deactivates(processes, 
             assert "not active" in refused.result.error_message
         assert probe.commands == [] and {m.iq_ref for _, m in probe.motor} == {0.0}
 
+        expect_answers(probe)
         assert probe.change_state("activate")
         probe.wait_holding(len(probe.states))
         slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)

@@ -7,7 +7,8 @@ bounded.
 from __future__ import annotations
 
 import pytest
-from ros_probe import SLACK, probe, ptos_node_argv  # noqa: F401 (fixture)
+from ros_probe import (MANAGED_LOCKSTEP, SLACK, expect_answers, probe,  # noqa: F401 (fixture)
+                       ptos_node_argv)
 
 pytestmark = pytest.mark.ros
 
@@ -28,10 +29,9 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
         processes, probe) -> None:
     controller = processes.start("controller", ptos_node_argv(
         "controller", "use_sim_time:=true", "autostart:=false", "v_max:=150.0"))
-    # unanswered samples step on at 0 A after lockstep_timeout (no answer: no hang; an
-    # answer later than that on this loaded machine would be a 0 A step too: not too short)
-    processes.start("simulator", ptos_node_argv("simulator", *DI, "mode:=lockstep",
-                                                "lockstep_start_delay:=0.2", "lockstep_timeout:=0.1"))
+    # unanswered samples step on at 0 A after the short lockstep_timeout (no answer: no
+    # hang); from the first activation on every sample is answered and waited for
+    processes.start("simulator", ptos_node_argv("simulator", *DI, *MANAGED_LOCKSTEP))
     probe.spin_until(lambda: len(probe.states) > 20, 60.0, "controller_state while unconfigured")
     assert probe.lifecycle_state() == "unconfigured"
     # reported, disabled, and not a single command: the motor gets no torque
@@ -44,6 +44,7 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
     assert probe.motor and {(m.iq_ref, m.speed) for _, m in probe.motor} == {(0.0, 0.0)}
 
     # activate: servo on, holding where the axis is (nothing moves without a set-point)
+    expect_answers(probe)
     assert probe.change_state("activate") and probe.lifecycle_state() == "active"
     n = len(probe.states)
     probe.wait_holding(n)
@@ -134,11 +135,12 @@ def test_lockstep_activation_catches_a_falling_loaded_axis_and_holds_it(processe
     position of the activation's first sample (the same as the pure loop test)."""
     load = 0.1 / 0.712  # [A]
     processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true", "autostart:=false"))
-    processes.start("simulator", ptos_node_argv("simulator", *DI, "mode:=lockstep", "load_torque:=0.1",
-                                                "lockstep_start_delay:=0.2", "lockstep_timeout:=0.1"))
+    processes.start("simulator", ptos_node_argv("simulator", *DI, *MANAGED_LOCKSTEP,
+                                                "load_torque:=0.1"))
     assert probe.change_state("configure")
     probe.spin_until(lambda: probe.motor and probe.motor[-1][1].angle < -1.0, 60.0, "the axis falling")
     assert probe.commands == [] and {m.iq_ref for _, m in probe.motor} == {0.0}
+    expect_answers(probe)
     n, m = len(probe.states), len(probe.motor)
     assert probe.change_state("activate")
     probe.wait_holding(n)
