@@ -149,10 +149,12 @@ def _sections(document: Mapping[Any, Any], trail: str = "") -> list[tuple[str, M
     return out
 
 
-def _merge(into: dict[str, Any], values: Mapping[str, Any]) -> None:
+def merge_parameters(into: dict[str, Any], values: Mapping[str, Any]) -> None:
+    """Merge the parameters ``values`` into ``into`` as rcl applies a later section or file:
+    a later value wins, nested groups (``observer: {omega_o: ...}``) merged name by name."""
     for name, value in values.items():
         if isinstance(value, Mapping) and isinstance(into.get(name), dict):
-            _merge(into[name], value)
+            merge_parameters(into[name], value)
         else:
             into[name] = dict(value) if isinstance(value, Mapping) else value
 
@@ -168,7 +170,7 @@ def node_parameters(document: Mapping[Any, Any], node: str, namespace: str = "/"
         return None
     merged: dict[str, Any] = {}
     for values in matching:
-        _merge(merged, values)
+        merge_parameters(merged, values)
     return merged
 
 

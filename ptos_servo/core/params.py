@@ -12,7 +12,8 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from ptos_servo.errors import ParameterError
-from ptos_servo.paramfile import load_parameter_file, node_parameters, node_section, unknown_names
+from ptos_servo.paramfile import (load_parameter_file, merge_parameters, node_parameters,
+                                  node_section, unknown_names)
 from ptos_servo.validation import check_range, spec_field, validate_fields
 
 #: Observer variants: ``"zoh"`` is designed on the exact zero-order-hold model of the sampled
@@ -233,7 +234,8 @@ class PtosParams:
     @classmethod
     def from_files(cls, paths: Iterable[str | Path]) -> "PtosParams":
         """The controller a node started with ``--config`` ``paths`` (in order) gets: the
-        ``controller`` sections of the files merged, a later value winning, over the
+        ``controller`` sections of the files merged as rcl merges them
+        (:func:`~ptos_servo.paramfile.merge_parameters`: a later value wins), over the
         defaults; files without a controller section (the simulator's) add nothing.
 
         Raises:
@@ -241,8 +243,7 @@ class PtosParams:
         """
         merged: dict[str, Any] = {}
         for path in paths:
-            section = node_parameters(load_parameter_file(path), YAML_NODE)
-            merged.update(section or {})
+            merge_parameters(merged, node_parameters(load_parameter_file(path), YAML_NODE) or {})
         return cls.from_mapping(merged)
 
     def replace(self, **changes: Any) -> "PtosParams":
