@@ -18,27 +18,35 @@ TRANSITIONS: tuple[str, ...] = ("configure", "activate", "deactivate", "cleanup"
 
 
 class LifecycleClient:
-    """Clients of one managed node's lifecycle services on a private rclpy context.
+    """Clients of one managed node's lifecycle services: on a private rclpy context, or on
+    a caller's ``node`` spun by its ``executor`` (e.g. the test probe, whose subscriptions
+    keep recording while a transition runs).
 
     Args:
         target: the node's fully qualified name, e.g. ``/controller`` or ``/axis1/controller``.
         timeout: the longest wait for a service or a response [s].
+        node, executor: the caller's node and the executor spinning it (both or neither).
     """
 
-    def __init__(self, target: str, timeout: float = 30.0) -> None:
-        import rclpy
+    def __init__(self, target: str, timeout: float = 30.0, node: Any = None,
+                 executor: Any = None) -> None:
         from lifecycle_msgs.srv import ChangeState, GetAvailableTransitions, GetState
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
 
         self.target = target if target.startswith("/") else f"/{target}"
         self.timeout = timeout
-        self._context = rclpy.Context()
-        rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
-        self._node = rclpy.create_node(f"ptos_lifecycle_{os.getpid()}", context=self._context,
-                                       start_parameter_services=False)
-        self._executor = SingleThreadedExecutor(context=self._context)
-        self._executor.add_node(self._node)
+        self._context: Any = None
+        if node is None:
+            import rclpy
+            from rclpy.executors import SingleThreadedExecutor
+            from rclpy.signals import SignalHandlerOptions
+
+            self._context = rclpy.Context()
+            rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
+            node = rclpy.create_node(f"ptos_lifecycle_{os.getpid()}", context=self._context,
+                                     start_parameter_services=False)
+            executor = SingleThreadedExecutor(context=self._context)
+            executor.add_node(node)
+        self._node, self._executor = node, executor
         self._change = self._node.create_client(ChangeState, f"{self.target}/change_state")
         self._get = self._node.create_client(GetState, f"{self.target}/get_state")
         self._available = self._node.create_client(
@@ -79,6 +87,11 @@ class LifecycleClient:
         return bool(self._call(self._change, request).success)
 
     def close(self) -> None:
+        """Destroy the clients (and the private context with its node, if one was made)."""
+        if self._context is None:
+            for client in (self._change, self._get, self._available):
+                self._node.destroy_client(client)
+            return
         self._executor.shutdown(timeout_sec=1.0)
         self._node.destroy_node()
         self._context.try_shutdown()

@@ -46,6 +46,7 @@ class LoopProbe:
         self._encoder_pub: Any = None  # created on demand: a second encoder source is a fault
         self._float = Float64
         self._clients: dict[str, Any] = {}
+        self._lifecycles: dict[str, Any] = {}
 
     @property
     def encoder_pub(self):
@@ -93,25 +94,26 @@ class LoopProbe:
 
     def change_state(self, transition: str, node_name: str = "controller",
                      timeout: float = 30.0) -> bool:
-        """Call /<node>/change_state with the transition ``transition`` (its label:
-        configure, activate, deactivate, cleanup, shutdown); True when it succeeded."""
-        from lifecycle_msgs.msg import Transition
-        from lifecycle_msgs.srv import ChangeState
-
-        client = self._client(ChangeState, f"/{node_name}/change_state")
-        future = client.call_async(ChangeState.Request(transition=Transition(label=transition)))
-        self.spin_until(future.done, timeout, f"the {transition} transition")
-        return future.result().success
+        """Trigger the lifecycle transition ``transition`` (its label: configure, activate,
+        deactivate, cleanup, shutdown) on /<node> (:class:`LifecycleClient`, on this probe's
+        node: its subscriptions keep recording meanwhile); True when it succeeded."""
+        return self._lifecycle(node_name, timeout).change(transition)
 
     def lifecycle_state(self, node_name: str = "controller", timeout: float = 30.0) -> str:
-        """The label of /<node>'s lifecycle state (/<node>/get_state), bounded by ``timeout``
-        [s] as :meth:`change_state` (10 s was seen exceeded on a loaded machine)."""
-        from lifecycle_msgs.srv import GetState
+        """The label of /<node>'s lifecycle state, bounded by ``timeout`` [s] as
+        :meth:`change_state` (10 s was seen exceeded on a loaded machine)."""
+        return self._lifecycle(node_name, timeout).state()
 
-        client = self._client(GetState, f"/{node_name}/get_state")
-        future = client.call_async(GetState.Request())
-        self.spin_until(future.done, timeout, "the get_state response")
-        return future.result().current_state.label
+    def _lifecycle(self, node_name: str, timeout: float):
+        """The lifecycle client of /<node>, created once and kept (as :meth:`_client`)."""
+        from ptos_servo.nodes.lifecycle_client import LifecycleClient
+
+        client = self._lifecycles.get(node_name)
+        if client is None:
+            client = self._lifecycles[node_name] = LifecycleClient(
+                node_name, timeout, node=self.node, executor=self.executor)
+        client.timeout = timeout
+        return client
 
     def _client(self, kind, service: str):
         """The client of ``service``, created once and kept: a new client per call has its
