@@ -11,7 +11,8 @@ import sys
 import time
 
 import pytest
-from ros_probe import SLACK, probe, ptos_node_argv  # noqa: F401 (fixture)
+from ros_probe import (LOCKSTEP_ANSWER_TIMEOUT, LOCKSTEP_IDLE_TIMEOUT, SLACK,  # noqa: F401 (fixture)
+                       probe, ptos_node_argv)
 
 pytestmark = pytest.mark.ros
 
@@ -102,13 +103,19 @@ def test_quick_stop_on_sigint_brakes_to_rest_before_0_A(processes, probe) -> Non
     # v_max = 150 rad/s and a target 900 rad away: 6 s of simulated cruising to stop in
     controller = processes.start("controller", ptos_node_argv(
         "controller", "use_sim_time:=true", "v_max:=150.0"))
+    # every sample is answered until the controller has stopped: each answer is waited for
+    # (a late one on a loaded machine is no 0 A step); then the short timeout lets the
+    # simulator step on at 0 A without a controller
     processes.start("simulator", ptos_node_argv("simulator", *DI, "mode:=lockstep",
-                                                "lockstep_start_delay:=0.2", "lockstep_timeout:=0.1"))
+                                                "lockstep_start_delay:=0.2",
+                                                f"lockstep_timeout:={LOCKSTEP_ANSWER_TIMEOUT}"))
     probe.wait_holding()
     probe.publish_setpoint(900.0)
-    probe.spin_until(lambda: probe.motor and probe.motor[-1][1].speed > 140.0, 30.0, "140 rad/s")
+    probe.wait_speed(140.0, 30.0)
     stopped_at = len(probe.motor)
     assert processes.stop(controller, timeout=10.0) == 0
+    assert all(r.successful for r in probe.set_parameters(
+        "simulator", lockstep_timeout=LOCKSTEP_IDLE_TIMEOUT))
 
     def trailing_zero() -> int:
         """Index (in motor_state from the stop on) where the final run of i_q = 0 starts."""

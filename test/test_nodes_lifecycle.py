@@ -54,7 +54,7 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
 
     # deactivate mid-move at 150 rad/s: brake to rest under control, then 0 A
     probe.publish_setpoint(900.0)
-    probe.spin_until(lambda: probe.motor and probe.motor[-1][1].speed > 140.0, 60.0, "140 rad/s")
+    probe.wait_speed(140.0, 60.0)
     stopped_at = len(probe.motor)
     assert probe.change_state("deactivate")  # the response comes once the axis is at rest
     assert probe.lifecycle_state() == "inactive"

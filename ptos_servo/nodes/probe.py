@@ -165,6 +165,19 @@ class LoopProbe:
         coded = ", ".join(f"{mode}/{bits} x{n}" for (mode, bits), n in runs[-12:])
         return f"{len(self.states)} received, last {shown}; runs {coded}"
 
+    def wait_speed(self, speed: float, timeout: float) -> None:
+        """Until a motor_state received from now on shows the rotor faster than ``speed``
+        [rad/s] (any message, not only the last: a probe behind a fast lockstep loop may
+        see the cruise only in the messages of one drain), bounded by ``timeout`` [s]."""
+        seen = [len(self.motor)]
+
+        def reached() -> bool:
+            new = self.motor[seen[0]:]
+            seen[0] += len(new)
+            return any(m.speed > speed for _, m in new)
+
+        self.spin_until(reached, timeout, f"the rotor faster than {speed} rad/s")
+
     def spin_for(self, seconds: float) -> None:
         """Spin for ``seconds`` of wall time (a measurement window, not a wait for an event)."""
         end = time.monotonic() + seconds
