@@ -14,6 +14,9 @@ import numpy as np
 
 #: History of the probe's subscriptions: 10 s of a 500 Hz topic
 PROBE_DEPTH = 5000
+#: Bound of every wait for a service's response [s] (reset_fault, set_parameters, the
+#: lifecycle's): 10 s was seen exceeded on a loaded machine (make test-stress)
+SERVICE_WAIT = 30.0
 
 
 class LoopProbe:
@@ -89,19 +92,18 @@ class LoopProbe:
 
         client = self._client(Trigger, f"/{node_name}/reset_fault")
         future = client.call_async(Trigger.Request())
-        self.spin_until(future.done, 10.0, "the reset_fault response")
+        self.spin_until(future.done, SERVICE_WAIT, "the reset_fault response")
         return future.result()
 
     def change_state(self, transition: str, node_name: str = "controller",
-                     timeout: float = 30.0) -> bool:
+                     timeout: float = SERVICE_WAIT) -> bool:
         """Trigger the lifecycle transition ``transition`` (its label: configure, activate,
         deactivate, cleanup, shutdown) on /<node> (:class:`LifecycleClient`, on this probe's
         node: its subscriptions keep recording meanwhile); True when it succeeded."""
         return self._lifecycle(node_name, timeout).change(transition)
 
-    def lifecycle_state(self, node_name: str = "controller", timeout: float = 30.0) -> str:
-        """The label of /<node>'s lifecycle state, bounded by ``timeout`` [s] as
-        :meth:`change_state` (10 s was seen exceeded on a loaded machine)."""
+    def lifecycle_state(self, node_name: str = "controller", timeout: float = SERVICE_WAIT) -> str:
+        """The label of /<node>'s lifecycle state, bounded by ``timeout`` [s]."""
         return self._lifecycle(node_name, timeout).state()
 
     def _lifecycle(self, node_name: str, timeout: float):
@@ -199,10 +201,10 @@ class LoopProbe:
         request = SetParameters.Request(
             parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
         future = client.call_async(request)
-        self.spin_until(future.done, 10.0, "the set_parameters response")
+        self.spin_until(future.done, SERVICE_WAIT, "the set_parameters response")
         return future.result().results
 
-    def reset_until_accepted(self, timeout: float = 10.0, node_name: str = "controller"):
+    def reset_until_accepted(self, timeout: float = SERVICE_WAIT, node_name: str = "controller"):
         """Call reset_fault until it is accepted (the cause may persist for a moment, e.g.
         the samples of a loaded realtime loop), bounded by ``timeout`` [s]; return the last
         response."""
