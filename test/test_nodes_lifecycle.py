@@ -66,10 +66,12 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
     v0 = max(m.speed for m in after)
     assert v0 > 140.0 and min(m.iq_ref for m in after[:zero]) < -1.0  # it braked
     assert all(abs(m.speed) < 2.0 for m in after[zero:]), [m.speed for m in after[zero:zero + 10]]
-    braking = (after[zero].header.stamp.sec + after[zero].header.stamp.nanosec * 1e-9) - (
-        after[0].header.stamp.sec + after[0].header.stamp.nanosec * 1e-9)
+    # from the first braking sample (when the transition's request arrived depends on the
+    # wall clock: the axis cruises until then) to rest at 0 A, on the simulator's stamps
+    brake = next(i for i, m in enumerate(after) if m.iq_ref < -1.0)
+    braking = _seconds(after[zero].header.stamp) - _seconds(after[brake].header.stamp)
     # the PTOS braking at alpha u_max from v0 (alpha = 0.95), its linear zone, rest samples
-    assert braking < v0 / (B * U_MAX * 0.95) + 0.2, braking
+    assert 0.0 < braking < v0 / (B * U_MAX * 0.95) + 0.2, braking
     log = controller.log_path.read_text()
     assert "quick stop done (at rest): 0 A" in log and "lifecycle: quick stop done, 0 A -> inactive" in log
 

@@ -313,8 +313,12 @@ def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
     probe.spin_until(lambda: zeros_at_end() > 20, 30.0, "0 A after the kill")
     currents = after()
     first_zero = currents.index(0.0)
-    commanded = {m.iq for _, m in probe.commands}
-    assert set(currents[:first_zero]) <= commanded, (currents[:first_zero], sorted(commanded)[-5:])
+    applied = set(currents[:first_zero])
+
+    def sent() -> bool:  # the probe receives the controller's last commands later, maybe
+        return applied <= {m.iq for _, m in probe.commands}
+
+    probe.spin_until(sent, 10.0, f"the commands {sorted(applied)} on iq_command")
     assert set(currents[first_zero:]) == {0.0}, currents[first_zero:]
 
 
