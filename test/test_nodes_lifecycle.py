@@ -120,8 +120,11 @@ def test_realtime_loaded_axis_is_braked_until_activate_then_held_where_it_is(pro
     processes.start("simulator", ptos_node_argv("simulator", *DI, "load_torque:=0.1"))
     probe.spin_until(lambda: len(probe.states) > 100, 60.0, "controller_state while unconfigured")
     assert probe.change_state("configure")
-    n = len(probe.states)
-    probe.spin_until(lambda: len(probe.states) > n + 100, 60.0, "controller_state while inactive")
+    n, k = len(probe.states), len(probe.motor)
+    # the simulator's motor_state too (its writer may reach the probe later than the
+    # controller's, a matter of discovery on a loaded machine)
+    probe.spin_until(lambda: len(probe.states) > n + 100 and len(probe.motor) > k + 100, 60.0,
+                     "controller_state and motor_state while inactive")
     assert probe.commands == [] and {m.mode for m in _states_since(probe, 0)} == {DISABLED}
     assert {(m.angle, m.speed) for _, m in probe.motor} == {(0.0, 0.0)}  # the brake holds
     assert probe.change_state("activate")
