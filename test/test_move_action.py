@@ -282,7 +282,8 @@ def test_goals_need_an_active_controller_and_end_when_it_deactivates(processes, 
     probe = Probe(ros_context)
     try:
         mover = Mover(probe)
-        probe.spin_until(lambda: len(probe.states) > 20, WAIT, "controller_state while unconfigured")
+        probe.spin_until(lambda: len(probe.states) > 20 and len(probe.motor) > 20, WAIT,
+                         "controller_state and motor_state while unconfigured")
         for transition in (None, "configure"):
             if transition is not None:
                 assert probe.change_state(transition)
