@@ -38,7 +38,8 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
     assert {(m.mode, m.u_applied) for m in _states_since(probe, 0)} == {(DISABLED, 0.0)}
     assert probe.change_state("configure") and probe.lifecycle_state() == "inactive"
     n = len(probe.states)
-    probe.spin_until(lambda: len(probe.states) > n + 20, 60.0, "controller_state while inactive")
+    probe.spin_until(lambda: len(probe.states) > n + 20 and len(probe.motor) > 20, 60.0,
+                     "controller_state and motor_state while inactive")
     assert {(m.mode, m.u_applied) for m in _states_since(probe, 0)} == {(DISABLED, 0.0)}
     assert probe.commands == []
     assert probe.motor and {(m.iq_ref, m.speed) for _, m in probe.motor} == {(0.0, 0.0)}
