@@ -57,11 +57,16 @@ MANAGED_LOCKSTEP = ("mode:=lockstep", "lockstep_start_delay:=0.2",
                     f"lockstep_timeout:={LOCKSTEP_IDLE_TIMEOUT}")
 
 
+def set_lockstep_timeout(probe: Probe, seconds: float, simulator: str = "simulator") -> None:
+    """The lockstep simulator's ``lockstep_timeout`` [s], set over its parameter service."""
+    results = probe.set_parameters(simulator, lockstep_timeout=seconds)
+    assert all(r.successful for r in results), [r.reason for r in results]
+
+
 def expect_answers(probe: Probe, simulator: str = "simulator") -> None:
     """From now on the controller answers every sample: the simulator waits for each answer
-    up to LOCKSTEP_ANSWER_TIMEOUT (its ``lockstep_timeout`` set over the parameter service)."""
-    results = probe.set_parameters(simulator, lockstep_timeout=LOCKSTEP_ANSWER_TIMEOUT)
-    assert all(r.successful for r in results), [r.reason for r in results]
+    up to LOCKSTEP_ANSWER_TIMEOUT."""
+    set_lockstep_timeout(probe, LOCKSTEP_ANSWER_TIMEOUT, simulator)
 
 
 @pytest.fixture
@@ -74,4 +79,4 @@ def probe(ros_context):
 
 __all__ = ["LOCKSTEP_ANSWER_TIMEOUT", "LOCKSTEP_IDLE_TIMEOUT", "MANAGED_LOCKSTEP", "PMSM_CONFIG",
            "PTOS_CONFIG", "SLACK", "Probe", "expect_answers", "loop_timing", "probe",
-           "ptos_node_argv"]
+           "ptos_node_argv", "set_lockstep_timeout"]

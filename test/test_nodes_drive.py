@@ -12,7 +12,7 @@ import time
 
 import pytest
 from ros_probe import (LOCKSTEP_ANSWER_TIMEOUT, LOCKSTEP_IDLE_TIMEOUT, SLACK,  # noqa: F401 (fixture)
-                       probe, ptos_node_argv)
+                       probe, ptos_node_argv, set_lockstep_timeout)
 
 pytestmark = pytest.mark.ros
 
@@ -114,8 +114,7 @@ def test_quick_stop_on_sigint_brakes_to_rest_before_0_A(processes, probe) -> Non
     probe.wait_speed(140.0, 30.0)
     stopped_at = len(probe.motor)
     assert processes.stop(controller, timeout=10.0) == 0
-    assert all(r.successful for r in probe.set_parameters(
-        "simulator", lockstep_timeout=LOCKSTEP_IDLE_TIMEOUT))
+    set_lockstep_timeout(probe, LOCKSTEP_IDLE_TIMEOUT)
 
     def trailing_zero() -> int:
         """Index (in motor_state from the stop on) where the final run of i_q = 0 starts."""

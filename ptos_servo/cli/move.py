@@ -6,8 +6,9 @@
 
 A progress line (position, error, velocity estimate, mode, elapsed) on stderr while the
 axis moves; the result on stdout (``--json``: one JSON object, NaN as null). Ctrl-C cancels
-the goal (the axis brakes to rest and holds), as does SIGTERM. Exit status: 0 settled, 1 aborted, canceled or
-no action server, 2 bad input.
+the goal (the axis brakes to rest and holds), as does SIGTERM. A request left unanswered
+for 5 s is sent again (a service response can be lost while discovery is incomplete).
+Exit status: 0 settled, 1 aborted, canceled or no action server, 2 bad input.
 """
 
 from __future__ import annotations
@@ -16,13 +17,24 @@ import argparse
 import json
 import math
 import sys
-from typing import Any
+import time
+from typing import Any, Callable
+
+from ptos_servo.nodes.runtime import spin_until
 
 #: extra wall time [s] the client waits for the result beyond the goal's timeout (a lockstep
 #: run's simulated time may be slower than the wall clock: the timeout counts 3 times)
 RESULT_SLACK = 10.0
 #: wall time [s] the client waits for the cancel response, then for the result, after Ctrl-C
 CANCEL_WAIT = 5.0
+#: wall time [s] without an answer after which a request is sent again.  rmw_fastrtps drops
+#: a service response when the server has not yet matched the client's response reader
+#: 100 ms after the request came (ros2/rmw_fastrtps#842: discovery of the two topics of a
+#: service is independent), which a client started a moment ago on a loaded machine meets.
+#: Sending again is safe: a goal whose acceptance was not delivered never runs (rclpy's
+#: server starts a goal only after its response went out), a newer goal preempts an older
+#: one, and result and cancel requests are idempotent.
+RESEND = 5.0
 
 
 def register(subparsers) -> None:
@@ -94,22 +106,18 @@ def run(args: argparse.Namespace) -> int:
 def _move(rclpy: Any, args: argparse.Namespace, goal: Any, name: str, stop: Any) -> int:
     """Send ``goal`` to the action ``name``, wait for its result (cancel it once ``stop`` is
     set: SIGINT/SIGTERM), print it; the exit status."""
-    import time
-
     from action_msgs.msg import GoalStatus
     from ptos_msgs.action import MoveTo
     from rclpy.action import ActionClient
-
-    def spin(until: Any, timeout: float) -> None:
-        """Spin the node until ``until()`` or ``timeout`` [s] of wall time has passed."""
-        deadline = time.monotonic() + timeout
-        while not until() and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
+    from rclpy.executors import SingleThreadedExecutor
 
     try:
         node = rclpy.create_node("move")
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
         client = ActionClient(node, MoveTo, name)
-        spin(lambda: client.server_is_ready() or stop.is_set(), args.wait)
+        spin_until(executor, lambda: client.server_is_ready() or stop.is_set(), period=0.05,
+                   timeout=args.wait)
         if stop.is_set():
             print("ptos move: interrupted before the goal was sent", file=sys.stderr)
             return 1
@@ -124,20 +132,18 @@ def _move(rclpy: Any, args: argparse.Namespace, goal: Any, name: str, stop: Any)
 
         request = MoveTo.Goal(target=goal.target, v_max=goal.v_max, settle_band=goal.settle_band,
                               timeout=goal.timeout)
-        sent = client.send_goal_async(request, feedback_callback=progress)
-        spin(sent.done, args.wait)  # also after Ctrl-C: a goal accepted meanwhile is canceled
-        handle = sent.result()
+        handle = _accepted_goal(executor, lambda: client.send_goal_async(
+            request, feedback_callback=progress), args.wait, stop)
         if handle is None or not handle.accepted:
             print(f"ptos move: the goal was not accepted by {name}", file=sys.stderr)
             return 1
-        done = handle.get_result_async()
-        spin(lambda: done.done() or stop.is_set(), 3 * goal.time_limit + RESULT_SLACK)
-        if stop.is_set() and not done.done():
-            canceling = handle.cancel_goal_async()
-            spin(canceling.done, CANCEL_WAIT)
-            spin(done.done, CANCEL_WAIT)
+        done = _answer(executor, handle.get_result_async, 3 * goal.time_limit + RESULT_SLACK,
+                       stop.is_set)
+        if done is None and stop.is_set():
+            _answer(executor, handle.cancel_goal_async, CANCEL_WAIT)
+            done = _answer(executor, handle.get_result_async, CANCEL_WAIT)
         print(file=sys.stderr)
-        answer = done.result()
+        answer = done.result() if done is not None else None
         if answer is None:
             print(f"ptos move: no result from {name}", file=sys.stderr)
             return 1
@@ -145,7 +151,44 @@ def _move(rclpy: Any, args: argparse.Namespace, goal: Any, name: str, stop: Any)
                   GoalStatus.STATUS_CANCELED: "canceled"}.get(answer.status, str(answer.status))
         result = answer.result
         print(json.dumps(result_dict(result, status)) if args.json else describe(result))
+        executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         return 0 if result.success and answer.status == GoalStatus.STATUS_SUCCEEDED else 1
     finally:
         rclpy.try_shutdown()
+
+
+def _answer(executor: Any, send: Callable[[], Any], wait: float,
+            interrupted: Callable[[], bool] = lambda: False) -> Any | None:
+    """Send an idempotent request with ``send()`` (a Future) and spin until it is answered,
+    sending it again every :data:`RESEND` s without an answer; the answered Future, or None
+    after ``wait`` [s] or once ``interrupted()``."""
+    sent: list[Any] = []
+    deadline = time.monotonic() + wait
+    while not interrupted() and time.monotonic() < deadline:
+        sent.append(send())
+        if spin_until(executor, lambda: interrupted() or any(f.done() for f in sent), period=0.05,
+                      timeout=min(RESEND, deadline - time.monotonic())) and not interrupted():
+            break
+    return next((f for f in sent if f.done()), None)
+
+
+def _accepted_goal(executor: Any, send: Callable[[], Any], wait: float, stop: Any) -> Any | None:
+    """Send the goal with ``send()`` until the server answers (a new goal id every
+    :data:`RESEND` s, within ``wait`` [s]; none after ``stop`` is set); the handle of the newest
+    goal answered (a newer accepted goal preempts an older one), None when none was."""
+    sent: list[Any] = []
+    deadline = time.monotonic() + wait
+    while time.monotonic() < deadline and (not sent or not stop.is_set()):
+        if sent:
+            print(f"ptos move: no answer to the goal in {RESEND} s; sending it again",
+                  file=sys.stderr)
+        sent.append(send())
+        if spin_until(executor, lambda: any(f.done() for f in sent), period=0.05,
+                      timeout=min(RESEND, deadline - time.monotonic())):
+            break
+    if sent and not sent[-1].done():  # an older goal answered: the newest may still come
+        spin_until(executor, sent[-1].done, period=0.05, timeout=RESEND)
+    handles = [f.result() for f in sent if f.done() and f.result() is not None]
+    accepted = [h for h in handles if h.accepted]
+    return (accepted or handles or [None])[-1]

@@ -124,7 +124,7 @@ class LoopProbe:
         client = self._clients.get(service)
         if client is None:
             client = self._clients[service] = self.node.create_client(kind, service)
-        self.spin_until(client.service_is_ready, 20.0, service)
+        self.spin_until(client.service_is_ready, SERVICE_WAIT, service)
         return client
 
     def _subscribe(self, kind, topic: str, store: list) -> None:

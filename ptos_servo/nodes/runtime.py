@@ -15,6 +15,7 @@ the executor keeps spinning until it is done or that time has passed, and only t
 
 from __future__ import annotations
 
+import math
 import signal
 import sys
 import threading
@@ -79,10 +80,16 @@ def make_executor(kind: str = DEFAULT_EXECUTOR) -> Any:
     raise ValueError(f"executor {kind!r}: choose from {EXECUTORS}")
 
 
-def spin_until(executor: Any, done: Callable[[], bool], period: float = 0.1) -> None:
-    """Spin ``executor`` until ``done()`` (checked at least every ``period`` [s])."""
+def spin_until(executor: Any, done: Callable[[], bool], period: float = 0.1,
+               timeout: float = math.inf) -> bool:
+    """Spin ``executor`` until ``done()`` (checked at least every ``period`` [s]) or
+    ``timeout`` [s] of wall time has passed; whether ``done()``."""
+    deadline = time.monotonic() + timeout
     while not done():
-        executor.spin_once(timeout_sec=period)
+        if time.monotonic() >= deadline:
+            return False
+        executor.spin_once(timeout_sec=min(period, max(deadline - time.monotonic(), 0.0)))
+    return True
 
 
 def _controlled_stop(node: StoppableNode, executor: Any, ok: Callable[[], bool]) -> None:
@@ -90,9 +97,8 @@ def _controlled_stop(node: StoppableNode, executor: Any, ok: Callable[[], bool])
     request = getattr(node, "request_stop", None)
     if request is None or not ok():
         return
-    deadline = time.monotonic() + float(request())
-    spin_until(executor, lambda: not ok() or node.stop_done() or time.monotonic() >= deadline,  # type: ignore[attr-defined]
-               period=0.01)
+    spin_until(executor, lambda: not ok() or node.stop_done(),  # type: ignore[attr-defined]
+               period=0.01, timeout=float(request()))
 
 
 def spin_node(make_node: Callable[[], StoppableNode], ros_args: Sequence[str] = (),
