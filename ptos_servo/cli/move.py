@@ -20,23 +20,13 @@ import sys
 import time
 from typing import Any, Callable
 
-from ptos_servo.nodes.runtime import spin_until
+from ptos_servo.nodes.runtime import RESEND, answered, spin_until
 
 #: extra wall time [s] the client waits for the result beyond the goal's timeout (a lockstep
 #: run's simulated time may be slower than the wall clock: the timeout counts 3 times)
 RESULT_SLACK = 10.0
 #: wall time [s] the client waits for the cancel response, then for the result, after Ctrl-C
 CANCEL_WAIT = 5.0
-#: wall time [s] without an answer after which a request is sent again.  rmw_fastrtps drops
-#: a service response when the server has not yet matched the client's response reader
-#: 100 ms after the request came (ros2/rmw_fastrtps#842: discovery of the two topics of a
-#: service is independent), which a client started a moment ago on a loaded machine meets.
-#: Sending again is safe: a goal whose acceptance was not delivered never runs (rclpy's
-#: server starts a goal only after its response went out), a newer goal preempts an older
-#: one, and result and cancel requests are idempotent.
-RESEND = 5.0
-
-
 def register(subparsers) -> None:
     parser = subparsers.add_parser("move", help="move the axis (MoveTo action) and report the move",
                                    description=__doc__,
@@ -137,11 +127,11 @@ def _move(rclpy: Any, args: argparse.Namespace, goal: Any, name: str, stop: Any)
         if handle is None or not handle.accepted:
             print(f"ptos move: the goal was not accepted by {name}", file=sys.stderr)
             return 1
-        done = _answer(executor, handle.get_result_async, 3 * goal.time_limit + RESULT_SLACK,
+        done = answered(executor, handle.get_result_async, 3 * goal.time_limit + RESULT_SLACK,
                        stop.is_set)
         if done is None and stop.is_set():
-            _answer(executor, handle.cancel_goal_async, CANCEL_WAIT)
-            done = _answer(executor, handle.get_result_async, CANCEL_WAIT)
+            answered(executor, handle.cancel_goal_async, CANCEL_WAIT)
+            done = answered(executor, handle.get_result_async, CANCEL_WAIT)
         print(file=sys.stderr)
         answer = done.result() if done is not None else None
         if answer is None:
@@ -158,25 +148,12 @@ def _move(rclpy: Any, args: argparse.Namespace, goal: Any, name: str, stop: Any)
         rclpy.try_shutdown()
 
 
-def _answer(executor: Any, send: Callable[[], Any], wait: float,
-            interrupted: Callable[[], bool] = lambda: False) -> Any | None:
-    """Send an idempotent request with ``send()`` (a Future) and spin until it is answered,
-    sending it again every :data:`RESEND` s without an answer; the answered Future, or None
-    after ``wait`` [s] or once ``interrupted()``."""
-    sent: list[Any] = []
-    deadline = time.monotonic() + wait
-    while not interrupted() and time.monotonic() < deadline:
-        sent.append(send())
-        if spin_until(executor, lambda: interrupted() or any(f.done() for f in sent), period=0.05,
-                      timeout=min(RESEND, deadline - time.monotonic())) and not interrupted():
-            break
-    return next((f for f in sent if f.done()), None)
-
-
 def _accepted_goal(executor: Any, send: Callable[[], Any], wait: float, stop: Any) -> Any | None:
-    """Send the goal with ``send()`` until the server answers (a new goal id every
-    :data:`RESEND` s, within ``wait`` [s]; none after ``stop`` is set); the handle of the newest
-    goal answered (a newer accepted goal preempts an older one), None when none was."""
+    """Send the goal with ``send()`` until the server answers (a new goal id every RESEND s,
+    within ``wait`` [s]; none after ``stop`` is set); the handle of the newest goal answered
+    (a newer accepted goal preempts an older one), None when none was. Sending a goal again
+    is safe: one whose acceptance was not delivered never runs (rclpy's server starts a goal
+    only after its response went out); result and cancel requests are idempotent."""
     sent: list[Any] = []
     deadline = time.monotonic() + wait
     while time.monotonic() < deadline and (not sent or not stop.is_set()):

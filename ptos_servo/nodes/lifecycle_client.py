@@ -15,6 +15,10 @@ from ptos_servo.errors import UserError
 
 #: Transitions by label (lifecycle_msgs/Transition), as ``ros2 lifecycle set`` names them.
 TRANSITIONS: tuple[str, ...] = ("configure", "activate", "deactivate", "cleanup", "shutdown")
+#: The primary state each transition ends in when it succeeds (lifecycle_msgs/State labels).
+DESTINATIONS: dict[str, str] = {"configure": "inactive", "activate": "active",
+                                "deactivate": "inactive", "cleanup": "unconfigured",
+                                "shutdown": "finalized"}
 
 
 class LifecycleClient:
@@ -52,16 +56,26 @@ class LifecycleClient:
         self._available = self._node.create_client(
             GetAvailableTransitions, f"{self.target}/get_available_transitions")
 
-    def _call(self, client: Any, request: Any) -> Any:
+    def _ready(self, client: Any) -> float:
+        """Wait (bounded) until ``client``'s service is there; the deadline of the call."""
+        from ptos_servo.nodes.runtime import spin_until
+
         deadline = time.monotonic() + self.timeout
-        while not client.service_is_ready():
-            if time.monotonic() > deadline:
-                raise UserError(f"{client.srv_name}: no such service within {self.timeout} s "
-                                "(is the node running and managed?)")
-            self._executor.spin_once(timeout_sec=0.05)
-        future = client.call_async(request)
-        self._executor.spin_until_future_complete(future, timeout_sec=max(0.0, deadline - time.monotonic()))
-        if not future.done():
+        if not spin_until(self._executor, client.service_is_ready, period=0.05,
+                          timeout=self.timeout):
+            raise UserError(f"{client.srv_name}: no such service within {self.timeout} s "
+                            "(is the node running and managed?)")
+        return deadline
+
+    def _call(self, client: Any, request: Any) -> Any:
+        """The response to a request that is safe to repeat (sent again when unanswered:
+        :func:`ptos_servo.nodes.runtime.answered`)."""
+        from ptos_servo.nodes.runtime import answered
+
+        deadline = self._ready(client)
+        future = answered(self._executor, lambda: client.call_async(request),
+                          max(0.0, deadline - time.monotonic()))
+        if future is None:
             raise UserError(f"{client.srv_name}: no response within {self.timeout} s")
         return future.result()
 
@@ -79,12 +93,34 @@ class LifecycleClient:
         return [t.transition.label for t in response.available_transitions]
 
     def change(self, transition: str) -> bool:
-        """Trigger ``transition`` (a label of :data:`TRANSITIONS`); True when it succeeded."""
+        """Trigger ``transition`` (a label of :data:`TRANSITIONS`); True when it succeeded.
+
+        A change is not safe to repeat blindly: without a response in RESEND s the node's
+        state is asked; in the transition's destination the transition was made (its response
+        lost), else the request is sent again; a repeat refused because the first one had
+        been taken meanwhile still ends in the destination, which is what counts."""
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
 
+        from ptos_servo.nodes.runtime import RESEND, spin_until
+
+        goal = DESTINATIONS[transition]
         request = ChangeState.Request(transition=Transition(label=transition))
-        return bool(self._call(self._change, request).success)
+        deadline = self._ready(self._change)
+        sent: list[Any] = []
+        while time.monotonic() < deadline:
+            sent.append(self._change.call_async(request))
+            if spin_until(self._executor, lambda: any(f.done() for f in sent), period=0.05,
+                          timeout=min(RESEND, max(0.0, deadline - time.monotonic()))):
+                break
+            if self.state() == goal:
+                return True
+        responses = [f.result() for f in sent if f.done()]
+        if not responses:
+            raise UserError(f"{self._change.srv_name}: no response within {self.timeout} s")
+        if any(r.success for r in responses):
+            return True
+        return len(sent) > 1 and self.state() == goal
 
     def close(self) -> None:
         """Destroy the clients (and the private context with its node, if one was made)."""

@@ -80,6 +80,14 @@ def make_executor(kind: str = DEFAULT_EXECUTOR) -> Any:
     raise ValueError(f"executor {kind!r}: choose from {EXECUTORS}")
 
 
+#: wall time [s] without an answer after which a service request is sent again.
+#: rmw_fastrtps drops a service response when the server has not yet matched the client's
+#: response reader 100 ms after the request came (ros2/rmw_fastrtps#842: the two topics of
+#: a service are discovered independently), which a client started a moment ago on a loaded
+#: machine meets. Only requests that are safe to repeat are sent again (:func:`answered`).
+RESEND = 5.0
+
+
 def spin_until(executor: Any, done: Callable[[], bool], period: float = 0.1,
                timeout: float = math.inf) -> bool:
     """Spin ``executor`` until ``done()`` (checked at least every ``period`` [s]) or
@@ -90,6 +98,21 @@ def spin_until(executor: Any, done: Callable[[], bool], period: float = 0.1,
             return False
         executor.spin_once(timeout_sec=min(period, max(deadline - time.monotonic(), 0.0)))
     return True
+
+
+def answered(executor: Any, send: Callable[[], Any], wait: float,
+             interrupted: Callable[[], bool] = lambda: False) -> Any | None:
+    """Send a request that is safe to repeat with ``send()`` (returns its Future) and spin
+    ``executor`` until it is answered, sending it again every :data:`RESEND` s without an
+    answer; the answered Future, or None after ``wait`` [s] or once ``interrupted()``."""
+    sent: list[Any] = []
+    deadline = time.monotonic() + wait
+    while not interrupted() and time.monotonic() < deadline:
+        sent.append(send())
+        if spin_until(executor, lambda: interrupted() or any(f.done() for f in sent), period=0.05,
+                      timeout=min(RESEND, deadline - time.monotonic())) and not interrupted():
+            break
+    return next((f for f in sent if f.done()), None)
 
 
 def _controlled_stop(node: StoppableNode, executor: Any, ok: Callable[[], bool]) -> None:

@@ -16,7 +16,8 @@ from typing import Any
 import pytest
 
 from ptos_servo.cli import move
-from ptos_servo.nodes import runtime
+from ptos_servo.errors import UserError
+from ptos_servo.nodes import lifecycle_client, runtime
 
 
 class Clock:
@@ -82,6 +83,7 @@ def executor(monkeypatch) -> Executor:
     clock = Clock()
     monkeypatch.setattr(move, "time", clock)
     monkeypatch.setattr(runtime, "time", clock)
+    monkeypatch.setattr(lifecycle_client, "time", clock)
     return Executor(clock)
 
 
@@ -130,7 +132,7 @@ def test_no_goal_is_sent_again_after_a_stop(executor) -> None:
 
 def test_a_result_request_is_sent_again_until_answered(executor) -> None:
     send = sender(executor, [("lost", None), ("lost", None), ("result", 1.0)])
-    answered = move._answer(executor, send, wait=60.0)
+    answered = runtime.answered(executor, send, wait=60.0)
     assert answered is not None and answered.result() == "result"
     assert len(executor.sent) == 3
 
@@ -143,5 +145,106 @@ def test_an_interrupted_wait_for_the_result_is_none(executor) -> None:
         calls.append(1)
         return len(calls) > 3
 
-    assert move._answer(executor, send, wait=60.0, interrupted=interrupted) is None
+    assert runtime.answered(executor, send, wait=60.0, interrupted=interrupted) is None
     assert len(executor.sent) == 1
+
+
+# --- the lifecycle client -------------------------------------------------------------------
+class Service:
+    """A service client stand-in: ``answer(request)`` gives (response, delay [s] or None)."""
+
+    def __init__(self, clock: Clock, name: str, answer) -> None:
+        self.clock, self.srv_name, self.answer, self.requests = clock, name, answer, 0
+
+    def service_is_ready(self) -> bool:
+        return True
+
+    def call_async(self, request) -> Answer:
+        self.requests += 1
+        response, delay = self.answer(request)
+        return Answer(response, delay, self.clock, self.clock.now)
+
+
+class ManagedNode:
+    """A managed node's lifecycle services, its state a label; ``change`` scripts the
+    change_state calls: (made: whether the transition is made, delay of the response)."""
+
+    def __init__(self, clock: Clock, state: str, change: list[tuple[bool, float | None]]) -> None:
+        from lifecycle_msgs.srv import ChangeState, GetState
+
+        self.clock, self.state, self.script = clock, state, list(change)
+
+        def change_state(request):
+            made, delay = self.script.pop(0)
+            if made:
+                self.state = lifecycle_client.DESTINATIONS[request.transition.label]
+            return ChangeState.Response(success=made), delay
+
+        def get_state(_request):
+            from lifecycle_msgs.msg import State
+
+            return GetState.Response(current_state=State(label=self.state)), 0.2
+
+        self.services = {"change_state": change_state, "get_state": get_state,
+                         "get_available_transitions": lambda _r: (None, None)}
+
+    def create_client(self, _kind, name: str) -> Service:
+        return Service(self.clock, name, self.services[name.rsplit("/", 1)[1]])
+
+
+def lifecycle(executor: Executor, state: str, change: list[tuple[bool, float | None]]):
+    node = ManagedNode(executor.clock, state, change)
+    client = lifecycle_client.LifecycleClient("/controller", 60.0, node=node, executor=executor)
+    return node, client
+
+
+def test_a_change_whose_response_was_lost_is_found_in_the_state(executor) -> None:
+    node, client = lifecycle(executor, "inactive", [(True, None)])
+    assert client.change("activate")
+    assert node.state == "active" and client._change.requests == 1
+
+
+def test_a_change_request_lost_is_sent_again(executor) -> None:
+    node, client = lifecycle(executor, "inactive", [(False, None), (True, 0.3)])
+    assert client.change("activate")
+    assert node.state == "active" and client._change.requests == 2
+
+
+def test_a_repeat_refused_because_the_first_was_taken_late_counts_as_made(executor) -> None:
+    node, client = lifecycle(executor, "inactive", [(False, None), (False, 0.3)])
+    # the first request is taken only after the state was asked (the node was busy)
+    client._get.answer = _late_activation(node, client._get.answer)
+    assert client.change("activate")
+    assert client._change.requests == 2
+
+
+def _late_activation(node: ManagedNode, get_state):
+    asked = []
+
+    def answer(request):
+        if asked:
+            node.state = "active"
+        asked.append(1)
+        return get_state(request)
+
+    return answer
+
+
+def test_a_refused_change_is_false(executor) -> None:
+    node, client = lifecycle(executor, "unconfigured", [(False, 0.1)])
+    assert not client.change("activate")
+    assert node.state == "unconfigured" and client._change.requests == 1
+
+
+def test_no_response_at_all_is_a_clear_error(executor) -> None:
+    _node, client = lifecycle(executor, "inactive", [(False, None)] * 20)
+    with pytest.raises(UserError, match="no response within 60.0 s"):
+        client.change("activate")
+
+
+def test_get_state_is_sent_again_when_its_response_is_lost(executor) -> None:
+    node, client = lifecycle(executor, "active", [])
+    answers = iter([None, 0.2])
+    get_state = client._get.answer
+    client._get.answer = lambda r: (get_state(r)[0], next(answers))
+    assert client.state() == "active" and client._get.requests == 2
