@@ -12,6 +12,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ptos_servo.nodes.runtime import answered
+
 #: History of the probe's subscriptions: 10 s of a 500 Hz topic
 PROBE_DEPTH = 5000
 #: Bound of every wait for a service's response [s] (reset_fault, set_parameters, the
@@ -200,8 +202,10 @@ class LoopProbe:
         client = self._client(SetParameters, f"/{node_name}/set_parameters")
         request = SetParameters.Request(
             parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-        future = client.call_async(request)
-        self.spin_until(future.done, SERVICE_WAIT, "the set_parameters response")
+        # the same values again are harmless: sent again when the response was lost
+        future = answered(self.executor, lambda: client.call_async(request), SERVICE_WAIT)
+        if future is None:
+            raise TimeoutError(f"no set_parameters response within {SERVICE_WAIT} s")
         return future.result().results
 
     def reset_until_accepted(self, timeout: float = SERVICE_WAIT, node_name: str = "controller"):
