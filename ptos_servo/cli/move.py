@@ -27,6 +27,8 @@ from ptos_servo.nodes.runtime import RESEND, answered, spin_until
 RESULT_SLACK = 10.0
 #: wall time [s] the client waits for the cancel response, then for the result, after Ctrl-C
 CANCEL_WAIT = 5.0
+
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser("move", help="move the axis (MoveTo action) and report the move",
                                    description=__doc__,
