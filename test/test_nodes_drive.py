@@ -24,7 +24,9 @@ def test_no_encoder_from_the_start_is_a_visible_fault_without_commands(processes
     from ptos_servo.supervision import FAULT_NO_ENCODER
 
     processes.start("controller", ptos_node_argv("controller"))
-    probe.spin_until(lambda: len(probe.states) > 50, 30.0, "controller_state without an encoder")
+    probe.wait_matched("iq_command")  # so that no command received means none was sent
+    n = len(probe.states)
+    probe.spin_until(lambda: len(probe.states) > n + 50, 30.0, "controller_state without an encoder")
     assert {(m.mode, m.fault_bits, m.u_applied) for _, m in probe.states} == {(FAULT, FAULT_NO_ENCODER, 0.0)}
     assert probe.commands == []  # a motor never commanded keeps its holding brake
     [result] = probe.set_parameters("controller", zeta=0.7)  # the node is alive and serving

@@ -32,7 +32,9 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
     # unanswered samples step on at 0 A after the short lockstep_timeout (no answer: no
     # hang); from the first activation on every sample is answered and waited for
     processes.start("simulator", ptos_node_argv("simulator", *DI, *MANAGED_LOCKSTEP))
-    probe.spin_until(lambda: len(probe.states) > 20, 60.0, "controller_state while unconfigured")
+    probe.wait_matched("iq_command")  # so that no command received means none was sent
+    n = len(probe.states)
+    probe.spin_until(lambda: len(probe.states) > n + 20, 60.0, "controller_state while unconfigured")
     assert probe.lifecycle_state() == "unconfigured"
     # reported, disabled, and not a single command: the motor gets no torque
     assert {(m.mode, m.u_applied) for m in _states_since(probe, 0)} == {(DISABLED, 0.0)}

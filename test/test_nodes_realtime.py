@@ -309,16 +309,15 @@ def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
     # when it runs, and which of the controller's last commands it still applies after the
     # kill, depend on when this loaded machine runs it (its own stalls trip and clear the
     # watchdog before the kill, and the controller answers them). So the judgement is the
-    # sequence: commands the controller sent (nothing new), then 0 A from then on
+    # sequence: commands the controller sent (nothing new), then 0 A from then on. A command
+    # the probe received, or a holding one: the last message of a SIGKILLed writer can reach
+    # the simulator and never the probe (seen on a quiet machine)
     probe.spin_until(lambda: zeros_at_end() > 20, 30.0, "0 A after the kill")
     currents = after()
     first_zero = currents.index(0.0)
-    applied = set(currents[:first_zero])
-
-    def sent() -> bool:  # the probe receives the controller's last commands later, maybe
-        return applied <= {m.iq for _, m in probe.commands}
-
-    probe.spin_until(sent, 10.0, f"the commands {sorted(applied)} on iq_command")
+    received = {m.iq for _, m in probe.commands}
+    assert all(iq in received or abs(iq - holding) < 0.03 for iq in currents[:first_zero]), (
+        currents[:first_zero])
     assert set(currents[first_zero:]) == {0.0}, currents[first_zero:]
 
 

@@ -42,6 +42,7 @@ class LoopProbe:
         #: per topic, the writer's source timestamp [ns, system clock] of each message kept,
         #: aligned with its store (a delay between two writers free of the probe's own lag)
         self.source_ns: dict[str, list[int]] = {}
+        self._readers: dict[str, Any] = {}
         for kind, topic, store in ((ControllerState, "controller_state", self.states),
                                    (CurrentCommand, "iq_command", self.commands),
                                    (JointState, "encoder", self.encoders),
@@ -143,7 +144,15 @@ class LoopProbe:
             store.append((time.monotonic(), msg))
             sources.append(info["source_timestamp"])
 
-        subscribe_draining(self.node, kind, topic, on_message, PROBE_DEPTH)
+        self._readers[topic] = subscribe_draining(self.node, kind, topic, on_message, PROBE_DEPTH)
+
+    def wait_matched(self, topic: str, timeout: float = 30.0) -> None:
+        """Until the probe's reader of ``topic`` (controller_state, iq_command, encoder,
+        motor_state) has matched a writer: from then on "nothing received" means nothing
+        was published (before it, it may mean discovery has not got there); bounded."""
+        reader = self._readers[topic]
+        self.spin_until(lambda: reader.get_publisher_count() > 0, timeout,
+                        f"a writer on {topic} matched")
 
     def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
         """Spin until ``condition()``; TimeoutError naming ``what`` after ``timeout`` [s]."""
@@ -218,17 +227,25 @@ class LoopProbe:
         return response
 
     def wait_holding(self, since: int = 0, timeout: float = 60.0) -> None:
-        """Until 20 samples of HOLD (the drive's start: holding the first sample's position).
-        A fault latched before that by a stall of a loaded machine (not the caller's subject,
-        which comes after) is reset; bounded by ``timeout`` [s]."""
+        """Until 20 samples of HOLD (the drive's start: holding the first sample's position)
+        and every topic of the loop received (a holding controller commands, the simulator
+        publishes encoder and motor_state): each of the probe's readers matches its writer
+        when discovery gets to it, and one was seen to match 2 s of wall time after the
+        others, when a fast lockstep move was over. A fault latched before that by a stall
+        of a loaded machine (not the caller's subject, which comes after) is reset; bounded
+        by ``timeout`` [s]."""
         from ptos_servo.drive.state import MODE_FAULT, MODE_HOLD
         from ptos_servo.supervision import FAULT_NO_ENCODER
 
+        topics = {"iq_command": self.commands, "encoder": self.encoders, "motor_state": self.motor}
         deadline = time.monotonic() + timeout
-        while sum(m.mode == MODE_HOLD for _, m in self.states[since:]) <= 20:
+        while (sum(m.mode == MODE_HOLD for _, m in self.states[since:]) <= 20
+               or not all(topics.values())):
             if time.monotonic() > deadline:
+                silent = [name for name, store in topics.items() if not store]
                 raise TimeoutError(f"timed out after {timeout} s waiting for the controller to hold "
-                                   f"(controller_state: {self.recent_states()})")
+                                   f"(controller_state: {self.recent_states()}; nothing yet on "
+                                   f"{silent or 'no topic missing'})")
             last = self.states[-1][1] if self.states else None
             if last is not None and last.mode == MODE_FAULT and last.fault_bits != FAULT_NO_ENCODER:
                 self.reset_until_accepted()
