@@ -56,15 +56,17 @@ def test_play_clock_starts_paused_and_waits() -> None:
     assert clock.wait_until(2.0, stop) is True
 
 
-def _float_bag(path: Path, topic: str, values: list[float], spacing: float) -> None:
+def _float_bag(path: Path, topic: str, values: list[float], spacing: float,
+               durability: str = "volatile") -> None:
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
 
+    from ptos_servo.bag.metadata import QosProfile
     from ptos_servo.bag.writer import BagWriter
 
     t0 = 7 * 10**9
     with BagWriter(path) as writer:
-        writer.add_topic(topic, "std_msgs/msg/Float64")
+        writer.add_topic(topic, "std_msgs/msg/Float64", [QosProfile(durability=durability)])
         for i, value in enumerate(values):
             writer.write(topic, serialize_message(Float64(data=value)), t0 + round(i * spacing * 1e9))
 
@@ -72,9 +74,10 @@ def _float_bag(path: Path, topic: str, values: list[float], spacing: float) -> N
 class Listener:
     """A node of the test that records a Float64 topic (values, writers' stamps [s])."""
 
-    def __init__(self, context, topic: str) -> None:
+    def __init__(self, context, topic: str, durability: str = "volatile") -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, QoSProfile
         from std_msgs.msg import Float64
 
         self.node = rclpy.create_node("replay_listener", context=context)
@@ -87,7 +90,9 @@ class Listener:
             self.values.append(msg.data)
             self.stamps.append(info["source_timestamp"] * 1e-9)
 
-        self.subscription = self.node.create_subscription(Float64, topic, on_message, 100)
+        qos = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL
+                         if durability == "transient_local" else DurabilityPolicy.VOLATILE)
+        self.subscription = self.node.create_subscription(Float64, topic, on_message, qos)
 
     def spin_until(self, condition, timeout: float, what: str, also=lambda: None) -> None:
         deadline = time.monotonic() + timeout
@@ -180,11 +185,17 @@ def test_default_wait_for_a_late_subscriber(tmp_path: Path, processes: Processes
     """Without --wait-subscribers the replayer waits (at most --wait-matched, default 5 s)
     for a subscriber on every topic: one created only after the replayer is up gets every
     message. The default is checked on the parser; the run gives the wait a bound that DDS
-    discovery on a loaded machine stays inside (5 s was seen exceeded)."""
+    discovery on a loaded machine stays inside (5 s was seen exceeded).
+
+    The topic is transient-local, recorded so and replayed so: the wait is on the writer's
+    side matching the subscriber, and the subscriber's side of discovery can come later (seen
+    on a fresh clone: a volatile listener got fewer than 3 messages). Then a volatile reader
+    misses what was published before its side matched; a transient-local one gets the
+    writer's history when it matches, which the replayer keeps alive until acknowledged."""
     from ptos_servo.cli.main import build_parser
 
     assert build_parser().parse_args(["replay", "b"]).wait_matched == 5.0
-    _float_bag(tmp_path / "bag", "/setpoint", [1.0, 2.0, 3.0], 0.01)
+    _float_bag(tmp_path / "bag", "/setpoint", [1.0, 2.0, 3.0], 0.01, durability="transient_local")
     import rclpy
 
     watcher = rclpy.create_node("replay_watcher", context=ros_context)
@@ -193,7 +204,7 @@ def test_default_wait_for_a_late_subscriber(tmp_path: Path, processes: Processes
     while "ptos_replayer" not in watcher.get_node_names():
         assert time.monotonic() < deadline and replay.poll() is None, "replayer did not start"
         time.sleep(0.05)  # polling the graph (no callback to spin for)
-    listener = Listener(ros_context, "/setpoint")  # only now
+    listener = Listener(ros_context, "/setpoint", durability="transient_local")  # only now
     listener.spin_until(lambda: len(listener.values) == 3, 30.0, "3 messages")
     out, err = replay.communicate(timeout=60)
     assert replay.returncode == 0 and "no subscriber matched" not in out, out + err
