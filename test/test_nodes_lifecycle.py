@@ -81,9 +81,17 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
     # inactive after servo-on: explicit 0 A answers, mode DISABLED; a set-point moves nothing
     n, c = len(probe.states), len(probe.commands)
     probe.publish_setpoint(-50.0)
-    probe.spin_until(lambda: len(probe.states) > n + 100, 30.0, "controller_state while inactive")
+    # the commands answering the samples from then on, by their stamps (each topic has its
+    # own reader: under make test-stress the probe had 100 more states and no command yet)
+    since = _seconds(probe.states[n - 1][1].header.stamp)
+
+    def answers() -> list[float]:
+        return [m.iq for _, m in probe.commands[c:] if _seconds(m.header.stamp) > since]
+
+    probe.spin_until(lambda: len(probe.states) > n + 100 and len(answers()) > 20, 30.0,
+                     "controller_state and iq_command while inactive")
     assert {(m.mode, m.u_applied) for m in _states_since(probe, n + 1)} == {(DISABLED, 0.0)}
-    assert len(probe.commands) > c and {m.iq for _, m in probe.commands[c:]} == {0.0}
+    assert set(answers()) == {0.0}
     rest = probe.motor[-1][1]
 
     # activate again: holds the present position (that of its first sample), not the old
