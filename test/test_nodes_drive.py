@@ -154,7 +154,7 @@ msg = Float64(data=2.0)
 while not os.path.exists(sys.argv[1]):  # until the controller has taken one of ours
     pub.publish(msg)
     time.sleep(0.01)
-print("flooding", flush=True)
+print(f"flooding from {time.time_ns()}", flush=True)
 n, start = 0, time.monotonic()
 while n < 10_000:  # at most 10,000 a second: as fast as this machine makes them
     while n < min(10_000, (time.monotonic() - start) * 10_000):
@@ -162,6 +162,7 @@ while n < 10_000:  # at most 10,000 a second: as fast as this machine makes them
         pub.publish(msg)
         n += 1
     time.sleep(0.001)  # pacing the next millisecond's 10 (not a busy loop: a CPU hog of its own)
+print(f"flooded until {time.time_ns()}", flush=True)
 print(f"sent {n} in {time.monotonic() - start:.2f} s", flush=True)
 """
 
@@ -175,7 +176,7 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) 
     delay -- the command's source timestamp minus that of the sample it answers: the
     delivery to the controller and its step, not the probe's lag (arrival times at the
     probe were off by up to seconds, either way, when it fell behind) -- stays under 3 T
-    (median over the samples at which the controller took flood set-points; p99 and max
+    (median over the samples the simulator published while the flooder sent; p99 and max
     printed, with the same figures of a quiet second before), the log holds a line a
     second, not one per set-point."""
     import numpy as np
@@ -218,15 +219,20 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) 
     flood_start = time.time()  # the simulator's log is stamped on the system clock
     go.touch()
     probe.spin_until(lambda: flood.popen.poll() is not None, 60.0, "the flood to end")
-    # the flooded samples, in the controller's own word: those at which it took a set-point
-    # of the flood (1 + 1e-4 (n mod 100) rad; each sample takes the latest SETPOINT_DEPTH),
-    # whenever the probe noticed the flood's start and end (late, on this loaded machine)
-    final = 1.0 + 1e-4 * (9_999 % 100)  # the flood's last set-point, in place after it
+    # the flood took: the controller ends with its last set-point
+    final = 1.0 + 1e-4 * (9_999 % 100)
     probe.spin_until(lambda: len(probe.states) > n_states + 50
                      and all(m.setpoint == final for _, m in probe.states[-50:]), 60.0,
                      "50 samples after the flood")
-    flooded_samples = {key(m) for (_, previous), (_, m) in zip(probe.states[n_states:], probe.states[n_states + 1:])
-                       if m.setpoint != previous.setpoint and 1.0 <= m.setpoint < 1.01}
+    # the flooded samples: those the simulator published while the flooder sent (source
+    # timestamps, both on this machine's system clock), whatever the probe noticed of the
+    # flood's start and end and whichever states it lost while the machine was busy
+    flood_log = flood.log_path.read_text()
+    flood_ns = (int(flood_log.split("flooding from ")[1].split()[0]),
+                int(flood_log.split("flooded until ")[1].split()[0]))
+    flooded_samples = {key(m) for (_, m), ns in zip(probe.encoders, probe.source_ns["encoder"])
+                       if flood_ns[0] <= ns <= flood_ns[1]}
+    assert flooded_samples, ("no sample seen during the flood", flood_ns)
     probe.spin_until(lambda: drained(max(flooded_samples)), 30.0, "the answers of the flooded samples")
     sent = flood.log_path.read_text().split("sent ")[1].strip()
     flooded = delays(flooded_samples)
