@@ -120,3 +120,22 @@ def test_invalid_batches_are_refused():
         simulate_batch([Scenario(), Scenario(params=PtosParams(T=0.001))], 0.1)
     with pytest.raises(ParameterError):
         simulate_batch([Scenario()], 0.1, "stepper")
+
+
+def test_each_scenario_gets_the_coefficients_of_its_own_parameters():
+    """The tables derive each distinct parameter set once (shared objects matched by
+    identity, equal ones by value) and give every scenario the row of its own."""
+    from ptos_servo.core.batch_loop import _controller_row, _controller_table, _di_table
+
+    shared, other = PtosParams(), PtosParams(zeta=0.9, v_max=31.0)
+    scenarios = [Scenario(params=shared), Scenario(params=other), Scenario(params=PtosParams()),
+                 Scenario(params=shared, counts_per_rev=10000, b_plant=840.0, input_delay=0.001),
+                 Scenario(params=replace(other))]
+    ctrl, obs = _controller_table(scenarios)
+    for j, s in enumerate(scenarios):
+        c, o = _controller_row(s.params)
+        np.testing.assert_array_equal(ctrl[j], c)
+        np.testing.assert_array_equal(obs[j], o)
+    assert not np.array_equal(ctrl[0], ctrl[1])
+    np.testing.assert_array_equal(_di_table(scenarios)[:, 2], [0.0, 0.0, 0.0, 2 * PI / 10000, 0.0])
+    np.testing.assert_array_equal(_di_table(scenarios)[3], [840.0, 0.0, 2 * PI / 10000, 0.001])

@@ -129,36 +129,51 @@ class BatchResult:
     mode: np.ndarray | None
 
 
+def _controller_row(p: PtosParams) -> tuple[np.ndarray, np.ndarray]:
+    """The kernels' controller and observer coefficients of one parameter set."""
+    c = np.zeros(K.N_CTRL)
+    c[K.C_K2] = p.k2
+    c[K.C_LIN] = p.k1 / p.k2
+    c[K.C_TWO_B_ALPHA_U] = 2.0 * p.b * p.alpha * p.u_max
+    c[K.C_J_P] = p.J_p
+    c[K.C_Y_L] = p.y_l
+    c[K.C_U_MAX] = p.u_max
+    c[K.C_V_MAX] = speed_target(p)
+    c[K.C_E_H] = handover_distance(p)
+    c[K.C_LIMITED] = 1.0 if p.speed_limited else 0.0
+    deficit = deficit_terms(p)
+    c[K.C_DEFICIT] = 1.0 if deficit.kb > 0.0 else 0.0
+    c[K.C_KB], c[K.C_ONE_KB], c[K.C_BT], c[K.C_K_P], c[K.C_LAG_MEAN] = deficit
+    observer = ExtendedStateObserver(p)
+    c[K.C_LAGGED] = 1.0 if p.tau_i > 0.0 else 0.0
+    c[K.C_LAG_A], c[K.C_B_TAU_I] = current_lag_terms(p)
+    c[K.C_LAG_EY] = current_lag(p.b, p.T, p.tau_i).e_y
+    c[K.C_LAG_G0], c[K.C_LAG_G1] = observer.lag_gain
+    f, g, h = observer.matrices
+    g_d = observer.g1
+    o = np.array([f[0, 0], f[0, 1], f[1, 0], f[1, 1], g[0], g[1], h[0], h[1], g_d[0], g_d[1]])
+    return c, o
+
+
 def _controller_table(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.ndarray]:
-    ctrl = np.zeros((len(scenarios), K.N_CTRL))
-    obs = np.zeros((len(scenarios), K.N_OBS))
-    cache: dict[PtosParams, tuple[np.ndarray, np.ndarray]] = {}
+    """(N, N_CTRL) and (N, N_OBS) coefficient tables, one row per scenario, each distinct
+    parameter set derived once (scenarios sharing one PtosParams object are matched by
+    identity: hashing a frozen dataclass of 17 fields per scenario cost more than the
+    double integrator's whole simulation of a batch)."""
+    by_id: dict[int, int] = {}
+    by_value: dict[PtosParams, int] = {}
+    rows: list[tuple[np.ndarray, np.ndarray]] = []
+    index = np.empty(len(scenarios), dtype=np.intp)
     for j, s in enumerate(scenarios):
-        p = s.params
-        if p not in cache:
-            c = np.zeros(K.N_CTRL)
-            c[K.C_K2] = p.k2
-            c[K.C_LIN] = p.k1 / p.k2
-            c[K.C_TWO_B_ALPHA_U] = 2.0 * p.b * p.alpha * p.u_max
-            c[K.C_J_P] = p.J_p
-            c[K.C_Y_L] = p.y_l
-            c[K.C_U_MAX] = p.u_max
-            c[K.C_V_MAX] = speed_target(p)
-            c[K.C_E_H] = handover_distance(p)
-            c[K.C_LIMITED] = 1.0 if p.speed_limited else 0.0
-            deficit = deficit_terms(p)
-            c[K.C_DEFICIT] = 1.0 if deficit.kb > 0.0 else 0.0
-            c[K.C_KB], c[K.C_ONE_KB], c[K.C_BT], c[K.C_K_P], c[K.C_LAG_MEAN] = deficit
-            observer = ExtendedStateObserver(p)
-            c[K.C_LAGGED] = 1.0 if p.tau_i > 0.0 else 0.0
-            c[K.C_LAG_A], c[K.C_B_TAU_I] = current_lag_terms(p)
-            c[K.C_LAG_EY] = current_lag(p.b, p.T, p.tau_i).e_y
-            c[K.C_LAG_G0], c[K.C_LAG_G1] = observer.lag_gain
-            f, g, h = observer.matrices
-            g_d = observer.g1
-            o = np.array([f[0, 0], f[0, 1], f[1, 0], f[1, 1], g[0], g[1], h[0], h[1], g_d[0], g_d[1]])
-            cache[p] = (c, o)
-        ctrl[j], obs[j] = cache[p]
+        k = by_id.get(id(s.params))
+        if k is None:
+            k = by_value.setdefault(s.params, len(rows))
+            if k == len(rows):
+                rows.append(_controller_row(s.params))
+            by_id[id(s.params)] = k  # the scenarios hold every params object: ids stay valid
+        index[j] = k
+    ctrl = np.array([c for c, _ in rows])[index]
+    obs = np.array([o for _, o in rows])[index]
     return ctrl, obs
 
 
@@ -173,10 +188,10 @@ def _noise(scenarios: Sequence[Scenario], n: int) -> np.ndarray:
 
 
 def _di_table(scenarios: Sequence[Scenario]) -> np.ndarray:
-    plant = np.zeros((len(scenarios), K.N_DI))
-    for j, s in enumerate(scenarios):
-        counts = 0 if s.counts_per_rev < 0 else s.counts_per_rev
-        plant[j] = (s.plant_b, s.load, 2.0 * math.pi / counts if counts else 0.0, s.input_delay)
+    """(N, N_DI): plant b, load d [A], encoder resolution [rad] (0 = exact), input delay [s]."""
+    plant = np.array([(s.plant_b, s.load, s.counts_per_rev, s.input_delay) for s in scenarios], dtype=float)
+    counts = plant[:, 2]
+    plant[:, 2] = np.where(counts > 0, 2.0 * math.pi / np.where(counts > 0, counts, 1.0), 0.0)
     return plant
 
 
