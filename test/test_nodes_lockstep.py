@@ -88,6 +88,8 @@ def test_lockstep_reproduces_offline_and_is_deterministic(processes, ros_context
     dt = np.diff(first["t"])
     assert np.allclose(dt, 0.002, atol=1e-9), "a controller_state sample was lost or repeated"
     assert set(first["mode"]) <= {1, 2, 3}, "no fault or idle sample once moving"
+    # on simulated time the command acts at its sample (the plant waits for it)
+    assert (first["latency"] == 0.0).all() and (second["latency"] == 0.0).all()
 
     for run in (first, second):
         trace, changes = offline(run)

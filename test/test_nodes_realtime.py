@@ -8,6 +8,7 @@ import signal
 import time
 from typing import Callable
 
+import numpy as np
 import pytest
 from ros_helpers import wait_for_line
 from ros_probe import (PMSM_CONFIG, PTOS_CONFIG, SLACK, loop_timing, probe,  # noqa: F401 (fixture)
@@ -101,7 +102,13 @@ def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, prob
     measured = move_metrics(run["t"], run["y"], target, start=run["t"][0], y0=0.0).settling_time
     reference = offline_settling(target)
     on_time, timing = _on_time(probe, run, start)
-    print(f"realtime 2 pi move: settling {measured:.4f} s, offline {reference:.4f} s; {timing}")
+    # every cycle of the move answered a sample; its latency (the controller's share of the
+    # input delay, ControllerState.command_latency) is a positive time on the system clock
+    latency = run["latency"]
+    assert np.isfinite(latency).all() and (latency > 0.0).all(), latency[~(latency > 0.0)]
+    print(f"realtime 2 pi move: settling {measured:.4f} s, offline {reference:.4f} s; {timing}; "
+          f"command latency p50/p99 {np.percentile(latency, 50) * 1e3:.2f}/"
+          f"{np.percentile(latency, 99) * 1e3:.2f} ms")
     assert math.isfinite(measured), timing
     if on_time:
         assert measured == pytest.approx(reference, rel=0.10), (measured, reference, timing)

@@ -32,3 +32,11 @@ float64 u_unsaturated           # control before the actuator limit [A]
 float64 u_applied               # control after saturation to +-u_max, as commanded [A]
 uint8 mode
 uint32 fault_bits
+
+# command_latency: this controller's own share of the input delay, from the encoder sample's
+# stamp to the publication of the cycle answering it (realtime, system clock: the sample's
+# delivery and this cycle's computation; the command's delivery to the drive comes on top, so
+# the drive's delay -- the observer's input_delay -- is a little more); 0 in lockstep (the
+# plant waits: on simulated time the command acts at its sample); NaN when this state
+# answers no sample (a watchdog's or the last words' 0 A)
+float64 command_latency         # [s]

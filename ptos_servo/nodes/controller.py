@@ -215,7 +215,7 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
         # (a node clock lagging the samples is no encoder timeout when it catches up)
         self._loop.receive(y, stamp, max(now, stamp))
         if self._sample_triggered:
-            out = self._publish(msg.header.stamp, self._cycle(now))
+            out = self._publish(msg.header.stamp, self._cycle(now), answers_sample=True)
             self._commanded(out)
 
     def _on_reset_fault(self, _request: Trigger.Request, response: Trigger.Response):
@@ -243,7 +243,7 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
         if out is not None:
             self._publish(self.get_clock().now().to_msg(), out)
         elif self._loop.has_sample:
-            out = self._publish(self._stamp, self._cycle(now))
+            out = self._publish(self._stamp, self._cycle(now), answers_sample=True)
             self._commanded(out)
 
     def _drain_encoder(self) -> None:
@@ -287,8 +287,9 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
             self._loop.configure(params, safety, now)
             self.get_logger().info(f"parameters applied: {params or ''} {safety or ''}")
 
-    def _publish(self, stamp: Time, out: LoopOutput) -> LoopOutput:
-        """Publish ``out`` as the lifecycle state lets it out (the gate); returns that."""
+    def _publish(self, stamp: Time, out: LoopOutput, answers_sample: bool = False) -> LoopOutput:
+        """Publish ``out`` as the lifecycle state lets it out (the gate); returns that.
+        ``answers_sample``: the cycle of the last sample (its state carries the latency)."""
         if not self._gate.publishes:
             return out
         out = self._gate.gate(out)
@@ -312,6 +313,7 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
         state.u_applied = out.u_applied
         state.mode = out.mode
         state.fault_bits = out.fault_bits
+        state.command_latency = self._latency() if answers_sample else math.nan
         self._state_pub.publish(state)
         self._move.output(stamp, out)
         return out
@@ -336,6 +338,11 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
         """An encoder sample arrived (loop health)."""
         self._health.sample(time.monotonic())
         self._sample_ref = _seconds(stamp) if self._stamp_is_wall else time.time()
+
+    def _latency(self) -> float:
+        """The time from the last sample to now [s] (ControllerState.command_latency):
+        the system clock's against the sample's stamp in realtime, 0 in lockstep."""
+        return time.time() - self._sample_ref if self._stamp_is_wall else 0.0
 
     def _commanded(self, out: LoopOutput) -> None:
         """The command answering the last sample was published (loop health)."""

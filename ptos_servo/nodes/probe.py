@@ -262,6 +262,7 @@ class LoopProbe:
             "u": np.array([m.u_applied for m in msgs]),
             "mode": np.array([m.mode for m in msgs]),
             "bits": np.array([m.fault_bits for m in msgs]),
+            "latency": np.array([m.command_latency for m in msgs]),
         }
 
     def close(self) -> None:
