@@ -1,13 +1,18 @@
 """Benchmark of the delay-aware observer (issue 13.5): realtime 2 pi settling against lockstep.
 
 Three recorded runs of the paper's square wave (2 pi, period 1 s) on the PMSM, each through
-``ptos run`` with the paper's parameter files (the paper's controller: the drive model's
-current-lag observer, tau_i > 0, does not take an input delay; the controller refuses the pair):
+``ptos run`` with the paper's parameter files (the paper's controller):
 
 1. lockstep (the reference: the plant waits for every command; no input delay),
 2. realtime, ``input_delay`` 0 (today's default: the observer assumes the command acts at
    the sample),
 3. realtime, ``input_delay`` = the drive's measured delay from run 2 (or ``--tau``).
+
+``--drive-model``: the same with the drive model added (config/ptos_pmsm_drive.yaml, the
+current-lag observer, tau_i > 0, which takes no input delay: the controller refuses the
+pair). Run 3 then models the delay in the lag instead, tau_i + tau: tau_i is the area of the
+current step response's deficit (that file's note), and a pure delay tau adds exactly tau to
+that area.
 
 The drive's delay: per command, the recorder's reception time (log_time, the same DDS
 delivery the simulator gets) minus the command's header stamp (the encoder sample it
@@ -34,15 +39,18 @@ import numpy as np
 from ptos_servo.analysis.moves import analyze
 from ptos_servo.analysis.run_data import RunData
 from ptos_servo.bag.decode import read_topic_arrays
+from ptos_servo.core.params import PtosParams
 from ptos_servo.processes import isolated_ros_environment, ptos_argv
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"
-FILES = ("ptos_paper.yaml", "pmsm_60cb020c.yaml")
+PAPER = ("ptos_paper.yaml", "pmsm_60cb020c.yaml")
+DRIVE = "ptos_pmsm_drive.yaml"
 
 
-def record(out: Path, cycles: int, mode: str, extra: Path | None = None) -> Path:
-    """One ``ptos run`` of the square wave recorded to ``out``; returns the bag."""
-    configs = [arg for name in FILES for arg in ("--config", str(CONFIG / name))]
+def record(out: Path, cycles: int, mode: str, files: tuple[str, ...], extra: Path | None = None) -> Path:
+    """One ``ptos run`` of the square wave recorded to ``out`` with the parameter files
+    ``files`` (in config/) and ``extra``; returns the bag."""
+    configs = [arg for name in files for arg in ("--config", str(CONFIG / name))]
     if extra is not None:
         configs += ["--config", str(extra)]
     argv = ptos_argv("run", *configs, "--mode", mode, "--record", str(out),
@@ -80,23 +88,31 @@ def main() -> None:
     parser.add_argument("--tau", type=float, default=None, help="input_delay of run 3 [s] "
                         "(default: the drive's delay measured in run 2)")
     parser.add_argument("--out", type=Path, default=None, help="keep the bags here")
+    parser.add_argument("--drive-model", action="store_true",
+                        help="the controller with the drive model (run 3: tau_i + tau)")
     args = parser.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="bench_delay_"))
     out.mkdir(parents=True, exist_ok=True)
-    lockstep = settling(record(out / "lockstep", args.cycles, "lockstep"))
-    bag0 = record(out / "realtime_tau0", args.cycles, "realtime")
+    files = (*PAPER, DRIVE) if args.drive_model else PAPER
+    lockstep = settling(record(out / "lockstep", args.cycles, "lockstep", files))
+    bag0 = record(out / "realtime_tau0", args.cycles, "realtime", files)
     realtime0 = settling(bag0)
     delay, latency = drive_delay(bag0)
     tau = delay if args.tau is None else args.tau
-    delay_file = out / "input_delay.yaml"
-    delay_file.write_text(f"/**/controller:\n  ros__parameters:\n    input_delay: {tau!r}\n")
-    realtime_tau = settling(record(out / "realtime_tau", args.cycles, "realtime", delay_file))
+    if args.drive_model:
+        tau_i = PtosParams.from_files([CONFIG / name for name in files]).tau_i
+        name, value = "tau_i", tau_i + tau
+    else:
+        name, value = "input_delay", tau
+    delay_file = out / "delay.yaml"
+    delay_file.write_text(f"/**/controller:\n  ros__parameters:\n    {name}: {value!r}\n")
+    realtime_tau = settling(record(out / "realtime_tau", args.cycles, "realtime", files, delay_file))
     reference = float(np.median(lockstep[np.isfinite(lockstep)]))
     print(f"drive delay (command reception - sample stamp), median {delay * 1e3:.3f} ms; "
           f"the controller's command_latency median {latency * 1e3:.3f} ms; bags in {out}")
     print(line("lockstep", lockstep, reference))
     print(line("realtime, input_delay 0", realtime0, reference))
-    print(line(f"realtime, input_delay {tau * 1e3:.3f} ms", realtime_tau, reference))
+    print(line(f"realtime, {name} {value * 1e3:.3f} ms", realtime_tau, reference))
 
 
 if __name__ == "__main__":
