@@ -166,7 +166,9 @@ class PtosParams:
                     f"it must exceed 2 x the quantisation margin {margin:.4g} rad/s")
         if self.tau_i > 0.0 and (self.observer != "zoh" or self.input_delay > 0.0):
             raise ParameterError("tau_i > 0 needs observer = 'zoh' and input_delay = 0 (the "
-                                 "current-lag model extends the ZOH observer without a delay)")
+                                 "current-lag model extends the ZOH observer without a delay; "
+                                 "add a delay to tau_i instead: a delay adds its length to the "
+                                 "current step response's deficit area that tau_i models)")
 
     # --- derived gains (5)-(6), (8) -------------------------------------------------------
     @property
