@@ -333,8 +333,35 @@ def test_rotor_is_held_until_the_first_command(processes, probe) -> None:
     the encoder still publishes every period and no command-timeout fault is raised."""
     simulator = processes.start("simulator", ptos_node_argv(
         "simulator", "plant:=pmsm", "load_torque:=0.24", "motor_state_rate:=500.0"))
-    probe.spin_until(lambda: len(probe.encoders) > 150, 30.0, "0.3 s of encoder samples")
+    # each of the probe's readers matches on its own (motor_state's was seen later than the
+    # encoder's, with no motor_state yet at 150 samples): wait for both topics
+    probe.spin_until(lambda: len(probe.encoders) > 150 and len(probe.motor) > 50, 30.0,
+                     "0.3 s of encoder samples and 0.1 s of motor_state")
     assert {m.position[0] for _, m in probe.encoders} == {0.0}
     assert {m.speed for _, m in probe.motor} == {0.0}
     processes.stop(simulator)
     assert "FAULT" not in simulator.log_path.read_text()
+
+
+def test_a_late_transient_local_reader_gets_the_loop_history(processes, probe) -> None:
+    """The loop's writers keep their last LOOP_DEPTH samples for a reader they match late
+    (a recorder on a busy machine, nodes.qos.LOOP_QOS): a transient-local reader created
+    once the simulator has published for a while receives samples stamped before it
+    existed; the probe's volatile readers get no history (only what came after them)."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from ptos_servo.nodes.qos import LOOP_DEPTH
+
+    processes.start("simulator", ptos_node_argv("simulator", "plant:=double_integrator"))
+    probe.spin_until(lambda: len(probe.encoders) > 150, 30.0, "0.3 s of encoder samples")
+    created = time.time_ns()
+    late: list[int] = []
+    qos = QoSProfile(depth=LOOP_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    probe.node.create_subscription(
+        JointState, "encoder",
+        lambda m: late.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec), qos)
+    probe.spin_until(lambda: sum(stamp < created for stamp in late) >= 150, 30.0,
+                     "the writer's history at the late reader")
+    assert late == sorted(late)  # the history first, in order, then the live samples

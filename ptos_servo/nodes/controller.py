@@ -72,7 +72,7 @@ from ptos_servo.nodes.lifecycle import DriveLifecycle
 from ptos_servo.nodes.diagnostics import DiagnosticsPublisher, overridable, overridden_qos
 from ptos_servo.nodes.move_action import MoveActionServer
 from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
-from ptos_servo.nodes.qos import LOOP_DEPTH
+from ptos_servo.nodes.qos import LOOP_QOS
 from ptos_servo.errors import ParameterError
 from ptos_servo.supervision import FAULT_NAMES, SupervisionParams
 
@@ -115,9 +115,9 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
         self._setpoints_taken = 0  # every set-point taken from the inbox (lockstep barrier)
         self._command = CurrentCommand()
         self._state = ControllerState()
-        self._command_pub = self.create_publisher(CurrentCommand, "iq_command", LOOP_DEPTH,
+        self._command_pub = self.create_publisher(CurrentCommand, "iq_command", LOOP_QOS,
                                                   qos_overriding_options=overridable())
-        self._state_pub = self.create_publisher(ControllerState, "controller_state", LOOP_DEPTH)
+        self._state_pub = self.create_publisher(ControllerState, "controller_state", LOOP_QOS)
         # set-points are taken at each sample, not by a callback of their own: a flood of
         # them then costs the loop at most SETPOINT_DEPTH takes a sample, not one Python
         # callback a message (10,000/s would starve the encoder callback). Their reader lives

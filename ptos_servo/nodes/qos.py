@@ -69,3 +69,12 @@ def request_for_offers(offers: Iterable[QosProfile], depth: int) -> QoSProfile:
 #: machine) still receives every sample once it catches up, instead of the publisher
 #: overwriting what was not yet acknowledged.
 LOOP_DEPTH = 500
+
+#: QoS of the loop's publishers: reliable, keep-last LOOP_DEPTH and transient-local, so that
+#: a recorder whose reader the writer matched late (discovery on a busy machine took 0.75 s
+#: after the recorder subscribed: a lockstep run's first 0.42 s of controller_state were
+#: lost) still gets the samples published before, up to LOOP_DEPTH of them (a volatile
+#: reader, such as the controller's and the simulator's own, gets no history).
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOOP_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

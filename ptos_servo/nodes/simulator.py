@@ -48,7 +48,7 @@ from ptos_servo.diagnostics import FaultTimes, LoopHealth, Status, simulator_sta
 from ptos_servo.errors import ParameterError
 from ptos_servo.nodes.diagnostics import DiagnosticsPublisher, overridable
 from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
-from ptos_servo.nodes.qos import LOOP_DEPTH
+from ptos_servo.nodes.qos import LOOP_QOS
 from ptos_servo.supervision import FaultEdges
 from ptos_sim.lockstep import LockstepStrategy
 from ptos_sim.params import PmsmConfig
@@ -84,10 +84,10 @@ class SimulatorNode(Node):
         plant.reset()
         self._edges = FaultEdges()
         self._encoder = JointState(name=["rotor"], position=[0.0])
-        self._encoder_pub = self.create_publisher(JointState, "encoder", LOOP_DEPTH,
+        self._encoder_pub = self.create_publisher(JointState, "encoder", LOOP_QOS,
                                                   qos_overriding_options=overridable())
         self._init_diagnostics(s)
-        self._state_pub = self.create_publisher(MotorState, "motor_state", LOOP_DEPTH)
+        self._state_pub = self.create_publisher(MotorState, "motor_state", LOOP_QOS)
         self.create_subscription(Float64, "load_torque", self._on_load_torque, 10)
         self._clock_pub = self.create_publisher(Clock, "/clock", 10) if s.mode == "lockstep" else None
         self._strategy: RealtimeStrategy | LockstepStrategy
