@@ -6,13 +6,16 @@ Three recorded runs of the paper's square wave (2 pi, period 1 s) on the PMSM, e
 1. lockstep (the reference: the plant waits for every command; no input delay),
 2. realtime, ``input_delay`` 0 (today's default: the observer assumes the command acts at
    the sample),
-3. realtime, ``input_delay`` = the drive's measured delay from run 2 (or ``--tau``).
+3. realtime, ``input_delay`` = the drive's measured delay from run 2 (or ``--tau``),
+4. realtime, ``sample_timing: measured`` (each interval from the stamps, each command's delay
+   = the controller's own latency + ``input_delay``, here the delivery beyond it: the
+   median drive delay - the median command_latency of run 2).
 
 ``--drive-model``: the same with the drive model added (config/ptos_pmsm_drive.yaml, the
 current-lag observer, tau_i > 0, which takes no input delay: the controller refuses the
 pair). Run 3 then models the delay in the lag instead, tau_i + tau: tau_i is the area of the
 current step response's deficit (that file's note), and a pure delay tau adds exactly tau to
-that area.
+that area. Run 4 keeps tau_i (the measured timing models the delay).
 
 The drive's delay: per command, the recorder's reception time (log_time, the same DDS
 delivery the simulator gets) minus the command's header stamp (the encoder sample it
@@ -107,12 +110,19 @@ def main() -> None:
     delay_file = out / "delay.yaml"
     delay_file.write_text(f"/**/controller:\n  ros__parameters:\n    {name}: {value!r}\n")
     realtime_tau = settling(record(out / "realtime_tau", args.cycles, "realtime", files, delay_file))
+    timing_file = out / "timing.yaml"
+    timing = f"    input_delay: {max(delay - latency, 0.0)!r}\n"  # the delivery
+    timing_file.write_text(f"/**/controller:\n  ros__parameters:\n    sample_timing: measured\n"
+                           f"{timing}")
+    realtime_timed = settling(record(out / "realtime_timed", args.cycles, "realtime", files,
+                                     timing_file))
     reference = float(np.median(lockstep[np.isfinite(lockstep)]))
     print(f"drive delay (command reception - sample stamp), median {delay * 1e3:.3f} ms; "
           f"the controller's command_latency median {latency * 1e3:.3f} ms; bags in {out}")
     print(line("lockstep", lockstep, reference))
     print(line("realtime, input_delay 0", realtime0, reference))
     print(line(f"realtime, {name} {value * 1e3:.3f} ms", realtime_tau, reference))
+    print(line("realtime, sample_timing measured", realtime_timed, reference))
 
 
 if __name__ == "__main__":

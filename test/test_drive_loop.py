@@ -18,7 +18,7 @@ from ptos_servo.core.simulate import simulate
 from ptos_servo.drive.loop import REST_SAMPLES, ControlLoop, LoopOutput
 from ptos_servo.drive.state import stopping_distance
 from ptos_servo.drive.monitors import FollowingErrorMonitor, StallMonitor
-from ptos_servo.drive.ratelimit import RateLimitedLog
+from ptos_servo.drive.ratelimit import DeferredLogger, RateLimitedLog
 from ptos_servo.drive.state import (MODE_DISABLED, MODE_FAULT, MODE_HOLD, MODE_IDLE,
                                     MODE_QUICK_STOP, DriveState)
 from ptos_servo.supervision import (FAULT_ENCODER_JUMP, FAULT_ENCODER_NONFINITE,
@@ -410,3 +410,22 @@ def test_rate_limited_log_per_key() -> None:
     assert r.say("b", "error", "y", 0.5) and r.say("a", "info", "x", 1.0)
     assert log.lines == [("info", "x"), ("info", "x"), ("error", "y"),
                          ("info", "x (1 similar lines suppressed)")]
+
+
+def test_deferred_logger_writes_held_lines_after_the_hold():
+    """The controller node holds the loop's lines while it answers a sample (written after
+    the command is out); outside a hold they go straight through, in order."""
+    log = LogLines()
+    deferred = DeferredLogger(log)
+    deferred.info("before")
+    assert log.lines == [("info", "before")]
+    deferred.hold()
+    deferred.warning("target clamped")
+    deferred.info("target 1.0 rad")
+    assert log.lines == [("info", "before")]  # held
+    deferred.release()
+    assert log.lines == [("info", "before"), ("warning", "target clamped"),
+                         ("info", "target 1.0 rad")]
+    deferred.release()  # nothing held: nothing written twice
+    deferred.error("after")
+    assert log.lines[-1] == ("error", "after") and len(log.lines) == 4

@@ -119,7 +119,8 @@ import enum
 import math
 from typing import NamedTuple
 
-from ptos_servo.core.observer import ExtendedStateObserver, current_lag
+from ptos_servo.core.observer import (TIMING_TOLERANCE, ExtendedStateObserver, SampleTiming,
+                                      current_lag, input_motion)
 from ptos_servo.core.params import PtosParams
 from ptos_servo.core.speed_stage import deficit_terms, speed_target
 
@@ -267,9 +268,12 @@ class PtosController:
         self._r = float(y0)
         self._mode = _IDLE
 
-    def step(self, y: float, r: float) -> ControlOutput:
+    def step(self, y: float, r: float, timing: SampleTiming | None = None) -> ControlOutput:
         """One sample: measured position y [rad], set-point r [rad] -> control output.
 
+        ``timing``: the measured interval since the last sample and the command as it acted
+        over it (``sample_timing = "measured"``; :class:`~ptos_servo.core.observer.SampleTiming`),
+        for the observer and the modelled current; None: the nominal T and input_delay.
         The first call after construction starts the observer at y (as :meth:`reset`).
         """
         obs = self.observer
@@ -278,14 +282,20 @@ class PtosController:
             self._u_prev = 0.0
             self._i_hat = 0.0
             self._def_v = self._def_d = self._delta = 0.0
-        if self._lagged:
+        if timing is not None and not self._nominal(timing):
+            v_hat, d_hat = self._observe_measured(y, timing)
+        elif self._lagged:
             v_hat, d_hat = self._observe_lagged(y, self._u_prev)
         else:
             v_hat, d_hat = obs.update(y, self._u_prev)
         # the speed stage's estimates: the observer's, corrected for the known deficit
         v_s, d_s = self._deficit_corrected(v_hat, d_hat) if self._deficit else (v_hat, d_hat)
         z = v_s + self._b_tau_i * (self._i_hat - self._delta + d_s) if self._lagged else v_s
-        e = r - y
+        e = e_out = r - y
+        if timing is not None and timing.lead > 0.0:
+            e, v_hat_law, z = self._lead(timing.lead, e, v_hat, d_hat, z, d_s)
+        else:
+            v_hat_law = v_hat
         self._r = r
         abs_e = e if e >= 0.0 else -e
         u_max = self._u_max
@@ -301,7 +311,7 @@ class PtosController:
                 if v_held * direction >= self._v_max:
                     sigma = direction
                 else:
-                    law = self._ptos_law(e, abs_e, v_hat, d_hat)
+                    law = self._ptos_law(e, abs_e, v_hat_law, d_hat)
                     u_next = u_max if law[0] > u_max else (-u_max if law[0] < -u_max else law[0])
                     if (z + self._bT_s * (u_next + d_s)) * direction >= self._v_max:
                         sigma = direction
@@ -310,13 +320,27 @@ class PtosController:
             mode = _SR
             u = self._k_p_s * (sigma * self._v_max - z) - d_s
         else:
-            u, mode = law if law is not None else self._ptos_law(e, abs_e, v_hat, d_hat)
+            u, mode = law if law is not None else self._ptos_law(e, abs_e, v_hat_law, d_hat)
         u_sat = u_max if u > u_max else (-u_max if u < -u_max else u)
         if self._deficit:
             self._next_deficit(u_sat, d_s)
         self._u_prev = u_sat
         self._mode = mode
-        return ControlOutput(u_sat, u, e, v_hat, d_hat, mode)
+        return ControlOutput(u_sat, u, e_out, v_hat, d_hat, mode)
+
+    def _lead(self, lead: float, e: float, v_hat: float, d_hat: float, z: float,
+              d_s: float) -> tuple[float, float, float]:
+        """(e, v_hat, z) predicted ``lead`` [s] ahead, to when this sample's command acts
+        (measured sample timing): the command before it acts until then, on the plant (1)
+        with the estimated disturbance (and the modelled current lag):
+        y += v_hat lead + b lead^2/2 d_hat + Y, v_hat += b lead d_hat + V (Y, V of
+        :func:`~ptos_servo.core.observer.input_motion`), z += b lead (u_prev + d_s)."""
+        p = self._params
+        motion_y, motion_v, _ = input_motion(p.b, SampleTiming(lead, ((0.0, self._u_prev),)),
+                                             p.tau_i, self._i_hat)
+        b_lead = p.b * lead
+        e -= v_hat * lead + 0.5 * b_lead * lead * d_hat + motion_y
+        return e, v_hat + b_lead * d_hat + motion_v, z + b_lead * (self._u_prev + d_s)
 
     def _observe_lagged(self, y: float | None, u_prev: float) -> tuple[float, float]:
         """Observer update with the current-lag model's known input q = i_hat[k-1] - u[k-1]
@@ -325,6 +349,31 @@ class PtosController:
         estimates = self.observer.update(y, u_prev, q)
         self._i_hat = u_prev + self._lag_a * q
         return estimates
+
+    def _nominal(self, timing: SampleTiming) -> bool:
+        """Whether ``timing`` is the nominal one: dt = T and the commands acting at their
+        nominal instants (u_prev from input_delay after the last sample, before it the one
+        the observer keeps), within TIMING_TOLERANCE."""
+        p = self._params
+        if abs(timing.dt - p.T) > TIMING_TOLERANCE:
+            return False
+        commands = timing.commands
+        if self._lagged and p.input_delay > 0.0:  # no nominal recursion of the pair
+            return False
+        if p.input_delay == 0.0:
+            return len(commands) == 1 and commands[0][1] == self._u_prev
+        return (len(commands) == 2 and commands[1][1] == self._u_prev
+                and commands[0][1] == self.observer.command_before
+                and abs(commands[1][0] - p.input_delay) <= TIMING_TOLERANCE)
+
+    def _observe_measured(self, y: float, timing: SampleTiming) -> tuple[float, float]:
+        """Observer update over the measured interval with the command as it acted
+        (:func:`~ptos_servo.core.observer.input_motion`); advances i_hat with the lag."""
+        tau_i = self._params.tau_i
+        motion_y, motion_v, i_end = input_motion(self._params.b, timing, tau_i, self._i_hat)
+        if self._lagged:
+            self._i_hat = i_end
+        return self.observer.update_measured(y, timing.dt, motion_y, motion_v, self._u_prev)
 
     def _deficit_corrected(self, v_hat: float, d_hat: float) -> tuple[float, float]:
         """(v_hat + s_v, d_hat + s_d): the estimates of an observer told the drive's current

@@ -37,6 +37,21 @@ E_y = b tau_i (T - tau_i (1 - a)), a = e^{-T/tau_i} (:func:`current_lag`). The r
 gains the known-input term G_q q[k-1], G_q = [E_v - L_v E_y, -L_d E_y] with the observer's
 own gain L (= H); F and the poles are unchanged (the lag state is known, not estimated).
 
+Measured sample timing (``sample_timing = "measured"``, ZOH variant; :class:`SampleTiming`,
+:meth:`ExtendedStateObserver.update_measured`): a realtime drive samples at jittered instants
+and applies each command when it arrives, so over an interval the command changes at times
+the controller knows only afterwards (its own publications). An update then uses the
+interval dt since the last sample (from the stamps) and the command as it acted, piecewise
+constant: (offset s_j, u_j), the first at s = 0. The known input moves the plant by
+V = b sum u_j h_j and Y = sum (V_j h_j + b u_j h_j^2/2) (V_j the part of V before segment j,
+h_j its length; with a current lag the segments' exact lag responses,
+:func:`input_motion`), and the observer predicts y + dt v + b dt^2/2 d + Y, v + b dt d + V,
+d, corrected by the gain L(dt) of the same poles s (z = exp(s dt), :func:`sampled_gain`).
+For dt = T and the commands at their nominal instants this is the recursion above; the
+controller then takes the precomputed matrices (lockstep: bit for bit the nominal observer).
+A controller that stalled and answers a backlog of samples late is modelled as it acted:
+the old command for the whole stall, the late answers at their arrival.
+
 ``"paper"`` -- the paper's continuous reduced-order observer (10) with the gain of (23),
 L = -[sqrt(2) omega_o, omega_o^2 / b]:  x_v' = M x_v + B2c sat(u) - M L y,  w_hat = x_v - L y,
 M = A22c + L A12c = [[-sqrt(2) omega_o, b], [-omega_o^2/b, 0]], B2c = [b, 0]. Discretised
@@ -96,15 +111,9 @@ def delayed_zoh_model(b: float, T: float, omega_o: float, input_delay: float = 0
     a = np.array([[1.0, T, b * T * T / 2.0], [0.0, 1.0, b * T], [0.0, 0.0, 1.0]])
     b0 = np.array([b * h * h / 2.0, b * h, 0.0])
     b1 = np.array([b * tau * (T - tau / 2.0), b * tau, 0.0])
-    z1, z2 = (np.exp(s * T) for s in butterworth_poles(omega_o))
-    # desired characteristic polynomial z^2 + c1 z + c0 of F = A22 - L A12
-    c1 = float(-(z1 + z2).real)
-    c0 = float((z1 * z2).real)
-    # det(zI - A22 + L A12) expanded for L = [l1, l2]:
-    #   z^2 + (l1 T + l2 bT^2/2 - 2) z + (1 - l1 T + l2 bT^2/2)
-    l_sum = c1 + 2.0  # l1 T + l2 bT^2/2
-    l_diff = 1.0 - c0  # l1 T - l2 bT^2/2
-    gain = np.array([(l_sum + l_diff) / (2.0 * T), (l_sum - l_diff) / (b * T * T)])
+    # det(zI - A22 + L A12) = z^2 + (l1 T + l2 bT^2/2 - 2) z + (1 - l1 T + l2 bT^2/2), matched
+    # to (z - z1)(z - z2) of the Butterworth pair: :func:`sampled_gain`
+    gain = np.array(sampled_gain(b, T, omega_o))
     return DelayedModel(a, b0, b1, gain)
 
 
@@ -155,6 +164,61 @@ def delayed_observer_matrices(params: PtosParams) -> tuple[np.ndarray, np.ndarra
     return np.array([[f00, f01], [f10, f11]]), np.array(g0), np.array(g1), np.array(h)
 
 
+class SampleTiming(NamedTuple):
+    """The measured timing of one observer update (``sample_timing = "measured"``)."""
+
+    dt: float  # interval from the last sample to this one [s], > 0
+    #: the command as it acted over the interval: (offset [s] in [0, dt), u [A]) from which
+    #: each acted, in time order, the first at offset 0
+    commands: tuple[tuple[float, float], ...]
+    #: the expected delay of the command answering this sample [s] (the controller's law
+    #: acts on the state predicted to then; 0: at the sample)
+    lead: float = 0.0
+
+
+#: Intervals within this of T (with tau = input_delay) use the nominal matrices [s].
+TIMING_TOLERANCE = 1e-9
+
+
+def sampled_gain(b: float, dt: float, omega_o: float) -> tuple[float, float]:
+    """L = [l1, l2] of the ZOH observer at interval dt [s]: the poles of A22 - L A12 at
+    z = exp(s dt), s = omega_o (-1 +- j)/sqrt(2) (the closed form of :func:`delayed_zoh_model`)."""
+    sigma = omega_o * dt / math.sqrt(2.0)
+    radius = math.exp(-sigma)
+    l_sum = 2.0 - 2.0 * radius * math.cos(sigma)  # c1 + 2, c1 = -(z1 + z2)
+    l_diff = 1.0 - radius * radius  # 1 - c0, c0 = z1 z2
+    return (l_sum + l_diff) / (2.0 * dt), (l_sum - l_diff) / (b * dt * dt)
+
+
+def input_motion(b: float, timing: SampleTiming, tau_i: float = 0.0,
+                 i0: float = 0.0) -> tuple[float, float, float]:
+    """(Y [rad], V [rad/s], i_end [A]): the motion the piecewise-constant command of
+    ``timing`` adds over its interval on y'' = b i (zero initial speed), and the current at
+    its end. Without a lag (tau_i = 0) i = u; with one, i' = (u - i)/tau_i from i0 [A]:
+    over a segment of length h with q = i - u at its start, the speed gains
+    b (u h + q tau_i (1 - a)) and the position b (u h^2/2 + q tau_i (h - tau_i (1 - a))),
+    a = e^{-h/tau_i} (the :class:`CurrentLag` terms at h)."""
+    commands, dt = timing.commands, timing.dt
+    y_acc = v_acc = 0.0
+    i = i0
+    last = len(commands) - 1
+    for j, (start, u) in enumerate(commands):
+        h = (commands[j + 1][0] if j < last else dt) - start
+        if h <= 0.0:
+            continue
+        if tau_i > 0.0:
+            a = math.exp(-h / tau_i)
+            q = i - u
+            dv = b * (u * h + q * tau_i * (1.0 - a))
+            dy = b * (0.5 * u * h * h + q * tau_i * (h - tau_i * (1.0 - a)))
+            i = u + a * q
+        else:
+            dv, dy, i = b * u * h, 0.5 * b * u * h * h, u
+        y_acc += v_acc * h + dy
+        v_acc += dv
+    return y_acc, v_acc, i
+
+
 class CurrentLag(NamedTuple):
     """One sample of the first-order current lag i' = (u - i)/tau_i with u held and
     q = i - u [A] at its start: i = u + a q at its end, and the motion beyond the ZOH
@@ -184,7 +248,8 @@ class ExtendedStateObserver:
     """
 
     __slots__ = ("_f", "_g", "_g1", "_h", "_b", "_T", "_b1y", "v_hat", "d_hat", "_y_prev",
-                 "_u_older", "variant", "input_delay", "_lagged", "_lag_e_y", "_lag_g")
+                 "_u_older", "variant", "input_delay", "_lagged", "_lag_e_y", "_lag_g",
+                 "_omega_o")
 
     def __init__(self, params: PtosParams, y0: float = 0.0) -> None:
         self.v_hat = 0.0
@@ -202,6 +267,7 @@ class ExtendedStateObserver:
             params.b, params.T, params.omega_o, params.input_delay)
         self._b = params.b
         self._T = params.T
+        self._omega_o = params.omega_o
         tau = params.input_delay
         self._b1y = params.b * tau * (params.T - tau / 2.0)  # B1_y of DelayedModel
         lag = current_lag(params.b, params.T, params.tau_i)
@@ -235,6 +301,12 @@ class ExtendedStateObserver:
         self._u_older = 0.0
 
     @property
+    def command_before(self) -> float:
+        """The command of the last update [A]: with an input delay, the one still acting for
+        tau after the next sample."""
+        return self._u_older
+
+    @property
     def position(self) -> float:
         """The last position the observer was fed (or predicted) [rad]."""
         return self._y_prev
@@ -266,6 +338,22 @@ class ExtendedStateObserver:
         if lagged:
             self.v_hat += self._lag_g[0] * lag_q
             self.d_hat += self._lag_g[1] * lag_q
+        self._y_prev = y
+        self._u_older = u_applied
+        return self.v_hat, self.d_hat
+
+    def update_measured(self, y: float, dt: float, motion_y: float, motion_v: float,
+                        u_applied: float) -> tuple[float, float]:
+        """Advance over a measured interval dt [s] (ZOH variant): y = y[k] [rad], the known
+        input's motion (motion_y [rad], motion_v [rad/s], :func:`input_motion`) and the last
+        command u_applied [A] (kept as the command before the next); returns (v_hat, d_hat)."""
+        b = self._b
+        v, d = self.v_hat, self.d_hat
+        y_pred = self._y_prev + dt * v + 0.5 * b * dt * dt * d + motion_y
+        l_v, l_d = sampled_gain(b, dt, self._omega_o)
+        innovation = y - y_pred
+        self.v_hat = v + b * dt * d + motion_v + l_v * innovation
+        self.d_hat = d + l_d * innovation
         self._y_prev = y
         self._u_older = u_applied
         return self.v_hat, self.d_hat

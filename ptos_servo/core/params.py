@@ -20,6 +20,11 @@ from ptos_servo.validation import check_range, spec_field, validate_fields
 #: plant; ``"paper"`` is the continuous reduced-order observer (10)/(23) discretised.
 OBSERVER_VARIANTS: tuple[str, ...] = ("zoh", "paper")
 
+#: Sample timing the observer models: ``"nominal"`` (every interval T, every command acting
+#: input_delay after its sample) or ``"measured"`` (each interval from the sample stamps and
+#: each command's delay from the controller's own timing, see :mod:`ptos_servo.core.observer`).
+SAMPLE_TIMINGS: tuple[str, ...] = ("nominal", "measured")
+
 #: Largest observer bandwidth relative to the sampling rate: omega_o <= 2*pi / (10 T), i.e. the
 #: observer poles at most a tenth of the sampling frequency, the usual bound for a sampled
 #: design to behave like its continuous counterpart (at T = 2 ms: omega_o <= 314 rad/s).
@@ -88,6 +93,11 @@ class PtosParams:
             integral gain k_i at f_s: kappa_i = p psi / (k_i f_s) = k_t / (1.5 k_i f_s); the
             simulated paper's drive (config/ptos_pmsm_drive.yaml): 0.712 / (1.5 x 0.1905 x
             20000) = 1.2458e-4 (kappa_i b = 0.1395), published values only.
+        sample_timing: ``"nominal"`` or ``"measured"``: with ``"measured"`` (ZOH observer) the
+            observer takes each interval between samples from their stamps and each command's
+            delay as the controller's measured latency plus ``input_delay`` (which then is the
+            delivery beyond the controller's publication); with a current lag only the
+            interval (the delay is in tau_i). Lockstep is unchanged (intervals T, latency 0).
         encoder_resolution: the resolution q of the drive's position encoder that the speed
             stage allows for, rad (2 pi / counts per revolution; 0: exact position, the
             paper's simulation): (21) regulates to v_max - Delta_q, Delta_q the worst-case
@@ -140,6 +150,11 @@ class PtosParams:
         "allows for: it regulates to v_max minus the worst-case speed ripple of quantisation "
         "(0: exact position)", "rad", low=0.0, high=1.0)
 
+    sample_timing: str = spec_field(
+        "nominal", "sample timing the observer models: nominal (intervals T, delay "
+        "input_delay) or measured (intervals from the stamps, delay = the controller's "
+        "measured latency + input_delay; zoh observer)", choices=SAMPLE_TIMINGS)
+
     def __post_init__(self) -> None:
         validate_fields(self)
         omega_o_max = OMEGA_O_SAMPLING_FRACTION * 2.0 * math.pi / self.T
@@ -156,6 +171,9 @@ class PtosParams:
         if self.input_delay > 0.0 and self.observer != "zoh":
             raise ParameterError("input_delay > 0 needs observer = 'zoh' (the paper's variant "
                                  "has no delay model)")
+        if self.sample_timing == "measured" and self.observer != "zoh":
+            raise ParameterError("sample_timing = 'measured' needs observer = 'zoh' (the "
+                                 "paper's variant has no timing model)")
         if self.encoder_resolution > 0.0 and self.speed_limited:
             from ptos_servo.core.speed_stage import quantization_margin
 
@@ -164,11 +182,14 @@ class PtosParams:
                 raise ParameterError(
                     f"v_max = {self.v_max!r}: with encoder_resolution = {self.encoder_resolution!r} "
                     f"it must exceed 2 x the quantisation margin {margin:.4g} rad/s")
-        if self.tau_i > 0.0 and (self.observer != "zoh" or self.input_delay > 0.0):
-            raise ParameterError("tau_i > 0 needs observer = 'zoh' and input_delay = 0 (the "
-                                 "current-lag model extends the ZOH observer without a delay; "
-                                 "add a delay to tau_i instead: a delay adds its length to the "
-                                 "current step response's deficit area that tau_i models)")
+        if self.tau_i > 0.0 and (self.observer != "zoh" or (
+                self.input_delay > 0.0 and self.sample_timing != "measured")):
+            raise ParameterError("tau_i > 0 needs observer = 'zoh', and input_delay = 0 unless "
+                                 "sample_timing = 'measured' (the nominal current-lag model "
+                                 "extends the ZOH observer without a delay; add the delay to "
+                                 "tau_i instead, a delay adds its length to the current step "
+                                 "response's deficit area that tau_i models, or measure the "
+                                 "timing)")
 
     # --- derived gains (5)-(6), (8) -------------------------------------------------------
     @property

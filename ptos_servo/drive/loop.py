@@ -28,8 +28,11 @@ Faults latch (see :mod:`ptos_servo.drive.state`): 0 A at once, the fault bits ke
 from __future__ import annotations
 
 import math
+import statistics
+from collections import deque
 
 from ptos_servo.core.controller import ControlOutput, PtosController
+from ptos_servo.core.observer import SampleTiming, input_motion
 from ptos_servo.core.params import PtosParams
 from ptos_servo.drive.monitors import FollowingErrorMonitor, StallMonitor
 from ptos_servo.drive.ratelimit import Logger, NullLogger, RateLimitedLog
@@ -49,6 +52,11 @@ _ENABLED = DriveState.ENABLED
 REST_SAMPLES = 5
 #: valid samples fed to the observer during a fault after which its estimates are trusted
 FED_SAMPLES = 20
+#: commands kept for the measured sample timing (a stall of COMMAND_LOG samples is answered
+#: in a burst of as many commands, all of them needed for the intervals still to come)
+COMMAND_LOG = 512
+#: commands whose median delay is the lead the law predicts the state by (measured timing)
+LEAD_WINDOW = 15
 
 
 class ControlLoop:
@@ -85,6 +93,10 @@ class ControlLoop:
         self._at_rest = 0
         self._fed = 0
         self._dt = params.T
+        self._interval_start = 0.0  # stamp the last sample's interval starts at [s]
+        # the commands sent, (the instant each takes effect [s], u [A]), in time order
+        self._sent: deque[tuple[float, float]] = deque(maxlen=COMMAND_LOG)
+        self._delays: deque[float] = deque(maxlen=LEAD_WINDOW)  # of the last commands [s]
 
     # --- state -------------------------------------------------------------------------
     @property
@@ -176,10 +188,45 @@ class ControlLoop:
             bits |= FAULT_MULTIPLE_SOURCES
         previous = self._sample
         # the interval the model is propagated over (T for a first or out-of-order sample)
-        dt = stamp - previous[1] if previous is not None and not bits else self._params.T
-        self._dt = dt if 0.0 < dt <= self._sup.encoder_timeout else self._params.T
+        dt = stamp - previous[1] if previous is not None and not bits else 0.0
+        valid = 0.0 < dt <= self._sup.encoder_timeout
+        self._dt = dt if valid else self._params.T
+        self._interval_start = previous[1] if valid and previous is not None else stamp - self._dt
         self._sample = (y, stamp, bits)
         self._last_bits = bits
+
+    def commanded(self, latency: float, u: float) -> None:
+        """A command u [A] was sent ``latency`` [s] after the last sample's stamp (the
+        controller's measurement at its publication; 0 in lockstep, where the plant waits):
+        with ``sample_timing = "measured"`` the observer takes it as acting from that instant
+        plus input_delay (the delivery beyond the publication)."""
+        if self._sample is None:
+            return
+        delay = (latency if math.isfinite(latency) and latency > 0.0 else 0.0) + self._params.input_delay
+        self._sent.append((self._sample[1] + delay, float(u)))
+        self._delays.append(delay)
+
+    def _timing(self) -> SampleTiming | None:
+        """The last sample's measured timing: its interval, the commands sent as they acted
+        over it (0 A before the first) and the lead, the median delay of the last
+        LEAD_WINDOW commands (at most T); or None (``sample_timing`` nominal)."""
+        if self._params.sample_timing != "measured":
+            return None
+        start, sent = self._interval_start, self._sent
+        end = start + self._dt
+        while len(sent) > 1 and sent[1][0] <= start:  # superseded before the interval
+            sent.popleft()
+        acting = 0.0
+        later: list[tuple[float, float]] = []
+        for t, u in sent:
+            if t <= start:
+                acting = u
+            elif t < end:
+                later.append((t - start, u))
+            else:
+                break
+        lead = statistics.median(self._delays) if self._delays else self._params.input_delay
+        return SampleTiming(self._dt, ((0.0, acting), *later), min(lead, self._params.T))
 
     def on_sample(self, y: float, stamp: float, now: float) -> LoopOutput:
         """:meth:`receive` and :meth:`cycle` (the sample trigger)."""
@@ -194,20 +241,23 @@ class ControlLoop:
         target = self._target
         if not bits and self._state is _ENABLED and not self._rearm and target is not None:
             # the hot path: enabled, a valid sample, a target
-            fault = self._supervise(y, now)
+            timing = self._timing()
+            fault = self._supervise(y, now, timing)
             if fault:
                 return self._zero(y, now)
-            out = self._controller.step(y, target)
+            out = self._controller.step(y, target, timing)
             self._following.advance(out.u_applied, out.d_hat)
             self._u_held, self._v_hat = out.u_applied, out.v_hat
             return _new(LoopOutput, (out.u_applied, out.u_unsaturated, out.e, out.v_hat,
                                      out.d_hat, int(out.mode), FAULT_NONE, target, y, True))
         return self._cycle(y, bits, now)
 
-    def _supervise(self, y: float, now: float) -> int:
-        """This sample against what the commanded motion allows: following error, stall.
+    def _supervise(self, y: float, now: float, timing: SampleTiming | None = None) -> int:
+        """This sample against what the commanded motion allows: following error (its model
+        driven by the commands as they acted, with measured timing), stall.
         Raises (latches) and returns the fault bit, or 0."""
-        e = self._following.error(y, self._dt)
+        motion = None if timing is None else input_motion(self._params.b, timing)[:2]
+        e = self._following.error(y, self._dt, motion)
         if e > self._window or e < -self._window:
             self._raise(FAULT_FOLLOWING_ERROR, now)
             return FAULT_FOLLOWING_ERROR
@@ -238,11 +288,12 @@ class ControlLoop:
                 return self._idle(y)
         elif self._target is None:  # hold_on_start false and no set-point yet
             return self._idle(y)
-        if self._supervise(y, now):
+        timing = self._timing()
+        if self._supervise(y, now, timing):
             return self._zero(y, now)
         if state is DriveState.QUICK_STOP and self._stop_finished(now):
             return self._zero(y, now)
-        out = self._controller.step(y, self._target)
+        out = self._controller.step(y, self._target, timing)
         self._following.advance(out.u_applied, out.d_hat)
         self._u_held, self._v_hat = out.u_applied, out.v_hat
         mode = MODE_QUICK_STOP if state is DriveState.QUICK_STOP else int(out.mode)

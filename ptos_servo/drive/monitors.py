@@ -34,6 +34,7 @@ class FollowingErrorMonitor:
         self._y_m: float | None = None
         self._v_m = 0.0
         self._a = 0.0  # b (u + d_hat) held since the last sample [rad/s^2]
+        self._a_d = 0.0  # its disturbance part b d_hat [rad/s^2]
         self._e = 0.0
 
     def configure(self, b: float, omega_f: float) -> None:
@@ -45,20 +46,28 @@ class FollowingErrorMonitor:
     def reset(self, y: float, v: float = 0.0) -> None:
         """Start the model at position y [rad], speed v [rad/s], at rest input."""
         self._y_m, self._v_m, self._a, self._e = float(y), float(v), 0.0, 0.0
+        self._a_d = 0.0
 
     def stop(self) -> None:
         """No model until the next :meth:`reset` (:meth:`error` returns 0)."""
         self._y_m = None
 
-    def error(self, y: float, dt: float) -> float:
+    def error(self, y: float, dt: float, motion: tuple[float, float] | None = None) -> float:
         """Predict the model dt [s] ahead and return y - y_m [rad] of this sample (0 before
-        :meth:`reset`); :meth:`advance` then corrects with it."""
+        :meth:`reset`); :meth:`advance` then corrects with it. ``motion``: the motion
+        (Y [rad], V [rad/s]) of the commands as they acted over dt (measured sample timing,
+        :func:`~ptos_servo.core.observer.input_motion`) instead of the last u held."""
         y_m = self._y_m
         if y_m is None:
             return 0.0
         a, v_m = self._a, self._v_m
-        y_m += (v_m + 0.5 * a * dt) * dt
-        v_m += a * dt
+        if motion is None:
+            y_m += (v_m + 0.5 * a * dt) * dt
+            v_m += a * dt
+        else:
+            a_d = self._a_d
+            y_m += (v_m + 0.5 * a_d * dt) * dt + motion[0]
+            v_m += a_d * dt + motion[1]
         e = y - y_m
         # the correction of this interval (explicit, omega_f dt << 1)
         self._y_m, self._v_m, self._e = y_m + self._l1 * dt * e, v_m + self._l2 * dt * e, e
@@ -72,6 +81,7 @@ class FollowingErrorMonitor:
     def advance(self, u: float, d_hat: float) -> None:
         """The input held until the next sample: u + d_hat [A]."""
         self._a = self._b * (u + d_hat)
+        self._a_d = self._b * d_hat
 
 
 class StallMonitor:

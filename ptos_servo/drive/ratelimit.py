@@ -73,3 +73,51 @@ class RateLimitedLog:
         else:
             self.logger.error(text)
         return True
+
+
+class DeferredLogger:
+    """A logger that holds its lines while the drive answers a sample: the command goes out
+    first, the lines after it (:meth:`hold` ... :meth:`release`). An rclpy line with /rosout
+    costs ~0.7 ms here, a third of a sample period: written in the cycle, a set-point's line
+    delayed the command answering the move's first sample by that much. Outside a hold,
+    lines are written at once.
+    """
+
+    def __init__(self, logger: Logger) -> None:
+        self.logger = logger
+        self._held: list[tuple[str, str]] | None = None
+
+    def hold(self) -> None:
+        """Hold the lines from now on until :meth:`release`."""
+        if self._held is None:
+            self._held = []
+
+    def release(self) -> None:
+        """Write the held lines, in order, and stop holding."""
+        lines, self._held = self._held, None
+        for level, text in lines or ():
+            self._write(level, text)
+
+    def info(self, message: str) -> None:
+        self._say("info", message)
+
+    def warning(self, message: str) -> None:
+        self._say("warning", message)
+
+    def error(self, message: str) -> None:
+        self._say("error", message)
+
+    def _say(self, level: str, text: str) -> None:
+        if self._held is None:
+            self._write(level, text)
+        else:
+            self._held.append((level, text))
+
+    def _write(self, level: str, text: str) -> None:
+        # one call site per severity: rclpy's logger refuses a call site whose severity changes
+        if level == "info":
+            self.logger.info(text)
+        elif level == "warning":
+            self.logger.warning(text)
+        else:
+            self.logger.error(text)

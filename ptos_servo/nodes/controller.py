@@ -67,7 +67,7 @@ from ptos_servo.diagnostics import MODE_NOT_READY, FaultTimes, LoopHealth, Statu
 from ptos_servo.drive.joint import EncoderInput, JointSelector
 from ptos_servo.drive.lifecycle import LifecycleGate, LifecycleParams
 from ptos_servo.drive.loop import ControlLoop, LoopOutput
-from ptos_servo.drive.ratelimit import RateLimitedLog
+from ptos_servo.drive.ratelimit import DeferredLogger, RateLimitedLog
 from ptos_servo.nodes.lifecycle import DriveLifecycle
 from ptos_servo.nodes.diagnostics import DiagnosticsPublisher, overridable, overridden_qos
 from ptos_servo.nodes.move_action import MoveActionServer
@@ -109,6 +109,8 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
         self._setpoint_period = self.get_parameter("setpoint_period").value  # read-only
         log_interval = self.get_parameter("log_interval").value
         self._lifecycle_log = RateLimitedLog(self.get_logger(), log_interval)
+        # the loop's lines: held while a sample is answered, written after its command
+        self._loop_log = DeferredLogger(self.get_logger())
         self._move = MoveActionServer(self, lambda: self._loop if self._gate.takes_setpoints else None,
                                       lambda: self._ptos.value)
         self._stamp: Time | None = None  # of the last encoder sample
@@ -196,6 +198,14 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
             self._take_setpoint(self._now())
 
     def _on_encoder(self, msg: JointState) -> None:
+        self._loop_log.hold()
+        try:
+            self._answer(msg)
+        finally:
+            self._loop_log.release()
+
+    def _answer(self, msg: JointState) -> None:
+        """One encoder sample: take the set-points due, step the loop, publish."""
         now = self._now()
         y = self._joint.position(msg.name, msg.position, now)
         if y is None:  # the joint is absent: no sample (the encoder timeout counts on)
@@ -297,11 +307,14 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
         if out.fault_bits != self._bits:
             self._bits = out.fault_bits
             self._fault_times.update(out.fault_bits, self._now())
+        latency = self._latency()
         if out.command:
             command = self._command
             command.header.stamp = stamp
             command.iq = out.u_applied
             self._command_pub.publish(command)
+            if self._loop is not None:  # when it acts (the observer's measured timing)
+                self._loop.commanded(latency, out.u_applied)
         state = self._state
         state.header.stamp = stamp
         state.setpoint = out.setpoint
@@ -313,7 +326,7 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
         state.u_applied = out.u_applied
         state.mode = out.mode
         state.fault_bits = out.fault_bits
-        state.command_latency = self._latency() if answers_sample else math.nan
+        state.command_latency = latency if answers_sample else math.nan
         self._state_pub.publish(state)
         self._move.output(stamp, out)
         return out

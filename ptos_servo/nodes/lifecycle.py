@@ -85,7 +85,7 @@ class DriveLifecycle:
     _loop: ControlLoop | None
 
     def _new_loop(self: ControllerNode) -> ControlLoop:
-        loop = ControlLoop(self._ptos.value, self._safety.value, self._now(), self.get_logger())
+        loop = ControlLoop(self._ptos.value, self._safety.value, self._now(), self._loop_log)
         loop.set_sources(self._sources)
         return loop
 
