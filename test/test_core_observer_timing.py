@@ -247,3 +247,15 @@ def test_the_lead_makes_a_delayed_move_the_undelayed_one_late_by_the_delay(tau):
     undelayed = _delayed_move(PtosParams(), 0.0, measured=False)
     led = _delayed_move(PtosParams(sample_timing="measured"), tau, measured=True)
     assert led - undelayed == pytest.approx(tau, abs=0.02 * tau)
+
+
+@pytest.mark.parametrize("latency", [math.nan, -0.003, 5.0])
+def test_an_implausible_latency_counts_as_none(latency):
+    """A stamp of another clock (a replayed bag, another machine) gives no measured delay:
+    the command counts as acting at its sample (plus input_delay)."""
+    loop = ControlLoop(P, SupervisionParams(), now=0.0)
+    loop.on_sample(0.0, 0.0, 0.0)
+    loop.commanded(latency, 0.7)
+    loop.receive(0.0, P.T, P.T)
+    timing = loop._timing()
+    assert timing.commands == ((0.0, 0.7),) and timing.lead == 0.0

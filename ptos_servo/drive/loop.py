@@ -57,6 +57,9 @@ FED_SAMPLES = 20
 COMMAND_LOG = 512
 #: commands whose median delay is the lead the law predicts the state by (measured timing)
 LEAD_WINDOW = 15
+#: largest latency taken as measured [s]: beyond, the sample's stamp is not on this clock
+#: (another machine's, a replayed bag's) and the command counts as acting at its sample
+LATENCY_LIMIT = 1.0
 
 
 class ControlLoop:
@@ -199,10 +202,12 @@ class ControlLoop:
         """A command u [A] was sent ``latency`` [s] after the last sample's stamp (the
         controller's measurement at its publication; 0 in lockstep, where the plant waits):
         with ``sample_timing = "measured"`` the observer takes it as acting from that instant
-        plus input_delay (the delivery beyond the publication)."""
+        plus input_delay (the delivery beyond the publication). A latency outside
+        (0, LATENCY_LIMIT] (NaN, negative, a stamp of another clock) counts as 0."""
         if self._sample is None:
             return
-        delay = (latency if math.isfinite(latency) and latency > 0.0 else 0.0) + self._params.input_delay
+        plausible = 0.0 < latency <= LATENCY_LIMIT  # False for NaN
+        delay = (latency if plausible else 0.0) + self._params.input_delay
         self._sent.append((self._sample[1] + delay, float(u)))
         self._delays.append(delay)
 
