@@ -1,6 +1,6 @@
 """Benchmark of the delay-aware observer (issue 13.5): realtime 2 pi settling against lockstep.
 
-Three recorded runs of the paper's square wave (2 pi, period 1 s) on the PMSM, each through
+Four recorded runs of the paper's square wave (2 pi, period 1 s) on the PMSM, each through
 ``ptos run`` with the paper's parameter files (the paper's controller):
 
 1. lockstep (the reference: the plant waits for every command; no input delay),
@@ -12,8 +12,8 @@ Three recorded runs of the paper's square wave (2 pi, period 1 s) on the PMSM, e
    median drive delay - the median command_latency of run 2).
 
 ``--drive-model``: the same with the drive model added (config/ptos_pmsm_drive.yaml, the
-current-lag observer, tau_i > 0, which takes no input delay: the controller refuses the
-pair). Run 3 then models the delay in the lag instead, tau_i + tau: tau_i is the area of the
+current-lag observer, tau_i > 0, which takes no input delay with the nominal timing: the
+controller refuses the pair). Run 3 then models the delay in the lag instead, tau_i + tau: tau_i is the area of the
 current step response's deficit (that file's note), and a pure delay tau adds exactly tau to
 that area. Run 4 keeps tau_i (the measured timing models the delay).
 
@@ -25,7 +25,7 @@ beside it. Prints per run the median settling time of the moves (p10-p90, n) and
 of the realtime medians to lockstep's (the goal: within 1 % with the delay modelled).
 
     .venv/bin/python -m ptos_servo.workspace .venv/bin/python bench/bench_delay.py \
-        [--cycles 20] [--tau S] [--out DIR]
+        [--cycles 20] [--tau S] [--out DIR] [--drive-model]
 
 A script, not a test: on a loaded machine the realtime loop's stalls are extra delays.
 """

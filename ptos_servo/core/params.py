@@ -94,10 +94,13 @@ class PtosParams:
             simulated paper's drive (config/ptos_pmsm_drive.yaml): 0.712 / (1.5 x 0.1905 x
             20000) = 1.2458e-4 (kappa_i b = 0.1395), published values only.
         sample_timing: ``"nominal"`` or ``"measured"``: with ``"measured"`` (ZOH observer) the
-            observer takes each interval between samples from their stamps and each command's
-            delay as the controller's measured latency plus ``input_delay`` (which then is the
-            delivery beyond the controller's publication); with a current lag only the
-            interval (the delay is in tau_i). Lockstep is unchanged (intervals T, latency 0).
+            observer takes each interval between samples from their stamps and the command as
+            it acted over it, each from its publication (the controller's measured latency
+            after its sample) plus ``input_delay`` (which then is the delivery beyond the
+            publication; allowed with tau_i too), and the law acts on the state predicted to
+            when its command will act (the median of the last delays). Needs the encoder's
+            stamps on the controller's clock (one machine, or synchronised clocks). Lockstep
+            is unchanged bit for bit (intervals T, latency 0).
         encoder_resolution: the resolution q of the drive's position encoder that the speed
             stage allows for, rad (2 pi / counts per revolution; 0: exact position, the
             paper's simulation): (21) regulates to v_max - Delta_q, Delta_q the worst-case
@@ -151,9 +154,10 @@ class PtosParams:
         "(0: exact position)", "rad", low=0.0, high=1.0)
 
     sample_timing: str = spec_field(
-        "nominal", "sample timing the observer models: nominal (intervals T, delay "
-        "input_delay) or measured (intervals from the stamps, delay = the controller's "
-        "measured latency + input_delay; zoh observer)", choices=SAMPLE_TIMINGS)
+        "nominal", "sample timing the observer and the law model: nominal (intervals T, each "
+        "command acting input_delay after its sample) or measured (intervals from the stamps, "
+        "each command acting from its publication + input_delay, the law on the state "
+        "predicted to then; zoh observer)", choices=SAMPLE_TIMINGS)
 
     def __post_init__(self) -> None:
         validate_fields(self)

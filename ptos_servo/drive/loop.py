@@ -28,11 +28,10 @@ Faults latch (see :mod:`ptos_servo.drive.state`): 0 A at once, the fault bits ke
 from __future__ import annotations
 
 import math
-import statistics
-from collections import deque
 
 from ptos_servo.core.controller import ControlOutput, PtosController
 from ptos_servo.core.observer import SampleTiming, input_motion
+from ptos_servo.drive.command_log import CommandLog
 from ptos_servo.core.params import PtosParams
 from ptos_servo.drive.monitors import FollowingErrorMonitor, StallMonitor
 from ptos_servo.drive.ratelimit import Logger, NullLogger, RateLimitedLog
@@ -52,14 +51,6 @@ _ENABLED = DriveState.ENABLED
 REST_SAMPLES = 5
 #: valid samples fed to the observer during a fault after which its estimates are trusted
 FED_SAMPLES = 20
-#: commands kept for the measured sample timing (a stall of COMMAND_LOG samples is answered
-#: in a burst of as many commands, all of them needed for the intervals still to come)
-COMMAND_LOG = 512
-#: commands whose median delay is the lead the law predicts the state by (measured timing)
-LEAD_WINDOW = 15
-#: largest latency taken as measured [s]: beyond, the sample's stamp is not on this clock
-#: (another machine's, a replayed bag's) and the command counts as acting at its sample
-LATENCY_LIMIT = 1.0
 
 
 class ControlLoop:
@@ -97,9 +88,7 @@ class ControlLoop:
         self._fed = 0
         self._dt = params.T
         self._interval_start = 0.0  # stamp the last sample's interval starts at [s]
-        # the commands sent, (the instant each takes effect [s], u [A]), in time order
-        self._sent: deque[tuple[float, float]] = deque(maxlen=COMMAND_LOG)
-        self._delays: deque[float] = deque(maxlen=LEAD_WINDOW)  # of the last commands [s]
+        self._sent = CommandLog(params.input_delay)  # for the measured sample timing
 
     # --- state -------------------------------------------------------------------------
     @property
@@ -139,6 +128,7 @@ class ControlLoop:
         if params is not None:
             self._controller.set_params(params)
             self._params = params
+            self._sent.input_delay = params.input_delay
         if supervision is not None:
             self._sup = supervision
             self._checker.params = supervision
@@ -200,38 +190,17 @@ class ControlLoop:
 
     def commanded(self, latency: float, u: float) -> None:
         """A command u [A] was sent ``latency`` [s] after the last sample's stamp (the
-        controller's measurement at its publication; 0 in lockstep, where the plant waits):
-        with ``sample_timing = "measured"`` the observer takes it as acting from that instant
-        plus input_delay (the delivery beyond the publication). A latency outside
-        (0, LATENCY_LIMIT] (NaN, negative, a stamp of another clock) counts as 0."""
-        if self._sample is None:
-            return
-        plausible = 0.0 < latency <= LATENCY_LIMIT  # False for NaN
-        delay = (latency if plausible else 0.0) + self._params.input_delay
-        self._sent.append((self._sample[1] + delay, float(u)))
-        self._delays.append(delay)
+        controller's measurement at its publication; 0 in lockstep, where the plant waits),
+        for the measured sample timing (:mod:`ptos_servo.drive.command_log`)."""
+        if self._sample is not None:
+            self._sent.sent(self._sample[1], latency, u)
 
     def _timing(self) -> SampleTiming | None:
-        """The last sample's measured timing: its interval, the commands sent as they acted
-        over it (0 A before the first) and the lead, the median delay of the last
-        LEAD_WINDOW commands (at most T); or None (``sample_timing`` nominal)."""
+        """The last sample's measured timing (its interval, the commands as they acted over
+        it, the lead, at most T), or None (``sample_timing`` nominal)."""
         if self._params.sample_timing != "measured":
             return None
-        start, sent = self._interval_start, self._sent
-        end = start + self._dt
-        while len(sent) > 1 and sent[1][0] <= start:  # superseded before the interval
-            sent.popleft()
-        acting = 0.0
-        later: list[tuple[float, float]] = []
-        for t, u in sent:
-            if t <= start:
-                acting = u
-            elif t < end:
-                later.append((t - start, u))
-            else:
-                break
-        lead = statistics.median(self._delays) if self._delays else self._params.input_delay
-        return SampleTiming(self._dt, ((0.0, acting), *later), min(lead, self._params.T))
+        return self._sent.timing(self._interval_start, self._dt, self._params.T)
 
     def on_sample(self, y: float, stamp: float, now: float) -> LoopOutput:
         """:meth:`receive` and :meth:`cycle` (the sample trigger)."""

@@ -34,6 +34,17 @@ class NullLogger:
         pass
 
 
+def write(logger: Logger, level: str, text: str) -> None:
+    """``text`` to ``logger`` at ``level`` (info, warning, anything else: error)."""
+    # one call site per severity: rclpy's logger refuses a call site whose severity changes
+    if level == "info":
+        logger.info(text)
+    elif level == "warning":
+        logger.warning(text)
+    else:
+        logger.error(text)
+
+
 class RateLimitedLog:
     """``say(key, level, text, now)`` logs at most ``burst`` lines per ``interval`` [s] of
     each key: a few set-points in a row are all logged, a flood gives ``burst`` lines a
@@ -65,13 +76,7 @@ class RateLimitedLog:
         skipped = self._suppressed.pop(key, 0)
         if skipped:
             text = f"{text} ({skipped} similar lines suppressed)"
-        # one call site per severity: rclpy's logger refuses a call site whose severity changes
-        if level == "info":
-            self.logger.info(text)
-        elif level == "warning":
-            self.logger.warning(text)
-        else:
-            self.logger.error(text)
+        write(self.logger, level, text)
         return True
 
 
@@ -96,7 +101,7 @@ class DeferredLogger:
         """Write the held lines, in order, and stop holding."""
         lines, self._held = self._held, None
         for level, text in lines or ():
-            self._write(level, text)
+            write(self.logger, level, text)
 
     def info(self, message: str) -> None:
         self._say("info", message)
@@ -109,15 +114,7 @@ class DeferredLogger:
 
     def _say(self, level: str, text: str) -> None:
         if self._held is None:
-            self._write(level, text)
+            write(self.logger, level, text)
         else:
             self._held.append((level, text))
 
-    def _write(self, level: str, text: str) -> None:
-        # one call site per severity: rclpy's logger refuses a call site whose severity changes
-        if level == "info":
-            self.logger.info(text)
-        elif level == "warning":
-            self.logger.warning(text)
-        else:
-            self.logger.error(text)
