@@ -27,7 +27,7 @@ from ptos_msgs.msg import ControllerState, CurrentCommand
 from ptos_servo.demo.faults import RELAYED, FaultInjectorParams
 from ptos_servo.nodes.draining import subscribe_draining
 from ptos_servo.nodes.parameters import DataclassParameters
-from ptos_servo.nodes.qos import LOOP_DEPTH
+from ptos_servo.nodes.qos import LOOP_DEPTH, LOOP_QOS
 
 
 #: States of a closed loop in a row before the case starts (0.2 s of samples).
@@ -52,7 +52,9 @@ class FaultInjector(Node):
         self._last_stamp: Any = None
         self._marker = self.create_publisher(Header, "fault_injection", 10)
         self._setpoint = self.create_publisher(Float64, "setpoint", 10)
-        self._relay = (self.create_publisher(JointState, "encoder_in", LOOP_DEPTH)
+        # the relay and the second source offer what the simulator's encoder writer offers
+        # (a recorder asks transient-local only when every publisher of a topic offers it)
+        self._relay = (self.create_publisher(JointState, "encoder_in", LOOP_QOS)
                        if self.p.action in RELAYED else None)
         self._extra: Any = None
         self._iq = self.create_publisher(CurrentCommand, "iq_command", 10) if self.p.action == "iq_command" else None
@@ -113,7 +115,7 @@ class FaultInjector(Node):
     def _inject(self, msg: JointState) -> None:
         action = self.p.action
         if action == "second_publisher":  # a second source on the controller's encoder topic
-            self._extra = self.create_publisher(JointState, "encoder", LOOP_DEPTH)
+            self._extra = self.create_publisher(JointState, "encoder", LOOP_QOS)
         elif action == "freeze":
             self._frozen = float(msg.position[0])
         elif action == "jump":
