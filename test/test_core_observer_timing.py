@@ -79,7 +79,7 @@ def _run_controller(params: PtosParams, plant_step, n: int, seed: int, stall: ra
         acts[stall.stop:] = np.maximum(acts[stall.stop:], acts[stall.stop - 1] + 1e-5)
     controller = PtosController(params)
     controller.reset(0.0)
-    errors, t, acting = [], 0.0, 0.0
+    errors, acting = [], 0.0
     y, v = plant_step(0.0, 0.0)
     for k in range(n):
         start, end = stamps[k], stamps[k + 1]

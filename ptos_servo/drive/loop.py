@@ -31,8 +31,8 @@ import math
 
 from ptos_servo.core.controller import ControlOutput, PtosController
 from ptos_servo.core.observer import SampleTiming, input_motion
-from ptos_servo.drive.command_log import CommandLog
 from ptos_servo.core.params import PtosParams
+from ptos_servo.drive.command_log import CommandLog
 from ptos_servo.drive.monitors import FollowingErrorMonitor, StallMonitor
 from ptos_servo.drive.ratelimit import Logger, NullLogger, RateLimitedLog
 from ptos_servo.drive.state import (MODE_DISABLED, MODE_FAULT, MODE_IDLE, MODE_QUICK_STOP,

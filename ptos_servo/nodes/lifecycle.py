@@ -33,6 +33,7 @@ from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 
 from ptos_servo.drive.lifecycle import LifecycleGate, Phase, activation_refusal
 from ptos_servo.drive.loop import ControlLoop
+from ptos_servo.drive.ratelimit import DeferredLogger
 from ptos_servo.errors import ParameterError
 from ptos_servo.supervision import describe_faults
 
@@ -53,6 +54,7 @@ class ControllerNode(Protocol):
     _sources: int
     _sample_triggered: bool
     _move: Any  # MoveActionServer: goals end when the servo goes off
+    _loop_log: DeferredLogger  # the loop's lines, written after a sample's command
 
     def get_logger(self) -> Any: ...
     def _now(self) -> float: ...
