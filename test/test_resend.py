@@ -81,7 +81,6 @@ def sender(executor: Executor, script: list[tuple[Any, float | None]]):
 @pytest.fixture
 def executor(monkeypatch) -> Executor:
     clock = Clock()
-    monkeypatch.setattr(move, "time", clock)
     monkeypatch.setattr(runtime, "time", clock)
     monkeypatch.setattr(lifecycle_client, "time", clock)
     return Executor(clock)
@@ -248,3 +247,20 @@ def test_get_state_is_sent_again_when_its_response_is_lost(executor) -> None:
     get_state = client._get.answer
     client._get.answer = lambda r: (get_state(r)[0], next(answers))
     assert client.state() == "active" and client._get.requests == 2
+
+
+def test_a_change_found_made_only_at_the_deadline_counts_as_made(executor) -> None:
+    """Every response lost and the state still the old one at each resend, the destination
+    reached by the end: the change was made (the state is asked once more at the deadline)."""
+    node, client = lifecycle(executor, "inactive", [(False, None)] * 20)
+    get_state, asked = client._get.answer, []
+
+    def answer(request):
+        asked.append(1)
+        if executor.clock.now >= 59.0:
+            node.state = "active"
+        return get_state(request)
+
+    client._get.answer = answer
+    assert client.change("activate")
+    assert client._change.requests == 12 and len(asked) == 12  # at 0, 5, ... 55 s; then asked

@@ -17,10 +17,9 @@ import argparse
 import json
 import math
 import sys
-import time
 from typing import Any, Callable
 
-from ptos_servo.nodes.runtime import RESEND, answered, spin_until
+from ptos_servo.nodes.runtime import RESEND, answered, resend_until_answered, spin_until
 
 #: extra wall time [s] the client waits for the result beyond the goal's timeout (a lockstep
 #: run's simulated time may be slower than the wall clock: the timeout counts 3 times)
@@ -156,16 +155,13 @@ def _accepted_goal(executor: Any, send: Callable[[], Any], wait: float, stop: An
     (a newer accepted goal preempts an older one), None when none was. Sending a goal again
     is safe: one whose acceptance was not delivered never runs (rclpy's server starts a goal
     only after its response went out); result and cancel requests are idempotent."""
-    sent: list[Any] = []
-    deadline = time.monotonic() + wait
-    while time.monotonic() < deadline and (not sent or not stop.is_set()):
-        if sent:
-            print(f"ptos move: no answer to the goal in {RESEND} s; sending it again",
-                  file=sys.stderr)
-        sent.append(send())
-        if spin_until(executor, lambda: any(f.done() for f in sent), period=0.05,
-                      timeout=min(RESEND, deadline - time.monotonic())):
-            break
+    def again() -> bool:
+        if stop.is_set():
+            return False
+        print(f"ptos move: no answer to the goal in {RESEND} s; sending it again", file=sys.stderr)
+        return True
+
+    sent = resend_until_answered(executor, send, wait, again=again)
     if sent and not sent[-1].done():  # an older goal answered: the newest may still come
         spin_until(executor, sent[-1].done, period=0.05, timeout=RESEND)
     handles = [f.result() for f in sent if f.done() and f.result() is not None]

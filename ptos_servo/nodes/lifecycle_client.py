@@ -102,21 +102,27 @@ class LifecycleClient:
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
 
-        from ptos_servo.nodes.runtime import RESEND, spin_until
+        from ptos_servo.nodes.runtime import resend_until_answered
 
         goal = DESTINATIONS[transition]
         request = ChangeState.Request(transition=Transition(label=transition))
         deadline = self._ready(self._change)
-        sent: list[Any] = []
-        while time.monotonic() < deadline:
-            sent.append(self._change.call_async(request))
-            if spin_until(self._executor, lambda: any(f.done() for f in sent), period=0.05,
-                          timeout=min(RESEND, max(0.0, deadline - time.monotonic()))):
-                break
+        made: list[bool] = []
+
+        def again() -> bool:  # no response yet: made (the response lost), or send again
             if self.state() == goal:
-                return True
+                made.append(True)
+                return False
+            return True
+
+        sent = resend_until_answered(self._executor, lambda: self._change.call_async(request),
+                                     max(0.0, deadline - time.monotonic()), again=again)
+        if made:
+            return True
         responses = [f.result() for f in sent if f.done()]
         if not responses:
+            if self.state() == goal:  # the last response lost at the deadline
+                return True
             raise UserError(f"{self._change.srv_name}: no response within {self.timeout} s")
         if any(r.success for r in responses):
             return True

@@ -100,18 +100,32 @@ def spin_until(executor: Any, done: Callable[[], bool], period: float = 0.1,
     return True
 
 
+def resend_until_answered(executor: Any, send: Callable[[], Any], wait: float, *,
+                          interrupted: Callable[[], bool] = lambda: False,
+                          again: Callable[[], bool] = lambda: True) -> list[Any]:
+    """Send a request with ``send()`` (returns its Future) and spin ``executor`` until one of
+    those sent is answered, for at most ``wait`` [s]: after each :data:`RESEND` s without an
+    answer ``again()`` is asked whether to send it again (False: stop waiting, e.g. the
+    caller learned the outcome otherwise; it may also report the resend). ``interrupted()``
+    ends the wait at once, before the first request too. Returns the Futures sent, in order."""
+    sent: list[Any] = []
+    deadline = time.monotonic() + wait
+    while not interrupted() and time.monotonic() < deadline:
+        if sent and not again():
+            break
+        sent.append(send())
+        if spin_until(executor, lambda: interrupted() or any(f.done() for f in sent), period=0.05,
+                      timeout=min(RESEND, max(0.0, deadline - time.monotonic()))):
+            break
+    return sent
+
+
 def answered(executor: Any, send: Callable[[], Any], wait: float,
              interrupted: Callable[[], bool] = lambda: False) -> Any | None:
     """Send a request that is safe to repeat with ``send()`` (returns its Future) and spin
     ``executor`` until it is answered, sending it again every :data:`RESEND` s without an
     answer; the answered Future, or None after ``wait`` [s] or once ``interrupted()``."""
-    sent: list[Any] = []
-    deadline = time.monotonic() + wait
-    while not interrupted() and time.monotonic() < deadline:
-        sent.append(send())
-        if spin_until(executor, lambda: interrupted() or any(f.done() for f in sent), period=0.05,
-                      timeout=min(RESEND, deadline - time.monotonic())) and not interrupted():
-            break
+    sent = resend_until_answered(executor, send, wait, interrupted=interrupted)
     return next((f for f in sent if f.done()), None)
 
 
