@@ -207,11 +207,11 @@ def input_motion(b: float, timing: SampleTiming, tau_i: float = 0.0,
         if h <= 0.0:
             continue
         if tau_i > 0.0:
-            a = math.exp(-h / tau_i)
+            lag = current_lag(b, h, tau_i)
             q = i - u
-            dv = b * (u * h + q * tau_i * (1.0 - a))
-            dy = b * (0.5 * u * h * h + q * tau_i * (h - tau_i * (1.0 - a)))
-            i = u + a * q
+            dv = b * u * h + lag.e_v * q
+            dy = 0.5 * b * u * h * h + lag.e_y * q
+            i = u + lag.a * q
         else:
             dv, dy, i = b * u * h, 0.5 * b * u * h * h, u
         y_acc += v_acc * h + dy
