@@ -22,24 +22,28 @@ PTOS_CONFIG, PMSM_CONFIG = default_configs()
 SLACK = ("encoder_timeout:=0.5", "following_error_window:=.inf")
 
 #: A realtime run counts as on time when at most LATE_SHARE of its sample intervals exceed
-#: ON_TIME_INTERVAL T and at most LATE_SHARE of its commands left the controller later than
-#: LATE [s] after their sample (the writers' own timestamps, one clock; the /diagnostics
-#: rule for late commands). Only then are its settling times the loop's, not the machine's:
-#: a loaded machine's stalls are extra loop delays (0.22-0.68 s seen for a 0.133 s move).
+#: ON_TIME_INTERVAL T, none exceeds LONGEST [s] and at most LATE_SHARE of its commands left
+#: the controller later than LATE [s] after their sample (the writers' own timestamps, one
+#: clock; the /diagnostics rule for late commands). Only then are its settling times the
+#: loop's, not the machine's: a loaded machine's stalls are extra loop delays (0.22-0.68 s
+#: seen for a 0.133 s move; on CI one stall of 370 ms among 1.9 % long intervals gave 1.61 s,
+#: hence LONGEST: a 0.133 s move's settling time within 10 % tolerates a stall of ~10 ms).
 ON_TIME_INTERVAL = 1.5
+LONGEST = 0.010
 LATE = 0.002
 LATE_SHARE = 0.02
 
 
 def loop_timing(sample_times, command_delays, T: float = 0.002) -> tuple[bool, str]:
     """(on time, a description) of a realtime run from its encoder sample times [s] and the
-    delays [s] from each sample to the command answering it (see ON_TIME_INTERVAL)."""
+    delays [s] from each sample to the command answering it (see ON_TIME_INTERVAL): no
+    samples (NaN largest interval) is not on time."""
     intervals = np.diff(np.asarray(sample_times, dtype=float))
     delays = np.asarray(command_delays, dtype=float)
     long_share = float(np.mean(intervals > ON_TIME_INTERVAL * T)) if intervals.size else 1.0
     late_share = float(np.mean(delays > LATE)) if delays.size else 1.0
-    on_time = long_share <= LATE_SHARE and late_share <= LATE_SHARE
     largest = intervals.max() * 1e3 if intervals.size else float("nan")
+    on_time = long_share <= LATE_SHARE and late_share <= LATE_SHARE and largest <= LONGEST * 1e3
     return on_time, (f"{100 * long_share:.1f} % of sample intervals over {ON_TIME_INTERVAL} T "
                      f"(largest {largest:.2f} ms), {100 * late_share:.1f} % of commands over "
                      f"{LATE * 1e3:.0f} ms late")
