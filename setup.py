@@ -15,7 +15,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
     ],
-    package_data={PACKAGE: ["py.typed", "nodes/fastdds_profiles.xml"]},
+    package_data={PACKAGE: ["py.typed"]},
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="ptos_servo maintainers",

@@ -1,7 +1,7 @@
 """Test isolation for every test that touches ROS 2.
 
-At import (before any test can initialise rclpy) the run gets its own ``ROS_DOMAIN_ID``,
-localhost-only discovery and the package's DDS profile (:mod:`ptos_servo.nodes.dds`), so parallel runs on one machine never see each other's
+At import (before any test can initialise rclpy) the run gets its own ``ROS_DOMAIN_ID``
+and localhost-only discovery, so parallel runs on one machine never see each other's
 nodes. The ``processes`` fixture starts child processes and kills every one of them at
 teardown, also when the test fails.
 """
@@ -13,18 +13,16 @@ from pathlib import Path
 
 import pytest
 
-from ptos_servo.nodes.dds import use_package_profiles
 from ptos_servo.processes import ProcessGroup, isolated_environment
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SHARED = REPO_ROOT.parent / "shared"
 
-# before any test can initialise rclpy: this run's own domain, localhost discovery only,
-# the package's DDS profile (as every ptos process has it); every child inherits it
+# before any test can initialise rclpy: this run's own domain, localhost discovery only;
+# every child inherits it
 _isolated = isolated_environment()
 os.environ.clear()
 os.environ.update(_isolated)
-use_package_profiles()
 
 
 @pytest.fixture

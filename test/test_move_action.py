@@ -38,6 +38,12 @@ WAIT = 60.0  # s: bound of each wait on the loop (a loaded machine runs lockstep
 #: probe starved by four CPU hogs saw its third feedback only after a 400 rad goal's 20 s),
 #: with a timeout [s] beyond that (the default 10 s would end it first)
 FAR, FAR_TIMEOUT = 900.0, 120.0  # inside the soft limits (+-1000 rad)
+#: the speed limit of test_every_path's running goals [rad/s]: 900 rad at 5 rad/s is 180 s
+#: of sample time. At 20 rad/s a probe lagging under make test-stress acted on a goal only
+#: after it was over (settled at 900 rad before its cancel), and a goal preempted late left
+#: a return move so long that the double integrator passed max_speed (1001 rad/s: an
+#: "impossible encoder jump" fault); the return from where a 5 rad/s goal got is short
+V_SLOW, SLOW_TIMEOUT = 5.0, 400.0
 
 
 def start_run(processes, tmp_path, *extra: str):
@@ -138,13 +144,13 @@ def test_every_path_of_the_action(processes, tmp_path, ros_context) -> None:
     from action_msgs.msg import GoalStatus
 
     start_run(processes, tmp_path, "--plant", "double_integrator")
-    probe = Probe(ros_context)
+    probe = Probe(ros_context, topics=("controller_state",))  # the one it follows
     try:
         mover = Mover(probe)
         probe.spin_until(lambda: len(probe.states) > 0, WAIT, "the loop running")
 
         # a new goal preempts the running one; the new one settles
-        slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)
+        slow = mover.send(FAR, v_max=V_SLOW, timeout=SLOW_TIMEOUT)
         probe.spin_until(lambda: len(mover.fed(slow)) >= 5, WAIT, "feedback of the first goal")
         elapsed = [f.elapsed for f in mover.fed(slow)]
         # every 20 ms of sample time; a client starved of CPU may miss some (the feedback
@@ -157,13 +163,13 @@ def test_every_path_of_the_action(processes, tmp_path, ros_context) -> None:
         assert first.result.error_code == ERROR_PREEMPTED
         assert first.result.error_message == "preempted by a new goal"
         assert 0.0 < first.result.final_position < FAR
-        assert abs(max(abs(f.velocity_estimate) for f in mover.fed(slow)) - 20.0) < 1.0  # its v_max
+        assert abs(max(abs(f.velocity_estimate) for f in mover.fed(slow)) - V_SLOW) < 1.0  # its v_max
         second = mover.result(back)
         assert second.status == GoalStatus.STATUS_SUCCEEDED and second.result.success
         assert math.isfinite(second.result.settling_time)
 
         # a set-point on the topic preempts
-        slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)
+        slow = mover.send(FAR, v_max=V_SLOW, timeout=SLOW_TIMEOUT)
         probe.spin_until(lambda: len(mover.fed(slow)) >= 3, WAIT, "feedback")
         probe.publish_setpoint(5.0)
         topic = mover.result(slow)
@@ -172,8 +178,8 @@ def test_every_path_of_the_action(processes, tmp_path, ros_context) -> None:
         at_rest(probe, 5.0)
 
         # cancel: brake to rest and hold (enabled), then the next goal is taken
-        slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)
-        probe.spin_until(lambda: any(f.velocity_estimate > 15.0 for f in mover.fed(slow)),
+        slow = mover.send(FAR, v_max=V_SLOW, timeout=SLOW_TIMEOUT)
+        probe.spin_until(lambda: any(f.velocity_estimate > 0.75 * V_SLOW for f in mover.fed(slow)),
                          WAIT, "the axis at speed")
         canceling = slow.cancel_goal_async()
         probe.spin_until(canceling.done, WAIT, "the cancel response")
@@ -191,7 +197,7 @@ def test_every_path_of_the_action(processes, tmp_path, ros_context) -> None:
 
         # timeout: aborted, the axis brakes to rest and holds (not on to the target at the
         # controller's own v_max); and an invalid goal
-        late = mover.result(mover.send(FAR, v_max=20.0, timeout=0.1))
+        late = mover.result(mover.send(FAR, v_max=V_SLOW, timeout=0.1))
         assert late.status == GoalStatus.STATUS_ABORTED and late.result.error_code == ERROR_TIMEOUT
         assert math.isnan(late.result.settling_time)
         probe.spin_until(lambda: probe.states[-1][1].setpoint != FAR, WAIT, "the halt target")
@@ -203,7 +209,7 @@ def test_every_path_of_the_action(processes, tmp_path, ros_context) -> None:
         assert bad.result.error_code == ERROR_INVALID and "settle_band" in bad.result.error_message
 
         # a fault aborts, named: a second publisher on the encoder topic
-        slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)  # running until the fault
+        slow = mover.send(FAR, v_max=V_SLOW, timeout=SLOW_TIMEOUT)  # running until the fault
         probe.spin_until(lambda: len(mover.fed(slow)) >= 3, WAIT, "feedback")
         probe.encoder_pub  # noqa: B018 -- the probe becomes a second encoder source
         faulted = mover.result(slow)

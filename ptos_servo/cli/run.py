@@ -239,10 +239,20 @@ def role(name: str) -> str:
     return name.rsplit(".", 1)[-1]
 
 
-def wait_for_end(group, children: dict, duration: float | None) -> int:
+#: How long a recorded run's nodes go on after its last set-point [s] (else 0.2 s, for the
+#: last samples to reach the recorder): a reliable reader hands samples over in order, so a
+#: recorder that lost one (it stalled until its shared-memory port of 512 messages
+#: overflowed) holds every later one back until the writer sends it again, after the
+#: writer's next heartbeat (Fast DDS: every 3 s); a writer that ends before then takes the
+#: rest with it (on CI a two-axis lockstep bag kept 133 of one axis's 401 controller_state,
+#: its controller stopped 2.3 s after the loss). One heartbeat period and a margin.
+RECORDER_GRACE = 3.5
+
+
+def wait_for_end(group, children: dict, duration: float | None, grace: float = 0.2) -> int:
     """Watch the run's processes (not the motor's safety: that is :mod:`ptos_servo.supervision`)
-    until every set-point driver (or replay) has finished, ``duration`` [s] has passed,
-    or a node exited on its own; return the run's exit status."""
+    until every set-point driver (or replay) has finished (then ``grace`` [s] more),
+    ``duration`` [s] has passed, or a node exited on its own; return the run's exit status."""
     deadline = None if duration is None else time.monotonic() + duration
     drivers = [child for name, child in children.items() if role(name) in DRIVERS]
     while deadline is None or time.monotonic() < deadline:
@@ -250,7 +260,7 @@ def wait_for_end(group, children: dict, duration: float | None) -> int:
         done = [c for c in ended if c in drivers and c.popen.returncode == 0]
         if ended and done == ended:
             if drivers and len(done) == len(drivers):
-                time.sleep(0.2)  # let the last samples reach the recorder
+                time.sleep(grace)  # let the last samples reach the recorder
                 return 0
         elif ended:
             for child in ended:
@@ -307,7 +317,8 @@ def run(args: argparse.Namespace) -> int:
                     if (role(name) == "controller" and args.managed
                             and not bring_up(children[name], controller_node(name))):
                         return 1
-                status = wait_for_end(group, children, args.duration)
+                status = wait_for_end(group, children, args.duration,
+                                      RECORDER_GRACE if args.record is not None else 0.2)
             finally:
                 # inputs first, then the controller (its last command, 0 A, reaches the
                 # motor), then the simulator; the recorder last: it sees the whole shutdown

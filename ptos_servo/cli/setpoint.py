@@ -78,11 +78,9 @@ def run(args: argparse.Namespace) -> int:
     from std_msgs.msg import Float64
 
     from ptos_servo.errors import PtosError
-    from ptos_servo.nodes.dds import use_package_profiles
 
     schedule = schedule_of(args)
     ros_args = [*namespace_arguments(args.ns), *args.ros_args]
-    use_package_profiles()
     rclpy.init(args=["ptos", "--ros-args", *ros_args] if ros_args else None)
     try:
         node = rclpy.create_node("setpoint", parameter_overrides=[

@@ -72,7 +72,7 @@ from ptos_servo.nodes.lifecycle import DriveLifecycle
 from ptos_servo.nodes.diagnostics import DiagnosticsPublisher, overridable, overridden_qos
 from ptos_servo.nodes.move_action import MoveActionServer
 from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
-from ptos_servo.nodes.qos import LAST_WORDS_ACK_TIMEOUT, LOOP_QOS, wait_all_acked
+from ptos_servo.nodes.qos import LOOP_QOS
 from ptos_servo.errors import ParameterError
 from ptos_servo.supervision import FAULT_NAMES, SupervisionParams
 
@@ -415,11 +415,7 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
         else:
             out = self._gate.unconfigured(self._state.position)
         self._publish(self.get_clock().now().to_msg(), out)
-        # the 0 A first (the simulator); then the run's tail, to a recorder
         self._command_pub.wait_for_all_acked(Duration(seconds=0.5))
-        if not wait_all_acked((self._command_pub, self._state_pub), LAST_WORDS_ACK_TIMEOUT):
-            self.get_logger().warning(f"iq_command or controller_state not acknowledged by "
-                                      f"every subscriber after {LAST_WORDS_ACK_TIMEOUT} s")
         self.get_logger().info("stopped: last command 0 A")
 
     def destroy_node(self) -> None:

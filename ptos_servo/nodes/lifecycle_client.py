@@ -44,9 +44,6 @@ class LifecycleClient:
             from rclpy.executors import SingleThreadedExecutor
             from rclpy.signals import SignalHandlerOptions
 
-            from ptos_servo.nodes.dds import use_package_profiles
-
-            use_package_profiles()
             self._context = rclpy.Context()
             rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
             node = rclpy.create_node(f"ptos_lifecycle_{os.getpid()}", context=self._context,

@@ -34,9 +34,6 @@ def main(argv: list[str] | None = None) -> int:
 
     from ptos_msgs.msg import MotorState
 
-    from ptos_servo.nodes.dds import use_package_profiles
-
-    use_package_profiles()
     rclpy.init()
     node = rclpy.create_node("ptos_load_publisher")
     publishers = [node.create_publisher(MotorState, f"/load_{k}", QoSProfile(depth=args.depth))

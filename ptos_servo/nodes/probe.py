@@ -16,6 +16,8 @@ from ptos_servo.nodes.runtime import answered
 
 #: History of the probe's subscriptions: 10 s of a 500 Hz topic
 PROBE_DEPTH = 5000
+#: The loop's topics a probe subscribes by default.
+LOOP_TOPICS = ("controller_state", "iq_command", "encoder", "motor_state")
 #: Bound of every wait for a service's response [s] (reset_fault, set_parameters, the
 #: lifecycle's): 10 s was seen exceeded on a loaded machine (make test-stress)
 SERVICE_WAIT = 30.0
@@ -23,9 +25,16 @@ SERVICE_WAIT = 30.0
 
 class LoopProbe:
     """Subscribes controller_state, iq_command, encoder, motor_state (kept with their
-    arrival time, ``time.monotonic()`` [s]); publishes set-points; sets node parameters."""
+    arrival time, ``time.monotonic()`` [s]); publishes set-points; sets node parameters.
 
-    def __init__(self, context) -> None:
+    ``topics``: the subset of :data:`LOOP_TOPICS` to subscribe (the others' lists stay
+    empty). A probe is a Python reader of reliable streams that a lockstep loop publishes
+    faster than real time; one that cannot keep up falls seconds behind in its history (on
+    make test-stress a probe of all four acted on a move only after its 45 s of sample time
+    were over), so a test that follows controller_state alone takes that one.
+    """
+
+    def __init__(self, context, topics: tuple[str, ...] = LOOP_TOPICS) -> None:
         import rclpy
         from ptos_msgs.msg import ControllerState, CurrentCommand, MotorState
         from rclpy.executors import SingleThreadedExecutor
@@ -43,11 +52,15 @@ class LoopProbe:
         #: aligned with its store (a delay between two writers free of the probe's own lag)
         self.source_ns: dict[str, list[int]] = {}
         self._readers: dict[str, Any] = {}
+        unknown = set(topics) - set(LOOP_TOPICS)
+        if unknown:
+            raise ValueError(f"topics {sorted(unknown)}: choose from {LOOP_TOPICS}")
         for kind, topic, store in ((ControllerState, "controller_state", self.states),
                                    (CurrentCommand, "iq_command", self.commands),
                                    (JointState, "encoder", self.encoders),
                                    (MotorState, "motor_state", self.motor)):
-            self._subscribe(kind, topic, store)
+            if topic in topics:
+                self._subscribe(kind, topic, store)
         self.setpoint_pub = self.node.create_publisher(Float64, "setpoint", 10)
         self._encoder_pub: Any = None  # created on demand: a second encoder source is a fault
         self._float = Float64

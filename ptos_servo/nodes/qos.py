@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from typing import Any, Iterable
 
 from rclpy.duration import Duration
@@ -79,21 +78,3 @@ LOOP_DEPTH = 500
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOOP_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-#: How long a node's last words wait for its loop publishers' samples to be acknowledged [s]:
-#: a sample lost on the way is sent again at the writer's next heartbeat (0.1 s with the
-#: package's DDS profile, :mod:`ptos_servo.nodes.dds`), so a recorder gets a run's tail.
-LAST_WORDS_ACK_TIMEOUT = 1.0
-
-
-def wait_all_acked(publishers: Iterable[Any], timeout: float) -> bool:
-    """Wait until every matched reliable subscription of each of ``publishers`` acknowledged
-    every sample published (best-effort ones: at once), at most ``timeout`` [s] in all;
-    False if time ran out first."""
-    give_up = time.monotonic() + timeout
-    for publisher in publishers:
-        left = max(0.0, give_up - time.monotonic())
-        if not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
-            return False
-    return True

@@ -57,15 +57,10 @@ def stop_requested() -> Iterator[threading.Event]:
 
 
 def init_ros(ros_args: Sequence[str] = ()) -> Any:
-    """``rclpy.init`` (with ``--ros-args ROS_ARGS``) without rclpy's signal handlers, the
-    package's DDS profile in use (:func:`~ptos_servo.nodes.dds.use_package_profiles`);
-    returns the rclpy module."""
+    """``rclpy.init`` (with ``--ros-args ROS_ARGS``) without rclpy's signal handlers; returns
+    the rclpy module."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
-
-    from ptos_servo.nodes.dds import use_package_profiles
-
-    use_package_profiles()
 
     rclpy.init(args=["ptos", "--ros-args", *ros_args] if ros_args else None,
                signal_handler_options=SignalHandlerOptions.NO)

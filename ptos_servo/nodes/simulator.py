@@ -48,7 +48,7 @@ from ptos_servo.diagnostics import FaultTimes, LoopHealth, Status, simulator_sta
 from ptos_servo.errors import ParameterError
 from ptos_servo.nodes.diagnostics import DiagnosticsPublisher, overridable
 from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
-from ptos_servo.nodes.qos import LAST_WORDS_ACK_TIMEOUT, LOOP_QOS, wait_all_acked
+from ptos_servo.nodes.qos import LOOP_QOS
 from ptos_servo.supervision import FaultEdges
 from ptos_sim.lockstep import LockstepStrategy
 from ptos_sim.params import PmsmConfig
@@ -242,9 +242,5 @@ class SimulatorNode(Node):
             clamped_total=strategy.limit.clamped, rejected_total=strategy.limit.rejected)
 
     def shutdown(self) -> None:
-        """The plant stops being simulated; what it published reaches every subscriber
-        (a recorder) first, bounded by LAST_WORDS_ACK_TIMEOUT."""
-        if not wait_all_acked((self._encoder_pub, self._state_pub), LAST_WORDS_ACK_TIMEOUT):
-            self.get_logger().warning(f"encoder or motor_state not acknowledged by every "
-                                      f"subscriber after {LAST_WORDS_ACK_TIMEOUT} s")
+        """Nothing to hand over: the plant just stops being simulated."""
         self.get_logger().info(f"stopped after {self._strategy.samples} samples")
