@@ -42,10 +42,10 @@ def loop_timing(sample_times, command_delays, T: float = 0.002) -> tuple[bool, s
     delays = np.asarray(command_delays, dtype=float)
     long_share = float(np.mean(intervals > ON_TIME_INTERVAL * T)) if intervals.size else 1.0
     late_share = float(np.mean(delays > LATE)) if delays.size else 1.0
-    largest = intervals.max() * 1e3 if intervals.size else float("nan")
-    on_time = long_share <= LATE_SHARE and late_share <= LATE_SHARE and largest <= LONGEST * 1e3
+    largest = float(intervals.max()) if intervals.size else float("nan")
+    on_time = long_share <= LATE_SHARE and late_share <= LATE_SHARE and largest <= LONGEST
     return on_time, (f"{100 * long_share:.1f} % of sample intervals over {ON_TIME_INTERVAL} T "
-                     f"(largest {largest:.2f} ms), {100 * late_share:.1f} % of commands over "
+                     f"(largest {largest * 1e3:.2f} ms), {100 * late_share:.1f} % of commands over "
                      f"{LATE * 1e3:.0f} ms late")
 
 

@@ -239,8 +239,10 @@ def role(name: str) -> str:
     return name.rsplit(".", 1)[-1]
 
 
-#: How long a recorded run's nodes go on after its last set-point [s] (else 0.2 s, for the
-#: last samples to reach the recorder): a reliable reader hands samples over in order, so a
+#: How long a run's nodes go on after its last set-point [s], for the last samples to reach
+#: the recorder.
+END_GRACE = 0.2
+#: The same for a recorded run [s]: a reliable reader hands samples over in order, so a
 #: recorder that lost one (it stalled until its shared-memory port of 512 messages
 #: overflowed) holds every later one back until the writer sends it again, after the
 #: writer's next heartbeat (Fast DDS: every 3 s); a writer that ends before then takes the
@@ -249,7 +251,8 @@ def role(name: str) -> str:
 RECORDER_GRACE = 3.5
 
 
-def wait_for_end(group, children: dict, duration: float | None, grace: float = 0.2) -> int:
+def wait_for_end(group, children: dict, duration: float | None,
+                 grace: float = END_GRACE) -> int:
     """Watch the run's processes (not the motor's safety: that is :mod:`ptos_servo.supervision`)
     until every set-point driver (or replay) has finished (then ``grace`` [s] more),
     ``duration`` [s] has passed, or a node exited on its own; return the run's exit status."""
@@ -318,7 +321,7 @@ def run(args: argparse.Namespace) -> int:
                             and not bring_up(children[name], controller_node(name))):
                         return 1
                 status = wait_for_end(group, children, args.duration,
-                                      RECORDER_GRACE if args.record is not None else 0.2)
+                                      RECORDER_GRACE if args.record is not None else END_GRACE)
             finally:
                 # inputs first, then the controller (its last command, 0 A, reaches the
                 # motor), then the simulator; the recorder last: it sees the whole shutdown
