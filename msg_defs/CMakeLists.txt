@@ -9,6 +9,7 @@ find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CurrentCommand.msg"
+  "msg/CurrentCommands.msg"
   "msg/ControllerState.msg"
   "msg/MotorState.msg"
   "action/MoveTo.action"
