@@ -55,8 +55,9 @@ def test_delay_keeps_the_observer_poles():
 
 
 def test_input_delay_range():
+    assert PtosParams(input_delay=0.004).input_delay == 0.004  # 2 T, the longest
     with pytest.raises(ParameterError, match="input_delay"):
-        PtosParams(input_delay=0.002)
+        PtosParams(input_delay=0.0041)
     with pytest.raises(ParameterError, match="input_delay"):
         PtosParams(input_delay=-1e-4)
     with pytest.raises(ParameterError, match="zoh"):

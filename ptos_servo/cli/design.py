@@ -36,6 +36,16 @@ def _bound(x: float | None, fallback: str) -> str:
     return fallback if x is None else f"{x:.4f}"
 
 
+def _modelled(lp: dict[str, Any]) -> str:
+    """The delay margin's reference: beyond the modelled input_delay, and its shortfall."""
+    tau = lp.get("input_delay", 0.0)
+    if not tau:
+        return ""
+    below = lp.get("delay_margin_below")
+    short = "stable down to no delay" if below is None else f"unstable {below * 1e3:.3f} ms below it"
+    return f" beyond the modelled input_delay {tau * 1e3:.3f} ms ({short})"
+
+
 def format_report(report: dict[str, Any], T: float) -> str:
     """The text ``ptos design`` prints for :func:`ptos_servo.core.design.analyse`'s result."""
     g, o, lp = report["gains"], report["observer"], report["loop"]
@@ -55,6 +65,7 @@ def format_report(report: dict[str, Any], T: float) -> str:
         f"  stable for b_plant/b in ({_bound(lp['b_ratio_low'], '< 1/64')}, "
         f"{_bound(lp['b_ratio_high'], '> 64')})",
         "  delay margin " + ("> 20 T" if margin is None else f"{margin * 1e3:.3f} ms")
+        + _modelled(lp)
         + f" (continuous, true state: {lp['delay_margin_state_feedback_continuous'] * 1e3:.3f} ms)",
     ]
     return "\n".join(lines)

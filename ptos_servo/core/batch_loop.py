@@ -79,6 +79,11 @@ class Scenario:
         validate_fields(self)
         if self.target == 0.0:
             raise ParameterError("target = 0.0: a move needs a non-zero target")
+        if self.params.input_delay >= self.params.T:
+            raise ParameterError(
+                f"params.input_delay = {self.params.input_delay!r}: the batch kernels model a "
+                f"controller delay below T = {self.params.T} (no predictor of whole periods); "
+                "ptos_servo.core.simulate runs it")
         if self.input_delay >= self.params.T:
             raise ParameterError(
                 f"input_delay = {self.input_delay!r}: allowed range is [0, T = {self.params.T})"

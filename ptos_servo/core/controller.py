@@ -30,8 +30,9 @@ sigma in {-1, 0, +1} of an active speed-regulation stage):
   where its reference speed equals v_m and only decreases from there;
 * enter speed regulation when the speed predicted for the next sample reaches v_max towards
   the target, sign(e) v_pred >= v_max, and |e| > e_h; sigma = sign(e). Two predictions are
-  checked, v_pred = v_hat + b (T + tau) (u + d_hat) (tau = input_delay: the speed when the
-  next sample's command takes effect) with u = u_prev (the control held over the last
+  checked, v_pred = v_hat + b (T + f) (u + d_hat) (input_delay = m T + f: the speed when the
+  next sample's command takes effect, from the state predicted m T ahead, see "Input delay"
+  below) with u = u_prev (the control held over the last
   sample; the paper switches at |v_hat| >= v_max, checking one sample ahead keeps the speed
   from overshooting v_max by up to b (u_max + |d|) T, 3.4 % of 100 rad/s at T = 2 ms) and
   with u = the saturated PTOS control of this sample (so that one sample of PTOS at u_max,
@@ -67,6 +68,15 @@ with u held: i_hat[k+1] = u[k] + a (i_hat[k] - u[k]), a = e^{-T/tau_i}) and uses
   b tau_i (i_hat + d_hat) is the speed still to come from the current already commanded.
 
 PTOS (11) keeps v_hat (the paper's law; only the observer's estimates gain the lag model).
+
+Input delay (``input_delay`` = m T + f, m whole periods, 0 <= f < T; 0 is the paper's model,
+bit for bit). The observer models the delayed plant exactly (:mod:`ptos_servo.core.observer`).
+With m >= 1 (a fieldbus: a synchronous command acts at the next SYNC) the m commands in
+flight u[k-m] .. u[k-1] act before this sample's does, so the law acts on the state predicted
+m T ahead (:meth:`PtosController._predict`): e_p = r - y_p, v_p, z_p from the estimates, the
+disturbance estimate and the commands in flight, exact on the plant (1). From there the
+command acts after f, as without whole periods; on an exactly delayed double integrator with
+f = 0 the loop is then the undelayed one shifted by m T.
 
 Current deficit of the drive (``kappa_i`` > 0; 0 is the paper's model, bit for bit; a change to
 the speed stage (21) and its entry prediction only). A PI current loop without back-EMF
@@ -120,7 +130,7 @@ import math
 from typing import NamedTuple
 
 from ptos_servo.core.observer import (TIMING_TOLERANCE, ExtendedStateObserver, SampleTiming,
-                                      current_lag, input_motion)
+                                      current_lag, delay_split, flight_gains, input_motion)
 from ptos_servo.core.params import PtosParams
 from ptos_servo.core.speed_stage import deficit_terms, speed_target
 
@@ -216,6 +226,9 @@ class PtosController:
         self._limited = params.speed_limited
         self._lagged = params.tau_i > 0.0
         self._lag_a, self._b_tau_i = current_lag_terms(params)
+        self._whole, self._frac = delay_split(params.T, params.input_delay)
+        self._lead_whole = self._whole * params.T  # m T, the predictor's horizon [s]
+        self._flight_y, self._flight_v = flight_gains(params.b, params.T, params.input_delay)
         self._load_deficit(params)
 
     def _load_deficit(self, params: PtosParams) -> None:
@@ -292,7 +305,9 @@ class PtosController:
         v_s, d_s = self._deficit_corrected(v_hat, d_hat) if self._deficit else (v_hat, d_hat)
         z = v_s + self._b_tau_i * (self._i_hat - self._delta + d_s) if self._lagged else v_s
         e = e_out = r - y
-        if timing is not None and timing.lead > 0.0:
+        if self._whole:
+            e, v_hat_law, z = self._predict(e, v_hat, d_hat, z, d_s)
+        elif timing is not None and timing.lead > 0.0:
             e, v_hat_law, z = self._lead(timing.lead, e, v_hat, d_hat, z, d_s)
         else:
             v_hat_law = v_hat
@@ -341,6 +356,32 @@ class PtosController:
         b_lead = p.b * lead
         e -= v_hat * lead + 0.5 * b_lead * lead * d_hat + motion_y
         return e, v_hat + b_lead * d_hat + motion_v, z + b_lead * (self._u_prev + d_s)
+
+    def _predict(self, e: float, v_hat: float, d_hat: float, z: float,
+                 d_s: float) -> tuple[float, float, float]:
+        """(e, v_hat, z) predicted m T ahead (input_delay = m T + f, m >= 1), to when the
+        commands in flight u[k-m] ... u[k-1] have acted: y_p = y + m T v_hat +
+        b (m T)^2/2 d_hat + Y, v_p = v_hat + b m T d_hat + V, z_p = z + b m T d_s + V
+        (Y, V: :func:`~ptos_servo.core.observer.flight_gains` on the observer's
+        :attr:`~ptos_servo.core.observer.ExtendedStateObserver.in_flight`)."""
+        flight = self.observer.in_flight
+        motion_y = motion_v = 0.0
+        for c_y, c_v, u in zip(self._flight_y, self._flight_v, flight):
+            motion_y += c_y * u
+            motion_v += c_v * u
+        lead = self._lead_whole
+        b_lead = self._params.b * lead
+        e -= v_hat * lead + 0.5 * b_lead * lead * d_hat + motion_y
+        return e, v_hat + b_lead * d_hat + motion_v, z + b_lead * d_s + motion_v
+
+    def acting_timing(self) -> SampleTiming:
+        """The commands acting over the interval that ends at the next sample under the
+        nominal timing, T long: u[k-2-m] for the fraction f, then u[k-1-m] (k the next
+        sample; u[k-1] the last command, from the input delay on)."""
+        u_new, u_old = self.observer.acting(self._u_prev)
+        if self._frac > 0.0:
+            return SampleTiming(self._params.T, ((0.0, u_old), (self._frac, u_new)))
+        return SampleTiming(self._params.T, ((0.0, u_new),))
 
     def _observe_lagged(self, y: float | None, u_prev: float) -> tuple[float, float]:
         """Observer update with the current-lag model's known input q = i_hat[k-1] - u[k-1]

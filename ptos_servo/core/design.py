@@ -21,13 +21,17 @@ nilpotent, M^3 = 0, so e^{M h} = I + M h + M^2 h^2 / 2 exactly -- what scipy.lin
 returns, without its cost). The closed loop
 is X_{k+1} = A_cl X_k + B_cl r with the state
 X_k = [y_k, v_k, v_hat_{k-1}, d_hat_{k-1}, y_{k-1}, u_{k-1}, ..., u_{k-N}] and
-N = max(2, m + 2) past commands (the observer's recursion uses u_{k-1}, the delay-aware one
-also u_{k-2}).
+N = max(2, m + 2) past commands, m the larger of the plant's and the controller's whole
+periods (the controller's observer uses u_{k-1-m_c} and u_{k-2-m_c}; with m_c >= 1 the law
+acts on the state predicted m_c T ahead from the commands in flight u_{k-1} .. u_{k-1-m_c},
+:mod:`ptos_servo.core.observer`, y_p = y + m_c T v_hat + b (m_c T)^2/2 d_hat + Y,
+v_p = v_hat + b m_c T d_hat + V, u = k1 (r - y_p) - k2 v_p - d_hat).
 
 What :func:`analyse` reports: the closed-loop poles (eigenvalues of A_cl, without the zeros
 of the shift register), the interval of rho around 1 over which the spectral radius stays
-below 1 (scan on a logarithmic grid, then bisection), the delay margin (the smallest tau at
-which the nominal loop loses stability), and :func:`stability_map` the rho x tau map:
+below 1 (scan on a logarithmic grid, then bisection), the delay margin (the smallest plant
+delay beyond the controller's modelled ``input_delay`` at which the loop loses stability,
+and with a modelled delay the shortfall below it that does), and :func:`stability_map` the rho x tau map:
 unstable / stable with overshoot > 2 % of a step inside the linear zone / fine.
 
 Hand-checkable special cases (used by the tests): with the true state fed back instead of
@@ -46,7 +50,8 @@ from typing import Any
 
 import numpy as np
 
-from ptos_servo.core.observer import butterworth_poles, delayed_observer_matrices
+from ptos_servo.core.observer import (butterworth_poles, delay_split, delayed_observer_matrices,
+                                      flight_gains)
 from ptos_servo.core.params import PtosParams
 from ptos_servo.errors import ParameterError
 
@@ -121,7 +126,8 @@ def linear_loop(params: PtosParams, b_ratio: float = 1.0, input_delay: float = 0
         raise ParameterError(f"b_ratio = {b_ratio!r}: allowed range is (0, inf)")
     T = params.T
     phi, g_new, g_old, m = plant_zoh(b_ratio * params.b, T, input_delay)
-    needed = history_for(T, input_delay)
+    m_c = delay_split(T, params.input_delay)[0]  # the controller's whole periods
+    needed = history_for(T, max(input_delay, params.input_delay))
     N = needed if history is None else history
     if N < needed:
         raise ParameterError(f"history = {history}: a delay of {input_delay} s needs {needed}")
@@ -136,11 +142,19 @@ def linear_loop(params: PtosParams, b_ratio: float = 1.0, input_delay: float = 0
     past = [unit(5 + j) for j in range(N)]  # past[j] = u_{k-1-j}
     if observer:
         f, g0, g1, h = delayed_observer_matrices(params)
-        vh = f[0, 0] * vh_prev + f[0, 1] * dh_prev + g0[0] * past[0] + g1[0] * past[1] + h[0] * (y - y_prev)
-        dh = f[1, 0] * vh_prev + f[1, 1] * dh_prev + g0[1] * past[0] + g1[1] * past[1] + h[1] * (y - y_prev)
+        new, old = past[m_c], past[m_c + 1]  # u[k-1-m_c], u[k-2-m_c]
+        vh = f[0, 0] * vh_prev + f[0, 1] * dh_prev + g0[0] * new + g1[0] * old + h[0] * (y - y_prev)
+        dh = f[1, 0] * vh_prev + f[1, 1] * dh_prev + g0[1] * new + g1[1] * old + h[1] * (y - y_prev)
     else:
         vh, dh = v, np.zeros(n + 1)
-    u = params.k1 * (r - y) - params.k2 * vh - dh
+    y_law, v_law = y, vh
+    if m_c:  # the controller's predictor of the commands in flight, m_c T ahead
+        c_y, c_v = flight_gains(params.b, T, params.input_delay)
+        lead = m_c * T
+        y_law = y + lead * vh + (0.5 * params.b * lead * lead) * dh + sum(
+            c * p for c, p in zip(c_y, past))
+        v_law = vh + (params.b * lead) * dh + sum(c * p for c, p in zip(c_v, past))
+    u = params.k1 * (r - y_law) - params.k2 * v_law - dh
     inputs = [u, *past]  # inputs[j] = u_{k-j}
     y_next = phi[0, 0] * y + phi[0, 1] * v + g_new[0] * inputs[m] + g_old[0] * inputs[m + 1]
     v_next = phi[1, 0] * y + phi[1, 1] * v + g_new[1] * inputs[m] + g_old[1] * inputs[m + 1]
@@ -198,23 +212,32 @@ def b_ratio_range(params: PtosParams, input_delay: float = 0.0, *, observer: boo
 
 
 def delay_margin(params: PtosParams, b_ratio: float = 1.0, *, observer: bool = True,
-                 max_delay: float | None = None, resolution: int = 4) -> float:
-    """Smallest input delay [s] at which the loop becomes unstable (scan in steps of
-    T / resolution up to ``max_delay``, default 20 T, then bisection); inf if none; 0 if
-    the undelayed loop is unstable."""
+                 max_delay: float | None = None, resolution: int = 4,
+                 below: bool = False) -> float:
+    """The plant's input delay beyond the one the controller models (``params.input_delay``)
+    at which the loop becomes unstable [s]: the smallest extra delay (scan in steps of
+    T / resolution up to ``max_delay``, default 20 T, then bisection); inf if none; 0 if the
+    loop with the modelled delay is unstable. ``below``: the shortfall instead (a plant
+    faster than modelled, scanned down to no delay; inf if stable down to it)."""
     T = params.T
+    modelled = params.input_delay
     limit = 20.0 * T if max_delay is None else max_delay
+    if below:
+        limit = min(limit, modelled)
+    sign = -1.0 if below else 1.0
 
-    def ok(tau: float) -> bool:
-        return linear_loop(params, b_ratio, tau, observer=observer).stable
+    def ok(extra: float) -> bool:
+        return linear_loop(params, b_ratio, max(modelled + sign * extra, 0.0),
+                           observer=observer).stable
 
     if not ok(0.0):
         return 0.0
     prev = 0.0
-    for tau in np.arange(1, int(math.ceil(limit / T * resolution)) + 1) * (T / resolution):
-        if not ok(float(tau)):
-            return _bisect(ok, prev, float(tau))
-        prev = float(tau)
+    steps = np.arange(1, int(math.ceil(limit / T * resolution - 1e-9)) + 1) * (T / resolution)
+    for extra in np.minimum(steps, limit):
+        if not ok(float(extra)):
+            return _bisect(ok, prev, float(extra))
+        prev = float(extra)
     return math.inf
 
 
@@ -240,7 +263,7 @@ def stability_map(params: PtosParams, b_ratio: np.ndarray, input_delay: np.ndarr
     ratios = np.asarray(b_ratio, dtype=float)
     delays = np.asarray(input_delay, dtype=float)
     r = params.y_l / 2.0 if step is None else step
-    history = history_for(params.T, float(delays.max()))
+    history = history_for(params.T, max(float(delays.max()), params.input_delay))
     loops = [linear_loop(params, float(rho), float(tau), history=history)
              for rho in ratios for tau in delays]
     stable = np.array([lp.stable for lp in loops])
@@ -289,7 +312,10 @@ def analyse(params: PtosParams) -> dict[str, Any]:
                  "poles_s": _complex(np.log(nominal.poles().astype(complex)) / params.T),
                  "spectral_radius": nominal.spectral_radius,
                  "b_ratio_low": rho_low, "b_ratio_high": rho_high,
+                 "input_delay": params.input_delay,
                  "delay_margin": _finite(delay_margin(params)),
+                 "delay_margin_below": (_finite(delay_margin(params, below=True))
+                                        if params.input_delay > 0.0 else None),
                  "delay_margin_state_feedback_continuous": continuous_delay_margin(params)},
     }
 

@@ -20,14 +20,38 @@ w_hat+ = A22 w_hat + B2 u + L (y+ - y - A12 w_hat - B1 u) has error dynamics
 s = omega_o (-1 +- j) / sqrt(2) of (23). So F = A22 - L A12, G = B2 - L B1, H = L.
 Under a known input and constant d it is exact after its transient (no bias).
 
-Input delay (``input_delay`` tau, 0 <= tau < T, default 0): the command u[k] acts from
-t_k + tau, so over [t_k, t_k+1) the previous command acts for tau and the new one for
-h = T - tau. Exactly: x+ = A x + B0 u[k] + B1 u[k-1] with B0 = [b h^2/2, b h, 0] and
-B1 = [b tau (T - tau/2), b tau, 0] (:func:`delayed_zoh_model`, x = [y, v, d]); A, hence
-F = A22 - L A12 and the poles, are unchanged; G0 = B0_w - L B0_y and the recursion gains
-G1 (B1_w - L B1_y) u[k-2], the observer keeping the command before the last. tau = 0 gives
-B1 = 0, G1 = 0: the plain ZOH observer to the bit. Without it, on a plant whose command
-acts tau late, a ramp of the command (u[k] - u[k-1] = c T) biases d_hat by -c tau.
+Input delay (``input_delay`` tau, 0 <= tau <= MAX_DELAY_PERIODS T = 2 T, default 0): the
+command u[k] acts from t_k + tau. Split tau = m T + f into m whole periods and a fraction
+0 <= f < T (:func:`delay_split`; a synchronous fieldbus command acting at the next SYNC is
+m = 1, f = 0). Over [t_k, t_k+1) the command u[k-m-1] acts for f, then u[k-m] for h = T - f.
+Exactly (x = [y, v, d])::
+
+    x[k+1] = A x[k] + B0 u[k-m] + B1 u[k-m-1]
+    B0 = [b h^2/2, b h, 0],   B1 = [b f (T - f/2), b f, 0]    (B0 + B1 = [bT^2/2, bT, 0])
+
+(:func:`delayed_zoh_model`): the undelayed model's A, hence F = A22 - L A12 and the poles,
+unchanged; G0 = B0_w - L B0_y, G1 = B1_w - L B1_y, and the recursion becomes
+
+    w_hat[k] = F w_hat[k-1] + G0 u[k-1-m] + G1 u[k-2-m] + H (y[k] - y[k-1])
+
+the observer keeping the m + 1 commands before the last (:attr:`ExtendedStateObserver.in_flight`).
+Under a known input and constant d its error obeys e+ = F e whatever m and f: after its
+transient it is exact on the delayed plant. tau = 0 gives B1 = 0, G1 = 0: the plain ZOH
+observer to the bit. Without the model, on a plant whose command acts tau < T late, a ramp of
+the command (u[k] - u[k-1] = c T) biases d_hat by -c tau.
+
+The commands in flight. At t_k the m commands u[k-m], ..., u[k-1] (and the end of u[k-1-m])
+have still to act before the command computed now does: over [t_k, t_k + m T) u[k-1-m] acts
+for f, u[k-m+i] from f + i T for T (i = 0 .. m-2), u[k-1] from f + (m-1) T for T - f. Their
+motion on y'' = b u from rest is linear in them, Y = sum_j c_y[j] u[k-1-j],
+V = sum_j c_v[j] u[k-1-j] (j = 0 .. m; :func:`flight_gains`, from :func:`input_motion` on unit
+commands), so the state at t_k + m T is predicted exactly by
+
+    y_p = y + m T v_hat + b (m T)^2/2 d_hat + Y,   v_p = v_hat + b m T d_hat + V
+
+and from there the new command acts after the fraction f, the previous one u[k-1] acting
+first: the undelayed (f = 0) or split-sample (f > 0) model of the law, shifted by m T
+(the controller's predictor, :mod:`ptos_servo.core.controller`).
 
 Current lag (``tau_i`` > 0, ZOH variant without input delay; the controller's current-lag
 model, :mod:`ptos_servo.core.controller`): the current i follows the command as
@@ -71,7 +95,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import expm
 
-from ptos_servo.core.params import PtosParams
+from ptos_servo.core.params import MAX_DELAY_PERIODS, PtosParams
 from ptos_servo.errors import ParameterError
 
 Matrices = tuple[tuple[float, float, float, float], tuple[float, float], tuple[float, float],
@@ -84,29 +108,45 @@ def butterworth_poles(omega_o: float) -> tuple[complex, complex]:
     return s, s.conjugate()
 
 
+
+#: Relative slack of :func:`delay_split` (a delay within 1e-12 T of a whole period is one).
+DELAY_SPLIT_SLACK = 1e-12
+
+
+def delay_split(T: float, input_delay: float) -> tuple[int, float]:
+    """(m, f): input_delay = m T + f [s] with m whole periods and the fraction 0 <= f < T [s]
+    (a delay within DELAY_SPLIT_SLACK T of a whole period counts as whole; for
+    input_delay < T: (0, input_delay) exactly)."""
+    m = int(math.floor(input_delay / T + DELAY_SPLIT_SLACK))
+    return m, min(max(input_delay - m * T, 0.0), T)
+
+
 class DelayedModel(NamedTuple):
-    """The sampled plant with the command acting ``input_delay`` tau after its sample, and the
-    observer gain (SI units; state x = [y, v, d] in rad, rad/s, A)::
+    """The sampled plant with the command acting ``input_delay`` tau = m T + f after its
+    sample, and the observer gain (SI units; state x = [y, v, d] in rad, rad/s, A)::
 
-        x[k+1] = A x[k] + B0 u[k] + B1 u[k-1]
+        x[k+1] = A x[k] + B0 u[k-m] + B1 u[k-m-1]
 
-    A = [[1, T, bT^2/2], [0, 1, bT], [0, 0, 1]], B0 = [b h^2/2, b h, 0] (the new command acts
-    for h = T - tau), B1 = [b tau (T - tau/2), b tau, 0] (the previous one for tau first);
-    B1 = 0 for tau = 0. L = [l1, l2] places the poles of A22 - L A12 at z = exp(s T).
+    A = [[1, T, bT^2/2], [0, 1, bT], [0, 0, 1]], B0 = [b h^2/2, b h, 0] (u[k-m] acts for the
+    last h = T - f of the sample), B1 = [b f (T - f/2), b f, 0] (u[k-m-1] for the first f);
+    B1 = 0 for f = 0. L = [l1, l2] places the poles of A22 - L A12 at z = exp(s T).
     """
 
     A: np.ndarray
     B0: np.ndarray
     B1: np.ndarray
     L: np.ndarray
+    whole: int = 0  # m, the whole periods of the delay
 
 
 def delayed_zoh_model(b: float, T: float, omega_o: float, input_delay: float = 0.0) -> DelayedModel:
     """:class:`DelayedModel` for plant gain b [rad/(s^2 A)], period T [s], observer radius
-    omega_o [rad/s] and input delay 0 <= input_delay < T [s] (exact discretisation)."""
-    if not 0.0 <= input_delay < T:
-        raise ParameterError(f"input_delay = {input_delay!r}: allowed range is [0, {T})")
-    tau = float(input_delay)
+    omega_o [rad/s] and input delay 0 <= input_delay <= MAX_DELAY_PERIODS T [s] (exact
+    discretisation)."""
+    if not 0.0 <= input_delay <= MAX_DELAY_PERIODS * T:
+        raise ParameterError(f"input_delay = {input_delay!r}: allowed range is "
+                             f"[0, {MAX_DELAY_PERIODS * T}] ({MAX_DELAY_PERIODS} T)")
+    m, tau = delay_split(T, float(input_delay))
     h = T - tau
     a = np.array([[1.0, T, b * T * T / 2.0], [0.0, 1.0, b * T], [0.0, 0.0, 1.0]])
     b0 = np.array([b * h * h / 2.0, b * h, 0.0])
@@ -114,7 +154,31 @@ def delayed_zoh_model(b: float, T: float, omega_o: float, input_delay: float = 0
     # det(zI - A22 + L A12) = z^2 + (l1 T + l2 bT^2/2 - 2) z + (1 - l1 T + l2 bT^2/2), matched
     # to (z - z1)(z - z2) of the Butterworth pair: :func:`sampled_gain`
     gain = np.array(sampled_gain(b, T, omega_o))
-    return DelayedModel(a, b0, b1, gain)
+    return DelayedModel(a, b0, b1, gain, m)
+
+
+def flight_timing(T: float, input_delay: float, flight: tuple[float, ...]) -> "SampleTiming":
+    """The commands in flight at a sample as they act over the next m T [s] (module
+    docstring): ``flight`` = (u[k-1], ..., u[k-1-m]) [A], the newest first; m = 0: an empty
+    interval."""
+    m, f = delay_split(T, input_delay)
+    commands = [(0.0, flight[m])] + [(f + i * T, flight[m - 1 - i]) for i in range(m)]
+    return SampleTiming(m * T, tuple(commands))
+
+
+def flight_gains(b: float, T: float, input_delay: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(c_y, c_v): the motion (Y [rad], V [rad/s]) the commands in flight u[k-1-j]
+    (j = 0 .. m) add over the next m T from rest, Y = sum c_y[j] u[k-1-j],
+    V = sum c_v[j] u[k-1-j] (:func:`input_motion` of :func:`flight_timing` on unit commands;
+    empty for m = 0)."""
+    m, _ = delay_split(T, input_delay)
+    c_y, c_v = [], []
+    for j in range(m + 1 if m else 0):
+        unit = tuple(1.0 if i == j else 0.0 for i in range(m + 1))
+        y_j, v_j, _ = input_motion(b, flight_timing(T, input_delay, unit))
+        c_y.append(y_j)
+        c_v.append(v_j)
+    return tuple(c_y), tuple(c_v)
 
 
 def zoh_design(b: float, T: float, omega_o: float, input_delay: float = 0.0) -> Matrices:
@@ -156,9 +220,9 @@ _DESIGNS = {"zoh": zoh_design, "paper": paper_design}
 
 
 def delayed_observer_matrices(params: PtosParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(F, G0, G1, H) of w_hat[k] = F w_hat[k-1] + G0 u[k-1] + G1 u[k-2] + H (y[k] - y[k-1])
-    for ``params`` (b, T, omega_o, observer variant, input_delay), as arrays; G1 = 0 when
-    input_delay = 0."""
+    """(F, G0, G1, H) of w_hat[k] = F w_hat[k-1] + G0 u[k-1-m] + G1 u[k-2-m] + H (y[k] - y[k-1])
+    for ``params`` (b, T, omega_o, observer variant, input_delay = m T + f), as arrays; G1 = 0
+    when f = 0."""
     (f00, f01, f10, f11), g0, g1, h = _DESIGNS[params.observer](
         params.b, params.T, params.omega_o, params.input_delay)
     return np.array([[f00, f01], [f10, f11]]), np.array(g0), np.array(g1), np.array(h)
@@ -241,26 +305,30 @@ def current_lag(b: float, T: float, tau_i: float) -> CurrentLag:
 class ExtendedStateObserver:
     """Discrete reduced-order ESO: position samples in, (v_hat [rad/s], d_hat [A]) out.
 
-    With an input delay tau > 0 the recursion also uses u[k-2], the command before the last
-    one (it still acts for tau after t_{k-1}); the observer keeps it itself. With a current
-    lag (tau_i > 0) it also takes the lag's known input q = i_hat - u of the last sample
-    (:meth:`update`; the modelled current i_hat is the controller's).
+    With an input delay tau = m T + f > 0 the recursion uses the commands u[k-1-m] and
+    u[k-2-m] (module docstring); the observer keeps the commands still in flight itself
+    (:attr:`in_flight`). With a current lag (tau_i > 0) it also takes the lag's known input
+    q = i_hat - u of the last sample (:meth:`update`; the modelled current i_hat is the
+    controller's).
     """
 
     __slots__ = ("_f", "_g", "_g1", "_h", "_b", "_T", "_b1y", "v_hat", "d_hat", "_y_prev",
                  "_u_older", "variant", "input_delay", "_lagged", "_lag_e_y", "_lag_g",
-                 "_omega_o")
+                 "_omega_o", "_whole", "_flight")
 
     def __init__(self, params: PtosParams, y0: float = 0.0) -> None:
         self.v_hat = 0.0
         self.d_hat = 0.0
         self._y_prev = float(y0)
         self._u_older = 0.0
+        self._whole = 0
+        self._flight: tuple[float, ...] = (0.0,)
         self.configure(params)
 
     def configure(self, params: PtosParams) -> None:
         """Adopt the design of ``params`` (b, T, omega_o, observer, input_delay, tau_i) keeping
-        the estimates and the command history."""
+        the estimates and the command history (a longer delay takes the commands before the
+        kept ones as the oldest kept)."""
         self.variant = params.observer
         self.input_delay = params.input_delay
         self._f, self._g, self._g1, self._h = _DESIGNS[params.observer](
@@ -268,7 +336,9 @@ class ExtendedStateObserver:
         self._b = params.b
         self._T = params.T
         self._omega_o = params.omega_o
-        tau = params.input_delay
+        kept = self.in_flight
+        self._whole, tau = delay_split(params.T, params.input_delay)
+        self._flight = (kept + (kept[-1],) * self._whole)[:self._whole + 1]
         self._b1y = params.b * tau * (params.T - tau / 2.0)  # B1_y of DelayedModel
         lag = current_lag(params.b, params.T, params.tau_i)
         self._lagged = params.tau_i > 0.0
@@ -284,7 +354,7 @@ class ExtendedStateObserver:
 
     @property
     def g1(self) -> np.ndarray:
-        """G1, the gain of u[k-2] (zero without an input delay)."""
+        """G1, the gain of u[k-2-m] (zero without a fractional input delay)."""
         return np.array(self._g1)
 
     @property
@@ -299,6 +369,7 @@ class ExtendedStateObserver:
         self.v_hat = float(v_hat)
         self.d_hat = float(d_hat)
         self._u_older = 0.0
+        self._flight = (0.0,) * (self._whole + 1)
 
     @property
     def command_before(self) -> float:
@@ -307,22 +378,41 @@ class ExtendedStateObserver:
         return self._u_older
 
     @property
+    def in_flight(self) -> tuple[float, ...]:
+        """The commands of the last m + 1 updates [A], the newest first: (u[k-1], ...,
+        u[k-1-m]) after the update of sample k; those the plant has still to feel (all of
+        u[k-m] ... u[k-1], the end of u[k-1-m]) with a delay of m whole periods and more."""
+        return self._flight if self._whole else (self._u_older,)
+
+    @property
     def position(self) -> float:
         """The last position the observer was fed (or predicted) [rad]."""
         return self._y_prev
 
+    def acting(self, u_applied: float) -> tuple[float, float]:
+        """(u[k-1-m], u[k-2-m]) for u_applied = u[k-1]: the commands acting over the last
+        sample, for h = T - f and first for f; (u_applied, the one before) for m = 0."""
+        if not self._whole:
+            return u_applied, self._u_older
+        m = self._whole
+        flight = self._flight
+        return (flight[m - 1], flight[m])
+
     def predicted_position(self, u_applied: float) -> float:
-        """One-sample prediction of y by the ZOH model from the estimates and u [A] (with the
-        delay, the command before it acting for tau: B0_y u + B1_y u_older, B0_y + B1_y = bT^2/2)."""
+        """One-sample prediction of y by the ZOH model from the estimates and the commands
+        acting (u_new = u[k-1-m] for T - f, u_old = u[k-2-m] for f first: B0_y u_new +
+        B1_y u_old, B0_y + B1_y = bT^2/2)."""
         T = self._T
-        return (self._y_prev + T * self.v_hat + 0.5 * self._b * T * T * (u_applied + self.d_hat)
-                + self._b1y * (self._u_older - u_applied))
+        u_new, older = self.acting(u_applied)
+        return (self._y_prev + T * self.v_hat + 0.5 * self._b * T * T * (u_new + self.d_hat)
+                + self._b1y * (older - u_new))
 
     def update(self, y: float | None, u_applied: float, lag_q: float = 0.0) -> tuple[float, float]:
         """Advance one sample: y = y[k] [rad] (None: lost, use the model's prediction) and
-        u_applied = the saturated control held over the last sample [A]; returns (v_hat, d_hat).
-        With a current lag, lag_q = i_hat[k-1] - u[k-1] [A], the modelled current's distance
-        from that control at the sample's start (ignored without a lag).
+        u_applied = the saturated control u[k-1] computed at the last sample [A] (with an input
+        delay of m whole periods the observer uses the commands it keeps in flight); returns
+        (v_hat, d_hat). With a current lag, lag_q = i_hat[k-1] - u[k-1] [A], the modelled
+        current's distance from that control at the sample's start (ignored without a lag).
         """
         lagged = self._lagged
         if y is None:
@@ -331,15 +421,18 @@ class ExtendedStateObserver:
                 y += self._lag_e_y * lag_q
         f00, f01, f10, f11 = self._f
         dy = y - self._y_prev
-        v, d, older = self.v_hat, self.d_hat, self._u_older
+        v, d = self.v_hat, self.d_hat
+        u_new, older = self.acting(u_applied)
         g1 = self._g1
-        self.v_hat = f00 * v + f01 * d + self._g[0] * u_applied + self._h[0] * dy + g1[0] * older
-        self.d_hat = f10 * v + f11 * d + self._g[1] * u_applied + self._h[1] * dy + g1[1] * older
+        self.v_hat = f00 * v + f01 * d + self._g[0] * u_new + self._h[0] * dy + g1[0] * older
+        self.d_hat = f10 * v + f11 * d + self._g[1] * u_new + self._h[1] * dy + g1[1] * older
         if lagged:
             self.v_hat += self._lag_g[0] * lag_q
             self.d_hat += self._lag_g[1] * lag_q
         self._y_prev = y
         self._u_older = u_applied
+        if self._whole:
+            self._flight = (u_applied, *self._flight[:-1])
         return self.v_hat, self.d_hat
 
     def update_measured(self, y: float, dt: float, motion_y: float, motion_v: float,

@@ -30,6 +30,10 @@ SAMPLE_TIMINGS: tuple[str, ...] = ("nominal", "measured")
 #: design to behave like its continuous counterpart (at T = 2 ms: omega_o <= 314 rad/s).
 OMEGA_O_SAMPLING_FRACTION = 0.1
 
+#: Longest input_delay, in sample periods: a synchronous fieldbus command acts at the next
+#: SYNC (one period after its sample), a late one at the SYNC after (two).
+MAX_DELAY_PERIODS = 2
+
 #: Shortest controller sample period [s] (100 kHz, far beyond what a Python node can run).
 T_MIN = 1e-5
 
@@ -72,8 +76,13 @@ class PtosParams:
             bounds the law's saturation u_max of (2): a u_max the drive cannot deliver would
             make the controller's model of its own output wrong. The default is the paper
             motor's peak current, ASSUMED 3 x rated (0.64 N m / 0.712 N m/A = 0.9 A) = 2.7 A.
-        input_delay: time from the sample to the command taking effect that the observer and
-            the speed prediction model, s, 0 <= input_delay < T (0: at the sample).
+        input_delay: time from the sample to the command taking effect that the observer, the
+            law and the speed prediction model, s, 0 <= input_delay <= 2 T (0: at the sample;
+            T: a synchronous fieldbus command, acting at the next SYNC). Its whole periods m
+            are predicted (the law acts on the state when its command will act, from the
+            commands in flight), its fraction is the split-sample model
+            (:mod:`ptos_servo.core.observer`). A delay of T or more needs the nominal timing
+            and neither tau_i nor kappa_i.
         tau_i: time constant of the drive's current loop, s, modelled as a first-order lag
             i' = (u - i) / tau_i of the current i behind its reference u (0: no lag, the
             paper's model). The observer and the speed stage (21) use it (see
@@ -138,8 +147,10 @@ class PtosParams:
         "0.9 A); bounds u_max", "A", low=0.0, high=CURRENT_LIMIT_HIGH, low_open=True,
         read_only=True)
     input_delay: float = spec_field(
-        0.0, "input delay tau modelled by the observer and the speed prediction: the command "
-        "acts tau after its sample (exact discretisation); 0 <= tau < T", "s", low=0.0, high=1.0)
+        0.0, "input delay tau modelled by the observer, the law and the speed prediction: the "
+        "command acts tau after its sample (exact discretisation; whole periods predicted from "
+        "the commands in flight); 0 <= tau <= 2 T (T: a synchronous fieldbus command)", "s",
+        low=0.0, high=1.0)
     tau_i: float = spec_field(
         0.0, "time constant tau_i of the drive's current loop, modelled as a first-order lag "
         "by the observer and the speed stage (21) (0: no lag, the paper's model)", "s",
@@ -171,7 +182,14 @@ class PtosParams:
             raise ParameterError(
                 f"u_max = {self.u_max!r}: allowed range is (0, current_limit = "
                 f"{self.current_limit!r}] (the drive's current limit)")
-        check_range("input_delay", self.input_delay, 0.0, self.T, high_open=True)
+        check_range("input_delay", self.input_delay, 0.0, MAX_DELAY_PERIODS * self.T)
+        if self.input_delay >= self.T and self.sample_timing == "measured":
+            raise ParameterError("input_delay >= T needs sample_timing = 'nominal' (with the "
+                                 "measured timing input_delay is the delivery beyond the "
+                                 "publication, less than T)")
+        if self.input_delay >= self.T and self.kappa_i > 0.0:
+            raise ParameterError("input_delay >= T needs kappa_i = 0 (the current-deficit model "
+                                 "takes each command acting within its sample)")
         if self.input_delay > 0.0 and self.observer != "zoh":
             raise ParameterError("input_delay > 0 needs observer = 'zoh' (the paper's variant "
                                  "has no delay model)")

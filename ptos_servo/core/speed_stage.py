@@ -17,6 +17,8 @@ import math
 from functools import lru_cache
 from typing import NamedTuple
 
+from ptos_servo.core.observer import (delay_split, delayed_observer_matrices, delayed_zoh_model,
+                                      flight_gains)
 from ptos_servo.core.params import PtosParams
 
 #: Samples of the impulse response summed by :func:`quantization_margin` (4 s at T = 2 ms:
@@ -29,7 +31,7 @@ class DeficitTerms(NamedTuple):
 
     kb: float  # kappa_i b, dimensionless (0: no deficit model)
     one_kb: float  # 1 + kappa_i b
-    bT_s: float  # the entry prediction's b (T + tau) / (1 + kappa_i b) [rad/s per A]
+    bT_s: float  # the entry prediction's b (T + f) / (1 + kappa_i b), f the delay's fraction [rad/s per A]
     k_p_s: float  # the gain of (21) on the drive's gain b / (1 + kappa_i b): k_p (1 + kappa_i b) [A s/rad]
     lag_mean: float  # tau_i (1 - a) / T: the modelled current's mean over a sample is u + (i_hat - u) lag_mean
 
@@ -41,7 +43,8 @@ def deficit_terms(params: PtosParams) -> DeficitTerms:
     lag_mean = 0.0
     if params.tau_i > 0.0:  # i(t) = u + (i_hat - u) e^{-t/tau_i}: its mean over T
         lag_mean = params.tau_i * (1.0 - math.exp(-params.T / params.tau_i)) / params.T
-    return DeficitTerms(kb, one_kb, params.b * (params.T + params.input_delay) / one_kb,
+    frac = delay_split(params.T, params.input_delay)[1]  # from the predicted state: T + f
+    return DeficitTerms(kb, one_kb, params.b * (params.T + frac) / one_kb,
                         params.k_p * one_kb, lag_mean)
 
 
@@ -55,32 +58,38 @@ def quantization_margin(params: PtosParams) -> float:
     (the observer (9)-(10) sees position differences), so |n - q/2| <= q/2 and the speed's
     deviation is at most q/2 times the l1 norm of h, the impulse response from n to the true
     speed v of the speed loop (21), u = k_p (v_m - v_hat) - d_hat, on the nominal sampled
-    plant (1) with the controller's observer (F, G0, G1, H), exact over each sample. 0.069
+    plant (1) with the controller's observer (F, G0, G1, H) and its predictor of the commands in
+    flight (input_delay of whole periods), exact over each sample. 0.069
     rad/s for the paper's gains and the rig's 10 000 counts/rev (sum |h| = 227 rad/s per rad).
     """
     q = params.encoder_resolution
     if q <= 0.0 or not params.speed_limited:
         return 0.0
-    from ptos_servo.core.observer import delayed_observer_matrices, delayed_zoh_model
-
     f, g0, g1, h = delayed_observer_matrices(params)
     model = delayed_zoh_model(params.b, params.T, params.omega_o, params.input_delay)
-    a, b0, b1 = model.A, model.B0, model.B1
+    a, b0, b1, m = model.A, model.B0, model.B1, model.whole
+    c_v = flight_gains(params.b, params.T, params.input_delay)[1]
+    lead_d = params.b * m * params.T  # the predictor's b m T on d_hat
     x = [0.0, 0.0]  # plant deviation [y, v] (d = 0)
     v_hat = d_hat = 0.0
     y_prev_meas = 0.0
-    u_prev = u_older = 0.0
+    past = [0.0] * (m + 2)  # past[j] = u[k-1-j]
     total = 0.0
     for k in range(MARGIN_SAMPLES):
         y_meas = x[0] - (1.0 if k == 0 else 0.0)  # a unit impulse of n at the first sample
         dy = y_meas - y_prev_meas
+        u_prev, u_older = past[m], past[m + 1]  # the commands acting over the last sample
         v_hat, d_hat = (f[0, 0] * v_hat + f[0, 1] * d_hat + g0[0] * u_prev + g1[0] * u_older + h[0] * dy,
                         f[1, 0] * v_hat + f[1, 1] * d_hat + g0[1] * u_prev + g1[1] * u_older + h[1] * dy)
         y_prev_meas = y_meas
-        u = -params.k_p * v_hat - d_hat
-        x = [x[0] + a[0, 1] * x[1] + b0[0] * u + b1[0] * u_prev,
-             x[1] + b0[1] * u + b1[1] * u_prev]
-        u_older, u_prev = u_prev, u
+        v_law = v_hat
+        if m:  # the law on the speed predicted m T ahead (the controller's predictor)
+            v_law = v_hat + lead_d * d_hat + sum(c * u for c, u in zip(c_v, past))
+        u = -params.k_p * v_law - d_hat
+        inputs = [u, *past]  # inputs[j] = u[k-j]; the plant feels u[k-m] and u[k-m-1]
+        x = [x[0] + a[0, 1] * x[1] + b0[0] * inputs[m] + b1[0] * inputs[m + 1],
+             x[1] + b0[1] * inputs[m] + b1[1] * inputs[m + 1]]
+        past = inputs[:-1]
         total += abs(x[1])
     return 0.5 * q * total
 

@@ -230,6 +230,8 @@ class ControlLoop:
         """This sample against what the commanded motion allows: following error (its model
         driven by the commands as they acted, with measured timing), stall.
         Raises (latches) and returns the fault bit, or 0."""
+        if timing is None and self._params.input_delay > 0.0:  # nominal, the commands delayed
+            timing = self._controller.acting_timing()
         motion = None if timing is None else input_motion(self._params.b, timing)[:2]
         e = self._following.error(y, self._dt, motion)
         if e > self._window or e < -self._window:
