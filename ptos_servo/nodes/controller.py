@@ -88,6 +88,23 @@ def _seconds(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def fill_state(state: ControllerState, stamp: Time, out: LoopOutput,
+               latency: float) -> ControllerState:
+    """``state`` (reused) holding one cycle's output, stamped; latency [s] (NaN: none)."""
+    state.header.stamp = stamp
+    state.setpoint = out.setpoint
+    state.position = out.position
+    state.error = out.e
+    state.velocity_estimate = out.v_hat
+    state.disturbance_estimate = out.d_hat
+    state.u_unsaturated = out.u_unsaturated
+    state.u_applied = out.u_applied
+    state.mode = out.mode
+    state.fault_bits = out.fault_bits
+    state.command_latency = latency
+    return state
+
+
 class ControllerNode(DriveLifecycle, LifecycleNode):
     """Robust PTOS position servo drive (500 Hz by default), a managed node."""
 
@@ -315,18 +332,7 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
             self._command_pub.publish(command)
             if self._loop is not None:  # when it acts (the observer's measured timing)
                 self._loop.commanded(latency, out.u_applied)
-        state = self._state
-        state.header.stamp = stamp
-        state.setpoint = out.setpoint
-        state.position = out.position
-        state.error = out.e
-        state.velocity_estimate = out.v_hat
-        state.disturbance_estimate = out.d_hat
-        state.u_unsaturated = out.u_unsaturated
-        state.u_applied = out.u_applied
-        state.mode = out.mode
-        state.fault_bits = out.fault_bits
-        state.command_latency = latency if answers_sample else math.nan
+        state = fill_state(self._state, stamp, out, latency if answers_sample else math.nan)
         self._state_pub.publish(state)
         self._move.output(stamp, out)
         return out
