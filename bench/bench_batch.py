@@ -1,4 +1,4 @@
-"""Benchmark of the closed-loop batch simulator (ptos_servo.core.batch_loop).
+"""Benchmark of the closed-loop batch simulator (ptos_servo.closedloop.batch_loop).
 
 Prints motor-seconds per wall second (median over repeats, p10-p90) for:
 
@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from ptos_servo.core.batch_loop import Scenario, simulate_batch
+from ptos_servo.closedloop.batch_loop import Scenario, simulate_batch
 from ptos_servo.core.params import PtosParams
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from ptos_servo.core.controller import PtosController
 from ptos_servo.core.params import PtosParams
-from ptos_servo.core.simulate import simulate
+from ptos_servo.closedloop.simulate import simulate
 from ptos_sim.double_integrator import DoubleIntegrator
 
 

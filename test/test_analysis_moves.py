@@ -235,7 +235,7 @@ def test_offline_core_run_reproduces_table2() -> None:
     """The offline core's moves (v_m = ∞ and 100 rad/s) against Table 2, ±3 ms."""
     from ptos_servo.core.paper import TABLE2_PTOS, TABLE2_PTOS_VM100, TABLE2_V_MAX
     from ptos_servo.core.params import PtosParams
-    from ptos_servo.core.simulate import simulate
+    from ptos_servo.closedloop.simulate import simulate
     from ptos_sim.double_integrator import DoubleIntegrator
 
     cases = [(2, math.inf, TABLE2_PTOS), (4, math.inf, TABLE2_PTOS),

@@ -101,7 +101,7 @@ def test_recorded_two_axis_lockstep_run_analysed_per_axis(tmp_path) -> None:
     """Each axis of a recorded two-axis lockstep run (double integrator) moves to its own
     target at its own set-point instant; analysed per axis, its move equals the offline
     core's single move within one sample; ``--axis`` selects one axis."""
-    from ptos_servo.core.experiments import PlantSetup, single_move
+    from ptos_servo.closedloop.experiments import PlantSetup, single_move
     from ptos_servo.core.params import PtosParams
 
     bag = tmp_path / "bag"

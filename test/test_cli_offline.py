@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from ptos_servo.core.experiments import PlantSetup, single_move
+from ptos_servo.closedloop.experiments import PlantSetup, single_move
 from ptos_servo.core.params import PtosParams
 from ptos_servo.paramfile import node_section
 from ptos_sim.params import PmsmConfig

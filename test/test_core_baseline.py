@@ -6,12 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from ptos_servo.core.experiments import PlantSetup, compare_rows, matched_cascade
+from ptos_servo.closedloop.experiments import PlantSetup, compare_rows, matched_cascade
 from ptos_servo.core.params import PtosParams
 from ptos_servo.core.baseline import CascadeController, CascadeParams
 from ptos_servo.core.controller import Mode
 from ptos_servo.core.metrics import move_metrics
-from ptos_servo.core.simulate import simulate
+from ptos_servo.closedloop.simulate import simulate
 from ptos_servo.core.trapezoid import TrapezoidProfile
 from ptos_servo.errors import ParameterError
 from ptos_sim.double_integrator import DoubleIntegrator

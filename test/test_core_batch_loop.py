@@ -6,10 +6,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from ptos_servo.core.batch_loop import Scenario, simulate_batch
+from ptos_servo.closedloop.batch_loop import Scenario, simulate_batch
 from ptos_servo.core.metrics import move_metrics
 from ptos_servo.core.params import PtosParams
-from ptos_servo.core.simulate import simulate
+from ptos_servo.closedloop.simulate import simulate
 from ptos_servo.errors import ParameterError
 from ptos_sim.double_integrator import DoubleIntegrator
 
@@ -125,7 +125,7 @@ def test_invalid_batches_are_refused():
 def test_each_scenario_gets_the_coefficients_of_its_own_parameters():
     """The tables derive each distinct parameter set once (shared objects matched by
     identity, equal ones by value) and give every scenario the row of its own."""
-    from ptos_servo.core.batch_loop import _controller_row, _controller_table, _di_table
+    from ptos_servo.closedloop.batch_loop import _controller_row, _controller_table, _di_table
 
     shared, other = PtosParams(), PtosParams(zeta=0.9, v_max=31.0)
     scenarios = [Scenario(params=shared), Scenario(params=other), Scenario(params=PtosParams()),

@@ -10,7 +10,7 @@ import pytest
 from ptos_servo.core.controller import Mode, PtosController, ptos_velocity_profile
 from ptos_servo.core.metrics import move_metrics
 from ptos_servo.core.params import PtosParams
-from ptos_servo.core.simulate import simulate
+from ptos_servo.closedloop.simulate import simulate
 from ptos_sim.double_integrator import DoubleIntegrator
 
 MSG = Path(__file__).resolve().parent.parent / "msg_defs" / "msg" / "ControllerState.msg"

@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ptos_servo.core.batch_loop import Scenario, simulate_batch
+from ptos_servo.closedloop.batch_loop import Scenario, simulate_batch
 from ptos_servo.core.controller import Mode, PtosController
 from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.params import PtosParams
-from ptos_servo.core.simulate import simulate
+from ptos_servo.closedloop.simulate import simulate
 from ptos_servo.core.speed_stage import quantization_margin, speed_target
 from ptos_servo.paramfile import node_section
 from ptos_sim.params import PmsmConfig

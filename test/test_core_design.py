@@ -12,7 +12,7 @@ from ptos_servo.core.design import (FINE, OVERSHOOT, UNSTABLE, analyse, b_ratio_
                                     observer_poles, plant_zoh, stability_map, step_responses)
 from ptos_servo.core.observer import butterworth_poles
 from ptos_servo.core.params import PtosParams
-from ptos_servo.core.simulate import simulate
+from ptos_servo.closedloop.simulate import simulate
 from ptos_sim.double_integrator import DoubleIntegrator
 
 P = PtosParams()

@@ -1,4 +1,4 @@
-"""The offline experiments of :mod:`ptos_servo.core.experiments` (no ROS, no CLI):
+"""The offline experiments of :mod:`ptos_servo.closedloop.experiments` (no ROS, no CLI):
 single moves on both plants, the plant set-up, the Table 2 and comparison rows' shape.
 
 Table 2 against the paper: test_core_table2.py; PTOS against the cascade: test_core_baseline.py.
@@ -9,7 +9,7 @@ from dataclasses import replace
 
 import pytest
 
-from ptos_servo.core.experiments import (
+from ptos_servo.closedloop.experiments import (
     COMPARE_LOAD_CURRENT,
     PlantSetup,
     Table2Row,

@@ -39,7 +39,7 @@ def test_the_walk_finds_the_layers() -> None:
     names = pure_modules()
     for expected in ("ptos_servo.errors", "ptos_servo.supervision", "ptos_servo.setpoints",
                      "ptos_servo.validation", "ptos_servo.processes", "ptos_servo.workspace",
-                     "ptos_servo.core.controller", "ptos_servo.core.experiments",
+                     "ptos_servo.core.controller", "ptos_servo.closedloop.experiments",
                      "ptos_servo.bag.reader", "ptos_servo.analysis.moves", "ptos_sim.stepping",
                      "ptos_sim.pmsm", "ptos_servo.cli.offline"):
         assert expected in names

@@ -13,7 +13,7 @@ from ptos_servo.core.controller import Mode, PtosController, handover_distance, 
 from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.metrics import move_metrics
 from ptos_servo.core.params import PtosParams
-from ptos_servo.core.simulate import simulate
+from ptos_servo.closedloop.simulate import simulate
 from ptos_sim.double_integrator import DoubleIntegrator
 
 PI = math.pi

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from ptos_servo.core.experiments import table2_rows
+from ptos_servo.closedloop.experiments import table2_rows
 from ptos_servo.core.limits import band_entry_time, toc_time
 from ptos_servo.core.paper import TABLE2_PTOS as PAPER_PTOS
 from ptos_servo.core.paper import TABLE2_PTOS_VM100 as PAPER_PTOS_VM100

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from ptos_servo.core.experiments import default_controller
+from ptos_servo.closedloop.experiments import default_controller
 from ptos_servo.core.params import PtosParams
 from ptos_servo.errors import ParameterError
 from ptos_servo.paramfile import node_section
@@ -110,7 +110,7 @@ def test_offline_step_on_pmsm_keeps_v_max_by_default(v_max: float, target: float
 def test_paper_controller_option_gives_the_bare_paper_controller() -> None:
     """The paper's controller alone on the PMSM: the issue's +4.3 % at v_max = 5 (what the
     drive model removes), and the same move as ``single_move(PtosParams(), ...)``."""
-    from ptos_servo.core.experiments import PlantSetup, single_move
+    from ptos_servo.closedloop.experiments import PlantSetup, single_move
 
     words = ("--target", "6.283", "--v-max", "5", "--duration", "2")
     bare = _step(*words, "--paper-controller")

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from ptos_servo.core.params import PtosParams
-from ptos_servo.core.simulate import simulate
+from ptos_servo.closedloop.simulate import simulate
 from ptos_servo.drive.loop import REST_SAMPLES, ControlLoop, LoopOutput
 from ptos_servo.drive.state import stopping_distance
 from ptos_servo.drive.monitors import FollowingErrorMonitor, StallMonitor

@@ -4,7 +4,7 @@ A :class:`ControlLoop` on the paper's double integrator (1) or the PMSM simulato
 sample by sample as the controller node does; the goal's target is handed to the loop
 between two samples (as the action server does) and the tracker sees every output. Its
 settling time must be exactly ``ptos analyze``'s (:func:`ptos_servo.analysis.moves.analyze`
-on the run's outputs) and the offline core loop's (:func:`ptos_servo.core.simulate.simulate`
+on the run's outputs) and the offline core loop's (:func:`ptos_servo.closedloop.simulate.simulate`
 with :func:`ptos_servo.core.metrics.move_metrics`): the same samples, the same metric.
 """
 
@@ -19,7 +19,7 @@ from ptos_servo.analysis.moves import analyze
 from ptos_servo.analysis.run_data import RunData
 from ptos_servo.core.metrics import move_metrics
 from ptos_servo.core.params import PtosParams
-from ptos_servo.core.simulate import simulate
+from ptos_servo.closedloop.simulate import simulate
 from ptos_servo.drive.loop import ControlLoop, LoopOutput
 from ptos_servo.drive.move import (DEFAULT_TIMEOUT, ERROR_FAULT, ERROR_NONE, ERROR_NOT_ENABLED,
                                    ERROR_PREEMPTED, ERROR_TIMEOUT, FEEDBACK_PERIOD, SETTLE_HOLD,

@@ -2,7 +2,7 @@
 
 The lockstep loop takes the same samples as the offline core loop (u_k from y_k held over
 [t_k, t_k + T)), so from the first set-point on it must reproduce
-:func:`ptos_servo.core.simulate.simulate` on the same plant, set-point for set-point:
+:func:`ptos_servo.closedloop.simulate.simulate` on the same plant, set-point for set-point:
 settling times of the pi, 2 pi and 4 pi moves within +-2 ms (issue 5), and, stronger, the
 same encoder readings and commands to 1e-9. Two runs are identical
 (the move from rest bit for bit; the later ones given their set-point instants).
@@ -53,7 +53,7 @@ def lockstep_run(processes, ros_context) -> dict[str, np.ndarray]:
 def offline(run: dict[str, np.ndarray]):
     """The offline loop with the run's set-point changes at the same instants."""
     from ptos_servo.core.params import PtosParams
-    from ptos_servo.core.simulate import simulate
+    from ptos_servo.closedloop.simulate import simulate
     from ptos_sim.params import PmsmConfig
     from ptos_sim.stepping import SimulatorSettings, make_plant
 

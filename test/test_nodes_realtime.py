@@ -50,7 +50,7 @@ def answered(probe, after: tuple[int, int]) -> Callable[[], list]:
 def offline_settling(target: float) -> float:
     from ptos_servo.core.metrics import move_metrics
     from ptos_servo.core.params import PtosParams
-    from ptos_servo.core.simulate import simulate
+    from ptos_servo.closedloop.simulate import simulate
     from ptos_sim.params import PmsmConfig
     from ptos_sim.stepping import SimulatorSettings, make_plant
 

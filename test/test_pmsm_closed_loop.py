@@ -15,7 +15,7 @@ import pytest
 from ptos_servo.core.metrics import move_metrics
 from ptos_servo.core.paper import FIG9_SETTLING, RATED_TORQUE, target_of
 from ptos_servo.core.params import PtosParams
-from ptos_servo.core.simulate import Trace, simulate
+from ptos_servo.closedloop.simulate import Trace, simulate
 from ptos_sim.params import MotorParams
 from ptos_sim.pmsm import PmsmPlant
 

@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from ptos_servo.core.batch_loop import simulate_batch
+from ptos_servo.closedloop.batch_loop import simulate_batch
 from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.params import PtosParams
 from ptos_servo.tuning.report import write_params, write_report

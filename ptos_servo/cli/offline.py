@@ -14,7 +14,7 @@ integrator; on the PMSM the paper's with the drive model config/ptos_pmsm_drive.
 current loop's lag and deficit, the encoder's resolution), so that every v_max is kept;
 ``--paper-controller`` gives the paper's controller alone there too.
 
-The experiments are :mod:`ptos_servo.core.experiments`'; this module parses the options
+The experiments are :mod:`ptos_servo.closedloop.experiments`'; this module parses the options
 into its dataclasses (:func:`plant_setup` from :func:`add_plant_arguments`'s options,
 :func:`ptos_params` from :func:`add_ptos_arguments`') and prints the results.
 """
@@ -106,10 +106,10 @@ def add_plant_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def plant_setup(args: argparse.Namespace) -> Any:
-    """The :class:`~ptos_servo.core.experiments.PlantSetup` the plant options describe."""
+    """The :class:`~ptos_servo.closedloop.experiments.PlantSetup` the plant options describe."""
     from dataclasses import replace
 
-    from ptos_servo.core.experiments import PlantSetup
+    from ptos_servo.closedloop.experiments import PlantSetup
     from ptos_sim.params import PmsmConfig
 
     config = PmsmConfig() if args.pmsm_config is None else PmsmConfig.from_yaml(args.pmsm_config)
@@ -122,9 +122,9 @@ def plant_setup(args: argparse.Namespace) -> Any:
 def ptos_params(args: argparse.Namespace) -> Any:
     """The :class:`~ptos_servo.core.params.PtosParams` the PTOS options describe, over the
     controller the product pairs with ``--plant``
-    (:func:`~ptos_servo.core.experiments.default_controller`: on the PMSM with its drive
+    (:func:`~ptos_servo.closedloop.experiments.default_controller`: on the PMSM with its drive
     model, unless ``--paper-controller``)."""
-    from ptos_servo.core.experiments import default_controller
+    from ptos_servo.closedloop.experiments import default_controller
 
     names = ("zeta", "y_l", "alpha", "omega_o", "b", "observer")  # PtosParams fields == option dests
     changes = {name: getattr(args, name) for name in names if getattr(args, name) is not None}
@@ -133,7 +133,7 @@ def ptos_params(args: argparse.Namespace) -> Any:
 
 
 def run_step(args: argparse.Namespace) -> int:
-    from ptos_servo.core.experiments import single_move
+    from ptos_servo.closedloop.experiments import single_move
 
     metrics = single_move(ptos_params(args), plant_setup(args), args.target, args.duration)
     result = metrics.as_dict()
@@ -150,7 +150,7 @@ def run_step(args: argparse.Namespace) -> int:
 
 
 def run_table2(args: argparse.Namespace) -> int:
-    from ptos_servo.core.experiments import other_observer, table2_rows
+    from ptos_servo.closedloop.experiments import other_observer, table2_rows
 
     table = table2_rows(args.observer, args.compare_observers)
     rows = [row.as_dict(args.compare_observers) for row in table]
@@ -173,7 +173,7 @@ def _cell(value: float | None, spec: str) -> str:
 
 
 def run_compare(args: argparse.Namespace) -> int:
-    from ptos_servo.core.experiments import compare_rows, matched_cascade
+    from ptos_servo.closedloop.experiments import compare_rows, matched_cascade
 
     ptos = ptos_params(args)
     cascade = matched_cascade(ptos, args.omega_c, args.cascade_alpha)

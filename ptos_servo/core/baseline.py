@@ -154,7 +154,7 @@ class CascadeController:
 
     The same sampled interface as :class:`~ptos_servo.core.controller.PtosController`:
     :meth:`reset` (y0) and :meth:`step` (y, r) -> ControlOutput, so
-    :func:`~ptos_servo.core.simulate.simulate` runs either.
+    :func:`~ptos_servo.closedloop.simulate.simulate` runs either.
     """
 
     def __init__(self, params: CascadeParams) -> None:

@@ -1,7 +1,7 @@
 """Constants of the speed-regulation stage (21) that the drive's properties set (SI units).
 
 Used by :class:`ptos_servo.core.controller.PtosController` and the batch kernels
-(:mod:`ptos_servo.core.batch_loop`); the law itself and its docstring (equations) are in
+(:mod:`ptos_servo.closedloop.batch_loop`); the law itself and its docstring (equations) are in
 :mod:`ptos_servo.core.controller`.
 
 * :func:`deficit_terms`: the current-deficit model kappa_i of a PI current loop without

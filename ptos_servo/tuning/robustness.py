@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ptos_servo.core.batch_loop import Scenario, simulate_batch
+from ptos_servo.closedloop.batch_loop import Scenario, simulate_batch
 from ptos_servo.core.params import PtosParams
 from ptos_servo.tuning.scenarios import MEASURED_LATENCY, RATED_D, RATED_TORQUE, limits
 

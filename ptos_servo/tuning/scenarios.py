@@ -21,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ptos_servo.core.batch_loop import BatchMetrics, Scenario, simulate_batch
+from ptos_servo.closedloop.batch_loop import BatchMetrics, Scenario, simulate_batch
 from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.params import PtosParams
 

@@ -1,4 +1,4 @@
-"""Compiled kernels of the closed-loop batch simulator (:mod:`ptos_servo.core.batch_loop`).
+"""Compiled kernels of the closed-loop batch simulator (:mod:`ptos_servo.closedloop.batch_loop`).
 
 numba-compiled loops over samples and scenarios; every scenario is the *same* law as the
 scalar code it mirrors, written out on floats:
@@ -24,7 +24,7 @@ rec[channel, scenario, sample] when ``rec`` has channels; the step-response metr
 accumulated online in met[scenario, M_*] either way (the tuner needs only those).
 
 Column indices of the parameter tables are the ``C_*``, ``O_*``, ``P_*`` constants; the
-Python side (:mod:`ptos_servo.core.batch_loop`) fills them from the scalar classes.
+Python side (:mod:`ptos_servo.closedloop.batch_loop`) fills them from the scalar classes.
 Units: SI (rad, rad/s, A, V, N·m, s).
 """
 

@@ -30,7 +30,7 @@ from ptos_servo.core.limits import band_entry_time, toc_time
 from ptos_servo.core.metrics import MoveMetrics, move_metrics
 from ptos_servo.core.paper import TABLE2_PTOS, TABLE2_PTOS_VM100, TABLE2_V_MAX
 from ptos_servo.core.params import OBSERVER_VARIANTS, PtosParams
-from ptos_servo.core.simulate import simulate
+from ptos_servo.closedloop.simulate import simulate
 from ptos_servo.errors import ParameterError
 from ptos_servo.validation import check_range, spec_field, validate_fields
 from ptos_sim.params import PmsmConfig

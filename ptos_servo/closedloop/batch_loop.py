@@ -3,12 +3,12 @@
 Each scenario is one step move from rest at 0 to ``target`` [rad] with its own controller
 parameters (:class:`~ptos_servo.core.params.PtosParams`: b, u_max, zeta, y_l, alpha,
 omega_o, k_p, v_max, T), plant gain b_plant, load, encoder, noise and input delay. The loop
-is the one of :func:`ptos_servo.core.simulate.simulate`: at t_k = k T the controller reads
+is the one of :func:`ptos_servo.closedloop.simulate.simulate`: at t_k = k T the controller reads
 the encoder, computes u_k, and the plant holds u_k over [t_k + tau, t_{k+1} + tau) (tau: the
 ``input_delay``, 0 <= tau < T; over [t_k, t_k + tau) u_{k-1} still acts).
 
 The law is the scalar controller's (the compiled kernels in
-:mod:`ptos_servo.core.batch_kernels` mirror :meth:`PtosController.step`); every derived
+:mod:`ptos_servo.closedloop.batch_kernels` mirror :meth:`PtosController.step`); every derived
 quantity comes from the scalar code: gains from PtosParams, the hand-over distance from
 :func:`~ptos_servo.core.controller.handover_distance`, the current-lag terms from
 :func:`~ptos_servo.core.controller.current_lag_terms`, the speed stage's deficit terms from
@@ -40,7 +40,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ptos_servo.core import batch_kernels as K
+from ptos_servo.closedloop import batch_kernels as K
 from ptos_servo.core.controller import current_lag_terms, handover_distance
 from ptos_servo.core.observer import ExtendedStateObserver, current_lag
 from ptos_servo.core.speed_stage import deficit_terms, speed_target
