@@ -18,7 +18,7 @@ from ptos_servo.analysis.moves import Move
 from ptos_servo.cli.demo import ON_REQUEST
 from ptos_servo.core import paper
 from ptos_servo.core.params import PtosParams
-from ptos_servo.demo import tuned
+from ptos_servo.demo import tuned, tuned_report
 from ptos_servo.demo.campaigns import Campaign, all_campaigns
 from ptos_servo.demo.report import ScenarioResult
 from ptos_servo.demo.runner import scenario_parameters
@@ -68,9 +68,9 @@ def test_sections_put_the_gain_sets_side_by_side_with_robustness() -> None:
     runs = all_campaigns()["tuned"].scenarios
     results = [_result(runs[0], 0.130, 0.5, 0.106), _result(runs[1], 0.120, 1.5, 0.106),
                _result(runs[8], 0.103, 0.7, 0.075), replace(_result(runs[9], 0.1, 0.0, 0.075), moves=())]
-    study = tuned.robustness(n=4, seed=3)
-    assert study == tuned.robustness(n=4, seed=3)  # seeded: the same numbers
-    lines, summary = tuned.sections(results, study)
+    study = tuned_report.robustness(n=4, seed=3)
+    assert study == tuned_report.robustness(n=4, seed=3)  # seeded: the same numbers
+    lines, summary = tuned_report.sections(results, study)
     rows = {r["run"]: r for r in summary["comparison"]}
     assert rows["table2_2pi"]["tuned_over_paper"] == pytest.approx(0.120 / 0.130)
     assert rows["table2_2pi"]["tuned"]["ratio"] == pytest.approx(0.120 / 0.106)

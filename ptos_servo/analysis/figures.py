@@ -19,8 +19,9 @@ from typing import Sequence
 
 import numpy as np
 
-from ptos_servo.analysis.moves import MIN_STEP, split_moves
+from ptos_servo.analysis.moves import split_moves
 from ptos_servo.analysis.run_data import RunData
+from ptos_servo.core.metrics import MIN_STEP
 
 FIGSIZE = (10.0, 8.0)
 DPI = 120

@@ -32,7 +32,7 @@ import numpy as np
 
 from ptos_servo.analysis.run_data import RunData
 from ptos_servo.core.limits import band_entry_time
-from ptos_servo.core.metrics import BAND, move_metrics, peak_speed, speed_excess_percent
+from ptos_servo.core.metrics import BAND, MIN_STEP, move_metrics, peak_speed, speed_excess_percent
 from ptos_servo.core.params import PtosParams
 from ptos_servo.drive.state import MODE_DISABLED, MODE_QUICK_STOP
 from ptos_servo.validation import check_range
@@ -41,8 +41,6 @@ from ptos_servo.validation import check_range
 #: [rad/(s^2 A)].
 PAPER_U_MAX = PtosParams().u_max
 PAPER_B = PtosParams().b
-#: Smallest set-point change that starts a move [rad] (about 1.6 encoder counts at 2500 lines x4).
-MIN_STEP = 1e-3
 #: Length of the end of a move's window over which the steady-state error is taken [s].
 TAIL = 0.05
 #: Time tolerance of window edges [s]: the 1 ns resolution of bag stamps, so that a sample on

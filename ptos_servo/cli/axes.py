@@ -1,6 +1,6 @@
 """``ptos run --axes N``: N namespaced loops ``/axis1`` ... ``/axisN`` in one run.
 
-Each axis is the single-axis loop of :func:`ptos_servo.cli.run.loop_commands` -- its own
+Each axis is the single-axis loop of :func:`ptos_servo.cli.loop.loop_commands` -- its own
 controller, simulator and (with ``--setpoints``) set-point driver -- started in the namespace
 ``/axisK`` (``--ros-args -r __ns:=/axisK``), so its topics are ``/axisK/setpoint``,
 ``/axisK/encoder``, ... and its services ``/axisK/controller/...``. The parameter files apply
@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 
+from ptos_servo.cli.loop import RECORD_TOPICS, loop_commands
 from ptos_servo.errors import UserError
 
 #: Largest --axes accepted (each axis is three Python processes).
@@ -68,8 +69,6 @@ def axes_commands(args: argparse.Namespace, files: list[str]) -> list[tuple[str,
     """(name, ptos arguments) of every process of a multi-axis run, in start order: the
     recorder (``--record``: every axis's topics), then each axis's loop, named
     ``axisK.<role>`` (its log file with ``--log-dir``: ``axisK.<role>.log``)."""
-    from ptos_servo.cli.run import RECORD_TOPICS, loop_commands
-
     if args.replay_setpoints is not None:
         raise UserError("--replay-setpoints: not with --axes (use `ptos replay --remap` per axis)")
     namespaces = axis_namespaces(args.axes)

@@ -46,27 +46,18 @@ recorded run; the run ends with it.
 from __future__ import annotations
 
 import argparse
-import shlex
 import signal
 import time
 from pathlib import Path
 
 from ptos_servo.cli.arguments import PLANT_CHOICES, plant_argument
+from ptos_servo.cli.axes import axes_commands
+from ptos_servo.cli.loop import RECORD_TOPICS, REPLAY_TOPICS, loop_commands
 from ptos_servo.errors import UserError
 from ptos_servo.workspace import default_configs
 
-#: Topics a run records with ``--record``.
-RECORD_TOPICS = ("setpoint", "encoder", "iq_command", "controller_state", "motor_state")
-#: Topics ``--replay-topics`` can replay into the loop: inputs, not signals the loop makes.
-REPLAY_TOPICS = ("setpoint", "load_torque")
 #: Processes whose end (status 0) ends the run.
 DRIVERS = ("setpoint", "replay")
-#: Topics the loop itself publishes (the controller and the simulator), and per topic its
-#: subscribers in the loop besides a recorder (the controller reads setpoint and encoder,
-#: the simulator iq_command and load_torque).
-LOOP_TOPICS = ("encoder", "iq_command", "controller_state", "motor_state")
-LOOP_READERS = {"setpoint": 1, "encoder": 1, "iq_command": 1, "controller_state": 0,
-                "motor_state": 0, "load_torque": 1}
 
 
 def register(subparsers) -> None:
@@ -120,8 +111,6 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
     if args.record is not None and args.record.exists():
         raise UserError(f"--record {args.record}: exists already (a bag is never overwritten)")
     if args.axes is not None:
-        from ptos_servo.cli.axes import axes_commands
-
         return axes_commands(args, files)
     setpoints = args.setpoints or []
     if len(setpoints) > 1:
@@ -134,104 +123,6 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
                                  *extra_topics]))
     return out + loop_commands(args, files, setpoints[0] if setpoints else None,
                                recording=args.record is not None)
-
-
-def loop_commands(args: argparse.Namespace, files: list[str], setpoints: str | None,
-                  recording: bool) -> list[tuple[str, list[str]]]:
-    """(role, ptos arguments) of one loop: controller, set-point driver (``setpoints``, the
-    words of ``ptos setpoint``), simulator, replay; ``recording``: a recorder records it
-    (the drivers and the lockstep simulator wait for its subscriptions)."""
-    lockstep = args.mode == "lockstep"
-    replay = args.replay_setpoints is not None
-    if replay and (lockstep or setpoints):
-        raise UserError("--replay-setpoints: realtime only (recorded timing is wall time), "
-                        "and not with --setpoints")
-    out: list[tuple[str, list[str]]] = []
-    controller = ["controller", *files, "--ros-args", "-p",
-                  f"use_sim_time:={'true' if lockstep else 'false'}"]
-    if getattr(args, "managed", False):
-        controller += ["-p", "autostart:=false"]
-    out.append(("controller", controller))
-    simulator = ["simulator", *files, "--ros-args", "-p", f"mode:={args.mode}",
-                 "-p", f"plant:={args.plant}"]
-    if setpoints:
-        words = shlex.split(setpoints)
-        # the controller and the recorder; the schedule on the controller's progress
-        extra = ["--subscribers", str(1 + recording), "--wait-controller"]
-        if recording:
-            extra += ["--wait-subscribers", *(f"{t}={n}" for t, n in recorder_counts().items())]
-        if lockstep:  # every set-point at its exact simulated instant, the run ends with them
-            schedule = setpoint_schedule(words)
-            extra = ["--use-sim-time", "--subscribers", str(2 + recording)]
-            spacing = f"setpoint_period:={schedule_spacing(schedule)!r}"
-            controller += ["-p", spacing]  # the controller's sample waits for it too
-            simulator += ["-p", spacing, "-p", f"stop_time:={schedule.end!r}"]
-        out.append(("setpoint", ["setpoint", *words, *extra]))
-    if lockstep:
-        simulator += ["-p", f"lockstep_subscribers:={1 + recording}",
-                      "-p", f"lockstep_recorders:={int(recording)}"]
-    out.append(("simulator", simulator))
-    if replay:
-        out.append(("replay", replay_command(args.replay_setpoints, args.replay_topics,
-                                             recording)))
-    return out
-
-
-def recorder_counts() -> dict[str, int]:
-    """Subscribers of each topic the loop publishes once the recorder records it too: its
-    loop readers and the recorder. A realtime driver waits for them before its first
-    set-point, as the recorder subscribes a topic only once it discovers a publisher (under
-    load seen seconds after the loop and the set-points had started: a bag without the run's
-    first move)."""
-    return {t: LOOP_READERS[t] + 1 for t in LOOP_TOPICS}
-
-
-def replay_command(bag: Path, topics: list[str], recording: bool) -> list[str]:
-    """``ptos replay`` arguments that drive the live loop with ``topics`` of ``bag``.
-
-    Playback starts at the first replayed message (the recorded run's start-up is skipped),
-    once the controller (``setpoint``), the simulator (``load_torque``) and the recorder (every
-    topic, :func:`recorder_counts`) are subscribed and the controller answers encoder samples
-    (``--wait-controller``), and lasts until the bag's last message is due (``--to-end``).
-    """
-    import math
-
-    from ptos_servo.bag.reader import BagReader
-
-    reader = BagReader(bag)
-    names = [f"/{t}" for t in topics]
-    first = next(reader.messages(topics=names), None)
-    if first is None:
-        raise UserError(f"--replay-setpoints {bag}: no messages on {', '.join(names)}")
-    offset = math.floor((first.log_time - reader.start_time) / 1e6) / 1e3  # [s], to the ms below
-    subscribers = {t: 1 + (recording and t in topics) for t in REPLAY_TOPICS}
-    if recording:
-        subscribers |= recorder_counts()
-    return ["replay", str(bag), "--topics", *names, "--start-offset", repr(offset),
-            "--delay", "0", "--to-end", "--wait-controller",
-            "--wait-subscribers", *(f"{t}={n}" for t, n in subscribers.items())]
-
-
-def setpoint_schedule(words: list[str]):
-    """The :class:`~ptos_servo.setpoints.Schedule` that ``ptos setpoint WORDS`` would play."""
-    from ptos_servo.cli import setpoint
-
-    parser = argparse.ArgumentParser(prog="ptos run --setpoints", exit_on_error=False)
-    setpoint.register(parser.add_subparsers())
-    try:
-        parsed = parser.parse_args(["setpoint", *words])
-    except (argparse.ArgumentError, SystemExit) as exc:
-        raise UserError(f"--setpoints {' '.join(words)!r}: not valid `ptos setpoint` arguments") from exc
-    return setpoint.schedule_of(parsed)
-
-
-def schedule_spacing(schedule) -> float:
-    """The spacing [s] of a schedule's events (all at multiples of it from t = 0)."""
-    times = [t for t, _ in schedule.events]
-    spacing = times[1] - times[0] if len(times) > 1 else schedule.end
-    if times[0] != 0.0 or any(abs(t / spacing - round(t / spacing)) > 1e-9 for t in times):
-        raise UserError("--setpoints: lockstep needs set-points at multiples of one spacing from t = 0")
-    return spacing
 
 
 def role(name: str) -> str:

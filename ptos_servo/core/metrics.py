@@ -23,7 +23,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+#: Settling band: a move has settled once it stays within BAND x |step| of its target.
 BAND = 0.02
+#: Smallest set-point change that starts a move [rad] (about 1.6 encoder counts at 2500 lines x4).
+MIN_STEP = 1e-3
 
 
 def _window(t: np.ndarray, start: float, *arrays: np.ndarray) -> list[np.ndarray]:

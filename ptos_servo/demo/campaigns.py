@@ -15,6 +15,7 @@ from typing import Mapping
 
 from ptos_servo.analysis.figures import pi_label
 from ptos_servo.core import paper
+from ptos_servo.demo import tuned as t
 
 @dataclass(frozen=True)
 class Scenario:
@@ -137,10 +138,8 @@ def fig14() -> Campaign:
 
 
 def tuned() -> Campaign:
-    """The paper's gains beside ``ptos tune``'s on Table 2's targets and Fig. 9's moves (#13.6,
-    :mod:`ptos_servo.demo.tuned`; the tuned gains from ``config/ptos_tuned_pmsm.yaml``)."""
-    from ptos_servo.demo import tuned as t
-
+    """The paper's gains beside ``ptos tune``'s on Table 2's targets and Fig. 9's moves
+    (:mod:`ptos_servo.demo.tuned`; the tuned gains from ``config/ptos_tuned_pmsm.yaml``)."""
     gains = {"paper": t.gain_overrides(t.paper_params()), "tuned": t.gain_overrides(t.tuned_params())}
     return Campaign("tuned", "Paper's gains vs tuned gains (ptos tune): Table 2 and Fig. 9 targets",
                     tuple(Scenario(**run) for run in t.runs(gains)),

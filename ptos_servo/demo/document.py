@@ -12,6 +12,7 @@ from ptos_servo.demo.campaigns import Campaign
 from ptos_servo.demo.checks import Check
 from ptos_servo.demo.report import (ScenarioResult, format_cell, markdown_table, summary_entry,
                                     write_campaign_figures)
+from ptos_servo.demo.tuned_report import sections
 
 ASSUMPTIONS = """\
 * Controller: the paper's values (`config/ptos_paper.yaml`): b = 1120, u_max = 1.5 A,
@@ -30,11 +31,9 @@ ASSUMPTIONS = """\
 
 def extra_sections(campaign: Campaign, results: Sequence[ScenarioResult]) -> tuple[list[str], dict[str, Any]]:
     """A campaign's own report sections and summary entries (the ``tuned`` campaign's
-    comparison and robustness, :mod:`ptos_servo.demo.tuned`); none for the others."""
+    comparison and robustness, :mod:`ptos_servo.demo.tuned_report`); none for the others."""
     if campaign.name != "tuned":
         return [], {}
-    from ptos_servo.demo.tuned import sections
-
     return sections(results)
 
 

@@ -30,8 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ptos_servo.analysis.moves import MIN_STEP
-from ptos_servo.core.metrics import BAND, overshoot_percent, peak_speed, settling_time
+from ptos_servo.core.metrics import BAND, MIN_STEP, overshoot_percent, peak_speed, settling_time
 from ptos_servo.drive.state import MODE_DISABLED, MODE_FAULT, MODE_QUICK_STOP, LoopOutput
 from ptos_servo.supervision import describe_faults
 from ptos_servo.validation import spec_field, validate_fields
