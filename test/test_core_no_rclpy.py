@@ -16,7 +16,7 @@ import ptos_servo
 import ptos_sim
 
 #: Packages whose every module must import without rclpy (the CLI loads it in its handlers).
-PURE_PACKAGES = ("ptos_servo.core", "ptos_servo.drive", "ptos_servo.bag", "ptos_servo.analysis",
+PURE_PACKAGES = ("ptos_servo.core", "ptos_servo.closedloop", "ptos_servo.drive", "ptos_servo.bag", "ptos_servo.analysis",
                  "ptos_servo.tuning", "ptos_servo.demo", "ptos_servo.cli", "ptos_sim")
 #: The only package that may load rclpy at import.
 ROS_PACKAGES = ("ptos_servo.nodes",)

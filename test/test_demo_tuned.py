@@ -93,7 +93,7 @@ def test_short_tuned_campaign_over_ros(tmp_path: Path, monkeypatch: pytest.Monke
     full = all_campaigns()["tuned"]
     short = Campaign(full.name, full.title, tuple(s for s in full.scenarios if "fig9_1pi" in s.name),
                      full.reference)
-    monkeypatch.setattr(tuned, "ROBUSTNESS_N", 6)
+    monkeypatch.setattr(tuned_report, "ROBUSTNESS_N", 6)
     results = []
     for scenario in short.scenarios:
         ran = run_scenario(scenario, tmp_path, timeout=300)
