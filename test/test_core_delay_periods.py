@@ -14,7 +14,7 @@ from ptos_servo.core.metrics import overshoot_percent, settling_time
 from ptos_servo.core.observer import (ExtendedStateObserver, delay_split, delayed_zoh_model,
                                       flight_gains)
 from ptos_servo.core.params import PtosParams
-from ptos_servo.core.simulate import simulate
+from ptos_servo.closedloop.simulate import simulate
 from ptos_servo.core.speed_stage import quantization_margin
 from ptos_servo.drive.loop import ControlLoop
 from ptos_servo.errors import ParameterError

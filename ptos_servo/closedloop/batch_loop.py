@@ -83,7 +83,7 @@ class Scenario:
             raise ParameterError(
                 f"params.input_delay = {self.params.input_delay!r}: the batch kernels model a "
                 f"controller delay below T = {self.params.T} (no predictor of whole periods); "
-                "ptos_servo.core.simulate runs it")
+                "ptos_servo.closedloop.simulate runs it")
         if self.input_delay >= self.params.T:
             raise ParameterError(
                 f"input_delay = {self.input_delay!r}: allowed range is [0, T = {self.params.T})"
