@@ -20,7 +20,7 @@ from ptos_servo.core.controller import Mode, PtosController
 from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.params import PtosParams
 from ptos_servo.closedloop.simulate import simulate
-from ptos_servo.core.speed_stage import quantization_margin, speed_target
+from ptos_servo.core.speed_stage import speed_target
 from ptos_servo.paramfile import node_section
 from ptos_sim.params import PmsmConfig
 from ptos_sim.pmsm import PmsmPlant
@@ -81,7 +81,7 @@ def test_paper_drive_peak_within_2_percent(v_max):
     m = _grid(v_max, DRIVE.kappa_i)
     assert np.all(m.overshoot_percent <= 2.0) and not np.any(np.isnan(m.settling_time))
     assert np.all(m.peak_speed <= 1.02 * v_max), m.peak_speed
-    margin = quantization_margin(_drive(v_max))
+    margin = _drive(v_max).quantization_margin
     assert m.peak_speed[TARGETS.index(16 * PI)] >= v_max - 1.5 * margin  # the cruise is not slowed more
     if v_max <= 31.0:
         before = _grid(v_max, 0.0, 0.0)
@@ -111,10 +111,10 @@ def test_encoder_resolution_is_the_rigs_and_its_margin_the_l1_bound():
         return np.array(out)
 
     response = (cruise(1e-6) - cruise(0.0)) / 1e-6
-    assert quantization_margin(p) == pytest.approx(0.5 * p.encoder_resolution * np.abs(response).sum(), rel=1e-6)
-    assert quantization_margin(p) == pytest.approx(0.0713, abs=1e-4)
+    assert p.quantization_margin == pytest.approx(0.5 * p.encoder_resolution * np.abs(response).sum(), rel=1e-6)
+    assert p.quantization_margin == pytest.approx(0.0713, abs=1e-4)
     assert speed_target(p) == pytest.approx(1.0 - 0.0713, abs=1e-4)
-    assert quantization_margin(bare) == 0.0 and speed_target(bare) == 1.0
+    assert bare.quantization_margin == 0.0 and speed_target(bare) == 1.0
     from ptos_servo.errors import ParameterError
 
     with pytest.raises(ParameterError, match="quantisation margin"):

@@ -10,7 +10,7 @@ from ptos_servo.core.controller import PtosController
 from ptos_servo.core.design import (FINE, OVERSHOOT, UNSTABLE, analyse, b_ratio_range,
                                     continuous_delay_margin, delay_margin, linear_loop,
                                     observer_poles, plant_zoh, stability_map, step_responses)
-from ptos_servo.core.observer import butterworth_poles
+from ptos_servo.core.sampled import butterworth_poles
 from ptos_servo.core.params import PtosParams
 from ptos_servo.closedloop.simulate import simulate
 from ptos_sim.double_integrator import DoubleIntegrator

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from ptos_servo.core.observer import ExtendedStateObserver, butterworth_poles
+from ptos_servo.core.observer import ExtendedStateObserver
+from ptos_servo.core.sampled import butterworth_poles
 from ptos_servo.core.params import PtosParams
 from ptos_sim.double_integrator import DoubleIntegrator
 

@@ -9,8 +9,8 @@ import pytest
 
 from ptos_servo.core.controller import PtosController
 from ptos_servo.core.metrics import settling_time
-from ptos_servo.core.observer import (ExtendedStateObserver, butterworth_poles,
-                                      delayed_observer_matrices, delayed_zoh_model)
+from ptos_servo.core.observer import ExtendedStateObserver, delayed_observer_matrices
+from ptos_servo.core.sampled import butterworth_poles, delayed_zoh_model
 from ptos_servo.core.params import PtosParams
 from ptos_servo.errors import ParameterError
 from ptos_sim.double_integrator import DoubleIntegrator

@@ -16,8 +16,8 @@ from scipy.linalg import expm
 
 from ptos_servo.core.controller import PtosController
 from ptos_servo.core.metrics import settling_time
-from ptos_servo.core.observer import (ExtendedStateObserver, SampleTiming, delayed_zoh_model,
-                                      input_motion, sampled_gain)
+from ptos_servo.core.observer import ExtendedStateObserver, SampleTiming, input_motion
+from ptos_servo.core.sampled import delayed_zoh_model, sampled_gain
 from ptos_servo.core.params import PtosParams
 from ptos_servo.drive.loop import ControlLoop
 from ptos_servo.errors import ParameterError

@@ -100,7 +100,7 @@ speed stage uses v_m' = v_m - Delta_q instead of v_m in (21), in its entry check
 hand-over distance e_h, Delta_q = (q/2) sum |h_k| the worst-case true-speed excursion that a
 measurement error in [0, q) can cause in the speed loop (21) with the observer on the nominal
 plant (1) (h: that loop's impulse response from the encoder to v;
-:func:`ptos_servo.core.speed_stage.quantization_margin`): 0.071 rad/s for the rig's 10 000
+:func:`ptos_servo.core.sampled.quantization_margin`): 0.071 rad/s for the rig's 10 000
 counts/rev, so the cruise at v_m = 1 rad/s is 7 % slower and the peak stays <= v_m + 2 %.
 
 Why the peak stays at v_max: for |e| <= e_h <= e_v the PTOS reference |f_p(e)| <= v_m, and an

@@ -46,8 +46,9 @@ from typing import Any
 
 import numpy as np
 
-from ptos_servo.core.observer import butterworth_poles, delayed_observer_matrices
+from ptos_servo.core.observer import delayed_observer_matrices
 from ptos_servo.core.params import PtosParams
+from ptos_servo.core.sampled import butterworth_poles
 from ptos_servo.errors import ParameterError
 
 #: Spectral radius at or above which the loop counts as unstable.

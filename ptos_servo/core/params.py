@@ -11,6 +11,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+from ptos_servo.core.sampled import quantization_margin
 from ptos_servo.errors import ParameterError
 from ptos_servo.paramfile import (load_parameter_file, merge_parameters, node_parameters,
                                   node_section, unknown_names)
@@ -105,7 +106,7 @@ class PtosParams:
             stage allows for, rad (2 pi / counts per revolution; 0: exact position, the
             paper's simulation): (21) regulates to v_max - Delta_q, Delta_q the worst-case
             speed excursion q/2 of quantisation can cause in the speed loop
-            (:func:`ptos_servo.core.speed_stage.quantization_margin`); v_max must exceed
+            (:attr:`quantization_margin`); v_max must exceed
             2 Delta_q.
     """
 
@@ -179,9 +180,7 @@ class PtosParams:
             raise ParameterError("sample_timing = 'measured' needs observer = 'zoh' (the "
                                  "paper's variant has no timing model)")
         if self.encoder_resolution > 0.0 and self.speed_limited:
-            from ptos_servo.core.speed_stage import quantization_margin
-
-            margin = quantization_margin(self)
+            margin = self.quantization_margin
             if self.v_max <= 2.0 * margin:
                 raise ParameterError(
                     f"v_max = {self.v_max!r}: with encoder_resolution = {self.encoder_resolution!r} "
@@ -236,6 +235,16 @@ class PtosParams:
     def speed_limited(self) -> bool:
         """True when a finite v_max enables the speed-regulation stage."""
         return math.isfinite(self.v_max)
+
+    @property
+    def quantization_margin(self) -> float:
+        """Delta_q [rad/s]: the worst-case excursion of the true speed that the encoder's
+        quantisation causes in the speed loop (21) (:func:`ptos_servo.core.sampled.quantization_margin`;
+        0 with an exact encoder or without a speed limit)."""
+        if self.encoder_resolution <= 0.0 or not self.speed_limited:
+            return 0.0
+        return quantization_margin(self.encoder_resolution, self.k_p, self.observer, self.b,
+                                   self.T, self.omega_o, self.input_delay)
 
     # --- construction -----------------------------------------------------------------
     @classmethod
