@@ -11,11 +11,10 @@ import pytest
 from ptos_servo.core.controller import PtosController
 from ptos_servo.core.design import delay_margin, linear_loop, step_responses
 from ptos_servo.core.metrics import overshoot_percent, settling_time
-from ptos_servo.core.observer import (ExtendedStateObserver, delay_split, delayed_zoh_model,
-                                      flight_gains)
+from ptos_servo.core.observer import ExtendedStateObserver, SampleTiming, input_motion
+from ptos_servo.core.sampled import delay_split, delayed_zoh_model, flight_gains
 from ptos_servo.core.params import PtosParams
 from ptos_servo.closedloop.simulate import simulate
-from ptos_servo.core.speed_stage import quantization_margin
 from ptos_servo.drive.loop import ControlLoop
 from ptos_servo.errors import ParameterError
 from ptos_servo.supervision import FAULT_NONE, SupervisionParams
@@ -63,6 +62,16 @@ def test_flight_gains_closed_form():
     np.testing.assert_allclose(c_y, [b * h * h / 2, b * f * f / 2 + b * f * h], rtol=1e-12)
     np.testing.assert_allclose(c_v, [b * h, b * f], rtol=1e-12)
     assert flight_gains(b, T, 0.0007) == ((), ())
+    # the closed form is the motion of input_motion on the commands as they act
+    for tau in (T, 1.3 * T, 2 * T):
+        c_y, c_v = flight_gains(b, T, tau)
+        m, f = delay_split(T, tau)
+        flight = (0.3, -1.1, 0.7)[:m + 1]  # u[k-1], u[k-2], ...
+        timing = SampleTiming(m * T, ((0.0, flight[m]),
+                                      *((f + i * T, flight[m - 1 - i]) for i in range(m))))
+        y, v, _ = input_motion(b, timing)
+        assert y == pytest.approx(sum(c * u for c, u in zip(c_y, flight)), rel=1e-12)
+        assert v == pytest.approx(sum(c * u for c, u in zip(c_v, flight)), rel=1e-12)
 
 
 def test_delayed_command_plant_acts_late():
@@ -197,7 +206,7 @@ def test_quantization_margin_is_the_controllers_impulse_response(tau):
         return np.array(out)
 
     h = (speeds(eps) - speeds(0.0))[k0:] / eps
-    assert 0.5 * q * np.abs(h).sum() == pytest.approx(quantization_margin(params), rel=1e-5)
+    assert 0.5 * q * np.abs(h).sum() == pytest.approx(params.quantization_margin, rel=1e-5)
 
 
 def test_drive_loop_on_the_delayed_plant_follows_without_fault():

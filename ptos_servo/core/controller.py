@@ -110,7 +110,7 @@ speed stage uses v_m' = v_m - Delta_q instead of v_m in (21), in its entry check
 hand-over distance e_h, Delta_q = (q/2) sum |h_k| the worst-case true-speed excursion that a
 measurement error in [0, q) can cause in the speed loop (21) with the observer on the nominal
 plant (1) (h: that loop's impulse response from the encoder to v;
-:func:`ptos_servo.core.speed_stage.quantization_margin`): 0.071 rad/s for the rig's 10 000
+:func:`ptos_servo.core.sampled.quantization_margin`): 0.071 rad/s for the rig's 10 000
 counts/rev, so the cruise at v_m = 1 rad/s is 7 % slower and the peak stays <= v_m + 2 %.
 
 Why the peak stays at v_max: for |e| <= e_h <= e_v the PTOS reference |f_p(e)| <= v_m, and an
@@ -130,8 +130,9 @@ import math
 from typing import NamedTuple
 
 from ptos_servo.core.observer import (TIMING_TOLERANCE, ExtendedStateObserver, SampleTiming,
-                                      current_lag, delay_split, flight_gains, input_motion)
+                                      current_lag, input_motion)
 from ptos_servo.core.params import PtosParams
+from ptos_servo.core.sampled import delay_split, flight_gains
 from ptos_servo.core.speed_stage import deficit_terms, speed_target
 
 
@@ -362,7 +363,7 @@ class PtosController:
         """(e, v_hat, z) predicted m T ahead (input_delay = m T + f, m >= 1), to when the
         commands in flight u[k-m] ... u[k-1] have acted: y_p = y + m T v_hat +
         b (m T)^2/2 d_hat + Y, v_p = v_hat + b m T d_hat + V, z_p = z + b m T d_s + V
-        (Y, V: :func:`~ptos_servo.core.observer.flight_gains` on the observer's
+        (Y, V: :func:`~ptos_servo.core.sampled.flight_gains` on the observer's
         :attr:`~ptos_servo.core.observer.ExtendedStateObserver.in_flight`)."""
         flight = self.observer.in_flight
         motion_y = motion_v = 0.0

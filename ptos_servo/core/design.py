@@ -50,9 +50,9 @@ from typing import Any
 
 import numpy as np
 
-from ptos_servo.core.observer import (butterworth_poles, delay_split, delayed_observer_matrices,
-                                      flight_gains)
+from ptos_servo.core.observer import delayed_observer_matrices
 from ptos_servo.core.params import PtosParams
+from ptos_servo.core.sampled import butterworth_poles, delay_split, flight_gains
 from ptos_servo.errors import ParameterError
 
 #: Spectral radius at or above which the loop counts as unstable.

@@ -22,14 +22,14 @@ Under a known input and constant d it is exact after its transient (no bias).
 
 Input delay (``input_delay`` tau, 0 <= tau <= MAX_DELAY_PERIODS T = 2 T, default 0): the
 command u[k] acts from t_k + tau. Split tau = m T + f into m whole periods and a fraction
-0 <= f < T (:func:`delay_split`; a synchronous fieldbus command acting at the next SYNC is
+0 <= f < T (:func:`~ptos_servo.core.sampled.delay_split`; a synchronous fieldbus command acting at the next SYNC is
 m = 1, f = 0). Over [t_k, t_k+1) the command u[k-m-1] acts for f, then u[k-m] for h = T - f.
 Exactly (x = [y, v, d])::
 
     x[k+1] = A x[k] + B0 u[k-m] + B1 u[k-m-1]
     B0 = [b h^2/2, b h, 0],   B1 = [b f (T - f/2), b f, 0]    (B0 + B1 = [bT^2/2, bT, 0])
 
-(:func:`delayed_zoh_model`): the undelayed model's A, hence F = A22 - L A12 and the poles,
+(:func:`~ptos_servo.core.sampled.delayed_zoh_model`): the undelayed model's A, hence F = A22 - L A12 and the poles,
 unchanged; G0 = B0_w - L B0_y, G1 = B1_w - L B1_y, and the recursion becomes
 
     w_hat[k] = F w_hat[k-1] + G0 u[k-1-m] + G1 u[k-2-m] + H (y[k] - y[k-1])
@@ -44,8 +44,8 @@ The commands in flight. At t_k the m commands u[k-m], ..., u[k-1] (and the end o
 have still to act before the command computed now does: over [t_k, t_k + m T) u[k-1-m] acts
 for f, u[k-m+i] from f + i T for T (i = 0 .. m-2), u[k-1] from f + (m-1) T for T - f. Their
 motion on y'' = b u from rest is linear in them, Y = sum_j c_y[j] u[k-1-j],
-V = sum_j c_v[j] u[k-1-j] (j = 0 .. m; :func:`flight_gains`, from :func:`input_motion` on unit
-commands), so the state at t_k + m T is predicted exactly by
+V = sum_j c_v[j] u[k-1-j] (j = 0 .. m; :func:`~ptos_servo.core.sampled.flight_gains`), so
+the state at t_k + m T is predicted exactly by
 
     y_p = y + m T v_hat + b (m T)^2/2 d_hat + Y,   v_p = v_hat + b m T d_hat + V
 
@@ -93,139 +93,14 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import expm
-
-from ptos_servo.core.params import MAX_DELAY_PERIODS, PtosParams
-from ptos_servo.errors import ParameterError
-
-Matrices = tuple[tuple[float, float, float, float], tuple[float, float], tuple[float, float],
-                 tuple[float, float]]
-
-
-def butterworth_poles(omega_o: float) -> tuple[complex, complex]:
-    """The continuous Butterworth pair of radius omega_o [rad/s]: omega_o (-1 +- j)/sqrt(2)."""
-    s = omega_o * complex(-1.0, 1.0) / math.sqrt(2.0)
-    return s, s.conjugate()
-
-
-
-#: Relative slack of :func:`delay_split` (a delay within 1e-12 T of a whole period is one).
-DELAY_SPLIT_SLACK = 1e-12
-
-
-def delay_split(T: float, input_delay: float) -> tuple[int, float]:
-    """(m, f): input_delay = m T + f [s] with m whole periods and the fraction 0 <= f < T [s]
-    (a delay within DELAY_SPLIT_SLACK T of a whole period counts as whole; for
-    input_delay < T: (0, input_delay) exactly)."""
-    m = int(math.floor(input_delay / T + DELAY_SPLIT_SLACK))
-    return m, min(max(input_delay - m * T, 0.0), T)
-
-
-class DelayedModel(NamedTuple):
-    """The sampled plant with the command acting ``input_delay`` tau = m T + f after its
-    sample, and the observer gain (SI units; state x = [y, v, d] in rad, rad/s, A)::
-
-        x[k+1] = A x[k] + B0 u[k-m] + B1 u[k-m-1]
-
-    A = [[1, T, bT^2/2], [0, 1, bT], [0, 0, 1]], B0 = [b h^2/2, b h, 0] (u[k-m] acts for the
-    last h = T - f of the sample), B1 = [b f (T - f/2), b f, 0] (u[k-m-1] for the first f);
-    B1 = 0 for f = 0. L = [l1, l2] places the poles of A22 - L A12 at z = exp(s T).
-    """
-
-    A: np.ndarray
-    B0: np.ndarray
-    B1: np.ndarray
-    L: np.ndarray
-    whole: int = 0  # m, the whole periods of the delay
-
-
-def delayed_zoh_model(b: float, T: float, omega_o: float, input_delay: float = 0.0) -> DelayedModel:
-    """:class:`DelayedModel` for plant gain b [rad/(s^2 A)], period T [s], observer radius
-    omega_o [rad/s] and input delay 0 <= input_delay <= MAX_DELAY_PERIODS T [s] (exact
-    discretisation)."""
-    if not 0.0 <= input_delay <= MAX_DELAY_PERIODS * T:
-        raise ParameterError(f"input_delay = {input_delay!r}: allowed range is "
-                             f"[0, {MAX_DELAY_PERIODS * T}] ({MAX_DELAY_PERIODS} T)")
-    m, tau = delay_split(T, float(input_delay))
-    h = T - tau
-    a = np.array([[1.0, T, b * T * T / 2.0], [0.0, 1.0, b * T], [0.0, 0.0, 1.0]])
-    b0 = np.array([b * h * h / 2.0, b * h, 0.0])
-    b1 = np.array([b * tau * (T - tau / 2.0), b * tau, 0.0])
-    # det(zI - A22 + L A12) = z^2 + (l1 T + l2 bT^2/2 - 2) z + (1 - l1 T + l2 bT^2/2), matched
-    # to (z - z1)(z - z2) of the Butterworth pair: :func:`sampled_gain`
-    gain = np.array(sampled_gain(b, T, omega_o))
-    return DelayedModel(a, b0, b1, gain, m)
-
-
-def flight_timing(T: float, input_delay: float, flight: tuple[float, ...]) -> "SampleTiming":
-    """The commands in flight at a sample as they act over the next m T [s] (module
-    docstring): ``flight`` = (u[k-1], ..., u[k-1-m]) [A], the newest first; m = 0: an empty
-    interval."""
-    m, f = delay_split(T, input_delay)
-    commands = [(0.0, flight[m])] + [(f + i * T, flight[m - 1 - i]) for i in range(m)]
-    return SampleTiming(m * T, tuple(commands))
-
-
-def flight_gains(b: float, T: float, input_delay: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """(c_y, c_v): the motion (Y [rad], V [rad/s]) the commands in flight u[k-1-j]
-    (j = 0 .. m) add over the next m T from rest, Y = sum c_y[j] u[k-1-j],
-    V = sum c_v[j] u[k-1-j] (:func:`input_motion` of :func:`flight_timing` on unit commands;
-    empty for m = 0)."""
-    m, _ = delay_split(T, input_delay)
-    c_y, c_v = [], []
-    for j in range(m + 1 if m else 0):
-        unit = tuple(1.0 if i == j else 0.0 for i in range(m + 1))
-        y_j, v_j, _ = input_motion(b, flight_timing(T, input_delay, unit))
-        c_y.append(y_j)
-        c_v.append(v_j)
-    return tuple(c_y), tuple(c_v)
-
-
-def zoh_design(b: float, T: float, omega_o: float, input_delay: float = 0.0) -> Matrices:
-    """(F, G0, G1, H) of the observer designed on the exact ZOH model (with the input delay),
-    poles z = exp(s T): F = A22 - L A12, G0 = B0_w - L B0_y, G1 = B1_w - L B1_y, H = L."""
-    model = delayed_zoh_model(b, T, omega_o, input_delay)
-    a12, a22 = model.A[0, 1:], model.A[1:, 1:]
-    gain = model.L
-    f = a22 - np.outer(gain, a12)
-    g0 = model.B0[1:] - gain * model.B0[0]
-    g1 = model.B1[1:] - gain * model.B1[0]
-    return _as_floats(f, g0, g1, gain)
-
-
-def paper_design(b: float, T: float, omega_o: float, input_delay: float = 0.0) -> Matrices:
-    """(F, G, 0, H) of the paper's continuous observer (10)/(23), ZOH-discretised in y and u
-    (no input delay: ``input_delay`` must be 0)."""
-    if input_delay != 0.0:
-        raise ParameterError("the paper's observer variant has no input-delay model")
-    gain = np.array([-math.sqrt(2.0) * omega_o, -(omega_o**2) / b])
-    m = np.array([[-math.sqrt(2.0) * omega_o, b], [-(omega_o**2) / b, 0.0]])
-    augmented = np.zeros((3, 3))
-    augmented[:2, :2] = m
-    augmented[:2, 2] = [b, 0.0]
-    phi = expm(augmented * T)
-    return _as_floats(phi[:2, :2], phi[:2, 2], np.zeros(2), -gain)
-
-
-def _as_floats(f: np.ndarray, g0: np.ndarray, g1: np.ndarray, h: np.ndarray) -> Matrices:
-    return (
-        (float(f[0, 0]), float(f[0, 1]), float(f[1, 0]), float(f[1, 1])),
-        (float(g0[0]), float(g0[1])),
-        (float(g1[0]), float(g1[1])),
-        (float(h[0]), float(h[1])),
-    )
-
-
-_DESIGNS = {"zoh": zoh_design, "paper": paper_design}
-
+from ptos_servo.core.params import PtosParams
+from ptos_servo.core.sampled import DESIGNS, delay_split, observer_arrays, sampled_gain
 
 def delayed_observer_matrices(params: PtosParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(F, G0, G1, H) of w_hat[k] = F w_hat[k-1] + G0 u[k-1-m] + G1 u[k-2-m] + H (y[k] - y[k-1])
     for ``params`` (b, T, omega_o, observer variant, input_delay = m T + f), as arrays; G1 = 0
     when f = 0."""
-    (f00, f01, f10, f11), g0, g1, h = _DESIGNS[params.observer](
-        params.b, params.T, params.omega_o, params.input_delay)
-    return np.array([[f00, f01], [f10, f11]]), np.array(g0), np.array(g1), np.array(h)
+    return observer_arrays(params.observer, params.b, params.T, params.omega_o, params.input_delay)
 
 
 class SampleTiming(NamedTuple):
@@ -242,16 +117,6 @@ class SampleTiming(NamedTuple):
 
 #: Intervals within this of T (with tau = input_delay) use the nominal matrices [s].
 TIMING_TOLERANCE = 1e-9
-
-
-def sampled_gain(b: float, dt: float, omega_o: float) -> tuple[float, float]:
-    """L = [l1, l2] of the ZOH observer at interval dt [s]: the poles of A22 - L A12 at
-    z = exp(s dt), s = omega_o (-1 +- j)/sqrt(2) (the closed form of :func:`delayed_zoh_model`)."""
-    sigma = omega_o * dt / math.sqrt(2.0)
-    radius = math.exp(-sigma)
-    l_sum = 2.0 - 2.0 * radius * math.cos(sigma)  # c1 + 2, c1 = -(z1 + z2)
-    l_diff = 1.0 - radius * radius  # 1 - c0, c0 = z1 z2
-    return (l_sum + l_diff) / (2.0 * dt), (l_sum - l_diff) / (b * dt * dt)
 
 
 def input_motion(b: float, timing: SampleTiming, tau_i: float = 0.0,
@@ -331,7 +196,7 @@ class ExtendedStateObserver:
         kept ones as the oldest kept)."""
         self.variant = params.observer
         self.input_delay = params.input_delay
-        self._f, self._g, self._g1, self._h = _DESIGNS[params.observer](
+        self._f, self._g, self._g1, self._h = DESIGNS[params.observer](
             params.b, params.T, params.omega_o, params.input_delay)
         self._b = params.b
         self._T = params.T
