@@ -45,6 +45,8 @@ from typing import Iterable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
+from ptos_servo.core.modes import Mode
+
 #: ``diagnostic_msgs/DiagnosticStatus`` levels.
 OK, WARN, ERROR = 0, 1, 2
 LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
@@ -60,9 +62,8 @@ SATURATION_WARN_FRACTION = 0.5
 
 #: The mode shown before the controller's first output.
 MODE_NOT_READY = -1
-#: ControllerState.mode names (values of :mod:`ptos_servo.drive.state`).
-MODE_NAMES = {-1: "NOT_READY", 0: "IDLE", 1: "PTOS", 2: "SPEED_REGULATION", 3: "HOLD", 4: "FAULT",
-              5: "QUICK_STOP", 6: "DISABLED"}
+#: ControllerState.mode names (:class:`ptos_servo.core.modes.Mode`) and the one before it.
+MODE_NAMES = {MODE_NOT_READY: "NOT_READY", **{int(mode): mode.name for mode in Mode}}
 
 
 def p99(values: Sequence[float] | np.ndarray) -> float:

@@ -7,6 +7,8 @@ import math
 from pathlib import Path
 from typing import Any, Iterable
 
+from ptos_servo.core.modes import Mode
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -47,7 +49,7 @@ def controller_state(t: float, r: float, y: float, v_hat: float, d_hat: float,
                      u: float, epoch_ns: int = 0, u_max: float = 1.5) -> dict[str, Any]:
     return {"header": header(t, epoch_ns), "setpoint": r, "position": y, "error": r - y,
             "velocity_estimate": v_hat, "disturbance_estimate": d_hat, "u_unsaturated": u,
-            "u_applied": max(-u_max, min(u_max, u)), "mode": 1, "fault_bits": 0}
+            "u_applied": max(-u_max, min(u_max, u)), "mode": int(Mode.PTOS), "fault_bits": 0}
 
 
 def motor_state(t: float, angle: float, speed: float, iq: float, uq: float,

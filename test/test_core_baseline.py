@@ -9,7 +9,7 @@ import pytest
 from ptos_servo.closedloop.experiments import PlantSetup, compare_rows, matched_cascade
 from ptos_servo.core.params import PtosParams
 from ptos_servo.core.baseline import CascadeController, CascadeParams
-from ptos_servo.core.controller import Mode
+from ptos_servo.core.modes import Mode
 from ptos_servo.core.metrics import move_metrics
 from ptos_servo.closedloop.simulate import simulate
 from ptos_servo.core.trapezoid import TrapezoidProfile

@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ptos_servo.core.controller import Mode, PtosController, ptos_velocity_profile
+from ptos_servo.core.controller import PtosController, ptos_velocity_profile
+from ptos_servo.core.modes import Mode
 from ptos_servo.core.metrics import move_metrics
 from ptos_servo.core.params import PtosParams
 from ptos_servo.closedloop.simulate import simulate

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from ptos_servo.closedloop.batch_loop import Scenario, simulate_batch
-from ptos_servo.core.controller import Mode, PtosController
+from ptos_servo.core.controller import PtosController
+from ptos_servo.core.modes import Mode
 from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.params import PtosParams
 from ptos_servo.closedloop.simulate import simulate

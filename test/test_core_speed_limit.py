@@ -9,7 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from ptos_servo.core.controller import Mode, PtosController, handover_distance, ptos_velocity_profile
+from ptos_servo.core.controller import PtosController, handover_distance, ptos_velocity_profile
+from ptos_servo.core.modes import Mode
 from ptos_servo.core.limits import band_entry_time
 from ptos_servo.core.metrics import move_metrics
 from ptos_servo.core.params import PtosParams

@@ -39,13 +39,21 @@ def test_message_round_trips_through_cdr(index: int) -> None:
 def test_controller_state_constants_are_distinct() -> None:
     from ptos_msgs.msg import ControllerState
 
-    modes = [ControllerState.MODE_IDLE, ControllerState.MODE_PTOS,
-             ControllerState.MODE_SPEED_REGULATION, ControllerState.MODE_HOLD,
-             ControllerState.MODE_FAULT]
-    assert modes == [0, 1, 2, 3, 4]
     bits = [ControllerState.FAULT_ENCODER_TIMEOUT, ControllerState.FAULT_ENCODER_NONFINITE,
             ControllerState.FAULT_ENCODER_JUMP]
     assert all(b & (b - 1) == 0 and b for b in bits) and len(set(bits)) == len(bits)
+
+
+def test_the_modes_are_the_messages() -> None:
+    """The package's one definition of the mode numbers is the message's, name for name."""
+    from ptos_msgs.msg import ControllerState
+
+    from ptos_servo.core.modes import Mode
+
+    published = {name[len("MODE_"):]: value for name, value in vars(ControllerState).items()
+                 if name.startswith("MODE_") and isinstance(value, int)}
+    assert published == {mode.name: mode.value for mode in Mode}
+    assert len(set(published.values())) == len(published) == 7
 
 
 def test_message_fields_have_units_documented() -> None:

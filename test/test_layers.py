@@ -34,7 +34,6 @@ LAYERS: dict[str, set[str]] = {
     "ptos_servo.validation": {"ptos_servo.errors"},
     "ptos_servo.paramfile": {"ptos_servo.errors"},
     "ptos_servo.workspace": set(),
-    "ptos_servo.diagnostics": set(),
     "ptos_servo.processes": {"ptos_servo.workspace"},
     "ptos_servo.setpoints": _BASE,
     "ptos_servo.supervision": _BASE,
@@ -42,6 +41,7 @@ LAYERS: dict[str, set[str]] = {
     "ptos_sim": _BASE | {"ptos_servo.paramfile"},
     "ptos_servo.core": _BASE | {"ptos_servo.paramfile"},
     "ptos_servo.bag": _BASE | {"ptos_servo"},
+    "ptos_servo.diagnostics": {"ptos_servo.core"},  # the drive's health rules (mode names)
     # above the core: the drive (faults, limits, moves) and the closed loop on a plant
     "ptos_servo.drive": _BASE | {"ptos_servo.core", "ptos_servo.supervision"},
     "ptos_servo.closedloop": _BASE | {"ptos_servo.core", "ptos_sim", "ptos_servo.workspace"},

@@ -14,9 +14,11 @@ import pytest
 from ros_probe import (LOCKSTEP_ANSWER_TIMEOUT, LOCKSTEP_IDLE_TIMEOUT, SLACK,  # noqa: F401 (fixture)
                        probe, ptos_node_argv, set_lockstep_timeout)
 
+from ptos_servo.core.modes import Mode
+
 pytestmark = pytest.mark.ros
 
-FAULT, HOLD, QUICK_STOP, DISABLED = 4, 3, 5, 6
+FAULT, HOLD, QUICK_STOP, DISABLED = Mode.FAULT, Mode.HOLD, Mode.QUICK_STOP, Mode.DISABLED
 DI = ("plant:=double_integrator", "motor_state_rate:=500.0")
 
 

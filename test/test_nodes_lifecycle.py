@@ -10,9 +10,11 @@ import pytest
 from ros_probe import (MANAGED_LOCKSTEP, SLACK, expect_answers, probe,  # noqa: F401 (fixture)
                        ptos_node_argv)
 
+from ptos_servo.core.modes import Mode
+
 pytestmark = pytest.mark.ros
 
-FAULT, HOLD, QUICK_STOP, DISABLED = 4, 3, 5, 6
+FAULT, HOLD, QUICK_STOP, DISABLED = Mode.FAULT, Mode.HOLD, Mode.QUICK_STOP, Mode.DISABLED
 DI = ("plant:=double_integrator", "motor_state_rate:=500.0")
 B, U_MAX = 1120.0, 1.5  # the double integrator's gain [rad/s^2/A] and the paper's u_max [A]
 

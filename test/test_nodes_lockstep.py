@@ -16,6 +16,8 @@ import numpy as np
 import pytest
 from ros_probe import PMSM_CONFIG, PTOS_CONFIG, Probe, ptos_node_argv
 
+from ptos_servo.core.modes import Mode
+
 pytestmark = pytest.mark.ros
 
 PLANT = "pmsm"
@@ -87,7 +89,7 @@ def test_lockstep_reproduces_offline_and_is_deterministic(processes, ros_context
 
     dt = np.diff(first["t"])
     assert np.allclose(dt, 0.002, atol=1e-9), "a controller_state sample was lost or repeated"
-    assert set(first["mode"]) <= {1, 2, 3}, "no fault or idle sample once moving"
+    assert set(first["mode"]) <= {Mode.PTOS, Mode.SPEED_REGULATION, Mode.HOLD}, "no fault or idle sample once moving"
     # on simulated time the command acts at its sample (the plant waits for it)
     assert (first["latency"] == 0.0).all() and (second["latency"] == 0.0).all()
 
@@ -148,5 +150,5 @@ def test_loaded_axis_before_the_first_setpoint(processes, ros_context, hold_on_s
         assert np.max(np.abs(run["y"] - start)) < 0.2
         assert np.max(np.abs(run["y"][late] - start)) <= 2 * count
     else:
-        assert set(run["mode"]) == {0} and np.all(run["u"] == 0.0)  # MODE_IDLE, 0 A
+        assert set(run["mode"]) == {Mode.IDLE} and np.all(run["u"] == 0.0)  # 0 A
         assert run["y"][-1] < -1.0  # 0.24 N m on 6.4e-4 kg m^2: ~ -24 rad in 0.3 s

@@ -14,10 +14,12 @@ from ros_helpers import wait_for_line
 from ros_probe import (PMSM_CONFIG, PTOS_CONFIG, SLACK, loop_timing, probe,  # noqa: F401 (fixture)
                        ptos_node_argv)
 
+from ptos_servo.core.modes import Mode
+
 pytestmark = pytest.mark.ros
 
 PLANT = "pmsm"
-FAULT = 4
+FAULT = Mode.FAULT
 #: the encoder timeout of the restart test [s]: the default 20 ms, and 0.1 s too, latch at
 #: this loaded machine's stalls (issue 11; a realtime simulator at 300 of its 500 samples a
 #: second was seen) before the simulator is killed; SLACK's value; the detection bound is the same
@@ -190,7 +192,7 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     assert (state.mode, state.fault_bits, command.iq) == (FAULT, FAULT_ENCODER_NONFINITE, 0.0)
     assert probe.reset_fault().success
     state, command = sample(0.002)
-    assert (state.mode, state.fault_bits, state.setpoint) == (3, 0, 0.002)  # holds where it is
+    assert (state.mode, state.fault_bits, state.setpoint) == (Mode.HOLD, 0, 0.002)  # holds where it is
     probe.publish_setpoint(1.0)
     state, command = taken(0.002, old=0.002)
     assert state.setpoint == 1.0 and command.iq > 0.0

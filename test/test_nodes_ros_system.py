@@ -9,11 +9,12 @@ import time
 import pytest
 from ros_probe import SLACK, probe, ptos_node_argv  # noqa: F401 (fixture)
 
+from ptos_servo.core.modes import Mode
 from ptos_servo.processes import ptos_argv
 
 pytestmark = pytest.mark.ros
 
-FAULT, HOLD = 4, 3
+FAULT, HOLD = Mode.FAULT, Mode.HOLD
 DI = ("plant:=double_integrator", "motor_state_rate:=500.0")
 OK, WARN, ERROR = 0, 1, 2
 

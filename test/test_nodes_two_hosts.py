@@ -27,6 +27,7 @@ from ros_helpers import wait_for_line
 from ros_probe import ptos_node_argv
 from test_nodes_realtime import PLANT, offline_settling  # the offline 2 pi move on the PMSM
 
+from ptos_servo.core.modes import Mode
 from ptos_servo.processes import ProcessGroup, isolated_ros_environment, ptos_argv
 
 pytestmark = pytest.mark.ros
@@ -37,7 +38,7 @@ TARGET = 2 * math.pi
 HOLD = 0.4
 #: the end of the run judged as "settled" [s]
 TAIL = 0.1
-FAULT = 4
+FAULT = Mode.FAULT
 
 
 def lockstep_commands(bag: Path) -> tuple[list[str], dict[str, list[str]]]:

@@ -35,6 +35,8 @@ import math
 import numba
 import numpy as np
 
+from ptos_servo.core.metrics import BAND
+from ptos_servo.core.modes import Mode
 from ptos_sim.motor import MotorCoefficients, motor_step
 
 # controller table columns (C_K_P: k_p (1 + kappa_i b), C_BT: b (T + tau)/(1 + kappa_i b), the speed
@@ -64,14 +66,13 @@ N_PMSM = 26
 R_Y, R_YMEAS, R_V, R_U, R_VHAT, R_DHAT, R_MODE = range(7)
 N_REC = 7
 
-MODE_PTOS, MODE_SR, MODE_HOLD = 1.0, 2.0, 3.0
+# the modes as the float channel R_MODE records them (plain constants for numba)
+MODE_PTOS, MODE_SR, MODE_HOLD = float(Mode.PTOS), float(Mode.SPEED_REGULATION), float(Mode.HOLD)
 
 # online metrics per scenario: last sample outside the band, |error| there and at the next
 # sample, a pending flag, the largest excursion past the target, peak |v|, tail max |error|
 M_LAST_OUT, M_ERR_OUT, M_ERR_IN, M_PENDING, M_BEYOND, M_PEAK, M_TAIL_ERR = range(7)
 N_MET = 7
-#: the settling band of :mod:`ptos_servo.core.metrics` (2 %)
-BAND = 0.02
 
 _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
 

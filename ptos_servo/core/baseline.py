@@ -42,7 +42,8 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
-from ptos_servo.core.controller import ControlOutput, Mode
+from ptos_servo.core.controller import ControlOutput
+from ptos_servo.core.modes import Mode
 from ptos_servo.core.trapezoid import TrapezoidProfile
 from ptos_servo.errors import ParameterError
 from ptos_servo.validation import check_range

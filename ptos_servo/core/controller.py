@@ -115,24 +115,14 @@ paper's PMSM drive (no decoupling) the PI loop's deficit needs kappa_i too (abov
 
 from __future__ import annotations
 
-import enum
 import math
 from typing import NamedTuple
 
+from ptos_servo.core.modes import Mode
 from ptos_servo.core.observer import (TIMING_TOLERANCE, ExtendedStateObserver, SampleTiming,
                                       current_lag, input_motion)
 from ptos_servo.core.params import PtosParams
 from ptos_servo.core.speed_stage import deficit_terms, speed_target
-
-
-class Mode(enum.IntEnum):
-    """Controller mode; the values are the ptos_msgs ControllerState constants."""
-
-    IDLE = 0
-    PTOS = 1
-    SPEED_REGULATION = 2
-    HOLD = 3
-    FAULT = 4
 
 
 class ControlOutput(NamedTuple):

@@ -17,7 +17,7 @@ import enum
 import math
 from typing import NamedTuple
 
-from ptos_servo.core.controller import Mode
+from ptos_servo.core.modes import Mode
 from ptos_servo.core.params import PtosParams
 
 #: The PTOS law's modes (core) and the drive's own, as published in ControllerState.mode.
@@ -26,8 +26,8 @@ MODE_PTOS = int(Mode.PTOS)
 MODE_SPEED_REGULATION = int(Mode.SPEED_REGULATION)
 MODE_HOLD = int(Mode.HOLD)
 MODE_FAULT = int(Mode.FAULT)
-MODE_QUICK_STOP = 5  # braking to rest under control (PTOS towards the stopping point)
-MODE_DISABLED = 6  # after a quick stop: 0 A until reset_fault re-enables
+MODE_QUICK_STOP = int(Mode.QUICK_STOP)
+MODE_DISABLED = int(Mode.DISABLED)
 
 
 class DriveState(enum.IntEnum):
