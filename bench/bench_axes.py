@@ -1,4 +1,4 @@
-"""Benchmark of multi-axis runs (issue 12.5): CPU per axis at 500 Hz, and the largest number
+"""Benchmark of multi-axis runs: CPU per axis at 500 Hz, and the largest number
 of axes this machine holds on time. A script, not a test.
 
     .venv/bin/python -m ptos_servo.workspace .venv/bin/python bench/bench_axes.py

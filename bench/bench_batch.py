@@ -4,7 +4,7 @@ Prints motor-seconds per wall second (median over repeats, p10-p90) for:
 
 * the PMSM with its 20 kHz current loops, closed loop (goal >= 2,000),
 * the double integrator, closed loop (goal >= 100,000),
-* today's open-loop numpy PMSM batch (ptos_sim.batch.PmsmBatch, the bang-bang profile of
+* the open-loop numpy PMSM batch (ptos_sim.batch.PmsmBatch, the bang-bang profile of
   bench_pmsm.py) as the in-run baseline, and the ratio closed-loop PMSM / baseline,
 * the same closed-loop PMSM batch with numba on one thread (the scaling),
 * motor-seconds per CPU second of this process (less sensitive to a loaded machine).

@@ -1,10 +1,10 @@
-"""Benchmark of the delay-aware observer (issue 13.5): realtime 2 pi settling against lockstep.
+"""Benchmark of the delay-aware observer: realtime 2 pi settling against lockstep.
 
 Four recorded runs of the paper's square wave (2 pi, period 1 s) on the PMSM, each through
 ``ptos run`` with the paper's parameter files (the paper's controller):
 
 1. lockstep (the reference: the plant waits for every command; no input delay),
-2. realtime, ``input_delay`` 0 (today's default: the observer assumes the command acts at
+2. realtime, ``input_delay`` 0 (the default: the observer assumes the command acts at
    the sample),
 3. realtime, ``input_delay`` = the drive's measured delay from run 2 (or ``--tau``),
 4. realtime, ``sample_timing: measured`` (each interval from the stamps, each command's delay

@@ -6,7 +6,7 @@
 #   ptos run --config config/ptos_paper.yaml --config config/pmsm_60cb020c.yaml \
 #            --config config/ptos_pmsm_drive.yaml
 # Without it the paper's controller exceeds v_max on the PMSM by 4.3 % at 1 and 5 rad/s and
-# 5.1 % at 20 rad/s (issue 11 item 7: at most 2 %).
+# 5.1 % at 20 rad/s; with it at most 2 % (doc/control-core.md).
 # tau_i models the drive's current loop as a first-order lag (core/controller.py): the area of
 # the normalised i_q step response's deficit with the rotor locked,
 # int (1 - i_q(t)/i_q(inf)) dt = 1.50 ms with Table 1's gains at 20 kHz (test_core_current_lag.py).

@@ -1,8 +1,8 @@
-# The tuned gains of `ptos tune` on the PMSM (README, "Batch simulation, ptos tune"), written by
+# The tuned gains of `ptos tune` on the PMSM (doc/tuning.md), written by
 #   ptos tune --plant pmsm --out config/ptos_tuned_pmsm.yaml --max-time 1500
 # from the paper's gains (no --config): 60 scenarios (pi..16pi x b_plant/b 0.75/1/1.25 x load
 # 0/rated x input delay 0/0.7 ms, rig encoder), 173 evaluations until Nelder-Mead converged
-# (309 s on this machine; the default --max-time 270 may stop earlier on a loaded one).
+# (309 s on a 2-core machine; the default --max-time 270 may stop earlier on a loaded one).
 # Only zeta, y_l, alpha, omega_o are tuned (v_max = inf: k_p unused). `ptos demo --only tuned`
 # runs these beside the paper's gains. Use it as the last --config of `ptos run`.
 # ptos tune --plant pmsm: worst settling ratio 1.6003 -> 1.3012

@@ -58,7 +58,7 @@ class FieldSpec:
 
     Declared once with :func:`spec_field`; the dataclass validates itself from it
     (:func:`validate_fields`), the nodes build their ROS parameter descriptors from it and
-    the README's parameter tables are checked against it.
+    the parameter table of doc/ros-interface.md is checked against it.
 
     Attributes:
         description: what the parameter is (the equation number where it has one).

@@ -8,9 +8,9 @@ priority**, as field-oriented drives do:
     u_d' = clip(u_d, ±u_max),   u_q' = clip(u_q, ±sqrt(u_max² − u_d'²))
 
 so the d loop keeps i_d at 0 and the q axis gets the remaining voltage. (A direction-
-preserving scaling was tried first: under saturation it lets the d loop lose authority and
-settle at i_d > 0, which strengthens the field and cuts the achievable i_q at high speed
-far below the i_d = 0 value; d priority reaches it.) Switching ripple and dead time are not
+preserving scaling would let the d loop lose authority under saturation and settle at
+i_d > 0, which strengthens the field and cuts the achievable i_q at high speed far below
+the i_d = 0 value; d priority reaches it.) Switching ripple and dead time are not
 modelled.
 
 The functions work on floats (the single motor's hot path) and on numpy arrays (the

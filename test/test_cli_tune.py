@@ -21,7 +21,7 @@ def test_tune_writes_a_loadable_parameter_file_and_a_report(tmp_path):
     params = PtosParams.from_yaml(out)
     assert params.b == 1120.0 and params.u_max == 1.5
     report = (tmp_path / "tuned_report.md").read_text()
-    assert "## Goal (issue #13.4)" in report and (tmp_path / "tuned_report.png").exists()
+    assert "## Targets" in report and (tmp_path / "tuned_report.png").exists()
     assert "nominal ratio at 2π" in proc.stdout
 
 

@@ -29,7 +29,7 @@ PI = math.pi
 
 def test_tuned_file_is_a_controller_file_with_other_gains() -> None:
     """config/ptos_tuned_pmsm.yaml: what ptos tune wrote (every PtosParams field), read back by
-    PtosParams.from_yaml; the README's tuned set (0.62 / 0.060 / 0.59 / 303)."""
+    PtosParams.from_yaml; the tuned set of doc/tuning.md (0.62 / 0.060 / 0.59 / 303)."""
     p, ref = tuned.tuned_params(), tuned.paper_params()
     assert (round(p.zeta, 2), round(p.y_l, 3), round(p.alpha, 2), round(p.omega_o)) == (0.62, 0.060, 0.59, 303)
     assert ref == PtosParams()  # the paper's file holds the defaults

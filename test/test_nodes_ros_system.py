@@ -242,7 +242,7 @@ def test_the_parameter_files_apply_under_a_namespace(processes, probe, tmp_path)
 
 
 def test_qos_overrides_from_a_parameter_file_reach_every_loop_topic(ros_context, tmp_path) -> None:
-    """The README's file form (nested ``qos_overrides`` under ``/**/controller``), in the
+    """doc/ros-interface.md's file form (nested ``qos_overrides`` under ``/**/controller``), in the
     namespace /axis1: encoder, setpoint (the inbox's reader) and iq_command take it."""
     from rclpy.qos import HistoryPolicy, ReliabilityPolicy
 

@@ -4,7 +4,7 @@ The hosts are two network namespaces joined by a veth pair (:mod:`netns_link`): 
 only its loopback and its end of the pair, with a /30 of the test's own, so DDS traffic
 between them crosses the pair or nothing. The controller runs in one; the simulator, a
 recorder and ``ptos setpoint`` run in the other, with the discovery configuration of the
-README's "Two machines" section (ROS_STATIC_PEERS = the other host's address; UDPv4 only)
+doc/multi-axis.md's "Two machines" section (ROS_STATIC_PEERS = the other host's address; UDPv4 only)
 and its lockstep commands. Judged on behaviour from the simulator's side: the controller
 answers every encoder sample of the simulator, a 2 pi set-point move settles as the offline
 loop does (motor_state recorded in the simulator's namespace), and the pair carried at
@@ -42,7 +42,7 @@ FAULT = 4
 
 def lockstep_commands(bag: Path) -> tuple[list[str], dict[str, list[str]]]:
     """(controller host's command, {name: command} of the motor host, in start order): a
-    lockstep run of one set-point, the commands of the README's "Two machines" section (those
+    lockstep run of one set-point, the commands of doc/multi-axis.md's "Two machines" section (those
     ``ptos run --mode lockstep --setpoints "TARGET --hold HOLD" --record BAG`` starts on one)."""
     spacing = f"setpoint_period:={HOLD!r}"  # one set-point: its schedule's spacing is its hold
     controller = ptos_node_argv("controller", "use_sim_time:=true", spacing)

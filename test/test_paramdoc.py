@@ -1,4 +1,4 @@
-"""The README's parameter table is generated from the FieldSpecs and is up to date."""
+"""The parameter table of doc/ros-interface.md is generated from the FieldSpecs and is up to date."""
 
 from __future__ import annotations
 
@@ -12,18 +12,18 @@ from ptos_servo import paramdoc
 from ptos_servo.validation import FieldSpec
 
 
-def test_readme_parameter_table_is_up_to_date() -> None:
-    text = paramdoc.README.read_text(encoding="utf-8")
+def test_page_parameter_table_is_up_to_date() -> None:
+    text = paramdoc.PAGE.read_text(encoding="utf-8")
     assert paramdoc.render(text) == text, \
-        "README.md's parameter table is stale: run python -m ptos_servo.paramdoc --write"
+        "doc/ros-interface.md's parameter table is stale: run python -m ptos_servo.paramdoc --write"
 
 
-def test_check_command_fails_on_a_stale_readme(tmp_path) -> None:
-    stale = tmp_path / "README.md"
+def test_check_command_fails_on_a_stale_page(tmp_path) -> None:
+    stale = tmp_path / "page.md"
     stale.write_text(f"# x\n\n{paramdoc.BEGIN}\n| node | old |\n{paramdoc.END}\n", encoding="utf-8")
-    check = [sys.executable, "-m", "ptos_servo.paramdoc", "--check", "--readme", str(stale)]
+    check = [sys.executable, "-m", "ptos_servo.paramdoc", "--check", "--page", str(stale)]
     assert subprocess.run(check, capture_output=True, timeout=60).returncode == 1
-    assert subprocess.run([*check[:3], "--write", "--readme", str(stale)], timeout=60).returncode == 0
+    assert subprocess.run([*check[:3], "--write", "--page", str(stale)], timeout=60).returncode == 0
     assert subprocess.run(check, capture_output=True, timeout=60).returncode == 0
     assert stale.read_text(encoding="utf-8").startswith("# x\n\n" + paramdoc.BEGIN)
     with pytest.raises(ValueError, match="markers"):

@@ -1,4 +1,4 @@
-"""``ptos robustness``: Monte-Carlo percentiles of settling, overshoot and error (#13.6).
+"""``ptos robustness``: Monte-Carlo percentiles of settling, overshoot and error.
 
 See :mod:`ptos_servo.tuning.robustness` for the draws. Writes report.md, report.json and
 histograms.png to ``--out`` and prints the percentile table.

@@ -15,7 +15,7 @@ in place before the first sample. In realtime the set-point driver starts its sc
 the controller answers encoder samples, and holds each target from when the controller
 reports it in use (``ptos setpoint --wait-controller``): on a loaded machine the loop may
 start seconds after the controller subscribed, and a stalled controller takes a set-point
-late; a schedule on wall time alone then went by without a move, or the run ended inside
+late; a schedule on wall time alone could then go by without a move, or the run end inside
 its last move. With ``--record`` it also waits until the recorder subscribes every topic.
 
 Parameter files: without ``--config`` the paper's (config/ptos_paper.yaml,
@@ -181,8 +181,8 @@ def recorder_counts() -> dict[str, int]:
     """Subscribers of each topic the loop publishes once the recorder records it too: its
     loop readers and the recorder. A realtime driver waits for them before its first
     set-point, as the recorder subscribes a topic only once it discovers a publisher (under
-    load seen seconds after the loop and the set-points had started: a bag without the run's
-    first move)."""
+    load that can be seconds after the loop and the set-points start: a bag without the
+    run's first move)."""
     return {t: LOOP_READERS[t] + 1 for t in LOOP_TOPICS}
 
 

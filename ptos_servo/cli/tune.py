@@ -1,4 +1,4 @@
-"""``ptos tune``: robust automatic tuning of zeta, y_l, alpha, omega_o (and k_p), issue #13.4.
+"""``ptos tune``: robust automatic tuning of zeta, y_l, alpha, omega_o (and k_p).
 
 Scores the controller over a scenario set (targets pi..16pi, b_plant/b in {0.75, 1, 1.25},
 no load and rated load, no delay and the measured latency 0.7 ms, the rig's encoder) with the

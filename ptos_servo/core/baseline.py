@@ -129,7 +129,7 @@ class CascadeParams:
         close to the PTOS linear zone's k1/k2 = 25.8 1/s. With the PI zero (14 degrees) and
         the hold and difference delays (T in all: 13 degrees) the velocity loop's phase margin
         is about 63 degrees at T = 2 ms. On the nominal double integrator the gains do not
-        matter (the feed-forward follows the profile exactly); they were chosen on the
+        matter (the feed-forward follows the profile exactly); they are set by the
         robustness cases (b +-25 %, d = +-0.2 A, the PMSM): omega_c = 60 rad/s rejects
         d = +0.2 A too slowly (pi: 0.18 s, 10.6 % overshoot), 150 rad/s overshoots more under
         b +25 % and on the PMSM; a filter omega_f = 4 omega_c adds 1-3 points of overshoot on

@@ -21,7 +21,7 @@ lag's known-input gain G_q from
 
 Why numba and not numpy: the open-loop numpy PMSM batch (ptos_sim.batch, ~150 array
 operations a current-loop tick, each with microseconds of dispatch) is the in-run baseline
-of bench/bench_batch.py; the compiled closed loop is measured there against it (README).
+of bench/bench_batch.py; the compiled closed loop is measured there against it (doc/benchmarks.md).
 The metrics are accumulated inside the kernels, so ``record=False`` needs O(N) memory.
 
 Plants: ``"double-integrator"`` ((1), exact between samples, load = d [A], encoder exact or

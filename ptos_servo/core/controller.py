@@ -109,8 +109,8 @@ unsaturated PTOS sample gives v_pred = v_hat + b T k2 (f_p - v_hat), between v_h
 (b T k_p = 0.22 < 1). Up to the observer's error the speed never exceeds v_m (tested for
 v_m from 1 to 150 rad/s on the double integrator, on a first-order current-lag plant with
 tau_i, and on the PMSM with tau_i when its current loop decouples the back-EMF). On the
-paper's PMSM drive (no decoupling) the PI loop's deficit needs kappa_i too (above; README,
-"Speed constraint").
+paper's PMSM drive (no decoupling) the PI loop's deficit needs kappa_i too (above; doc/control-core.md,
+"The drive model").
 """
 
 from __future__ import annotations

@@ -137,8 +137,8 @@ def fig14() -> Campaign:
 
 
 def tuned() -> Campaign:
-    """The paper's gains beside ``ptos tune``'s on Table 2's targets and Fig. 9's moves (#13.6,
-    :mod:`ptos_servo.demo.tuned`; the tuned gains from ``config/ptos_tuned_pmsm.yaml``)."""
+    """The paper's gains beside ``ptos tune``'s on Table 2's targets and Fig. 9's moves
+    (:mod:`ptos_servo.demo.tuned`; the tuned gains from ``config/ptos_tuned_pmsm.yaml``)."""
     from ptos_servo.demo import tuned as t
 
     gains = {"paper": t.gain_overrides(t.paper_params()), "tuned": t.gain_overrides(t.tuned_params())}

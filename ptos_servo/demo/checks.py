@@ -1,4 +1,4 @@
-"""The demo's acceptance checks against the paper (issue 7): what "reproduced" means.
+"""The demo's acceptance checks against the paper: what "reproduced" means.
 
 * Table 2 (double integrator): each run's settling time within ±3 ms of the paper's.
 * Fig. 9 (PMSM, no load): each first move's settling time within ±10 % of the paper's.

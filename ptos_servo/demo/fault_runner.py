@@ -106,7 +106,7 @@ def run_campaign(out: Path, selected: tuple[FaultCase, ...] | None = None,
 def write_report(out: Path, rows: list[Row]) -> Path:
     """``<out>/report.md`` (the table) and ``<out>/summary.json``."""
     out.mkdir(parents=True, exist_ok=True)
-    lines = ["# Fault injection (issue 11)", "",
+    lines = ["# Fault injection", "",
              "Double integrator (b = 1120, u_max = 1.5 A, current_limit = 2.7 A). Times from the "
              "injection (the injector's marker on `fault_injection`, the stamp of the sample it "
              "acted on) to the first FAULT/QUICK_STOP `controller_state` and to the first "

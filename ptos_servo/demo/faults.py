@@ -1,4 +1,4 @@
-"""The fault-injection campaign (issue 11): cases, what each injects, and the verdict (pure).
+"""The fault-injection campaign: cases, what each injects, and the verdict (pure).
 
 A :class:`FaultCase` is one run of the closed loop over ROS (controller, simulator on the
 double integrator (1), recorder, and the injector node

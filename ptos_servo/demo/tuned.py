@@ -1,4 +1,4 @@
-"""The ``tuned`` campaign of ``ptos demo`` (#13.6): the paper's gains beside ``ptos tune``'s.
+"""The ``tuned`` campaign of ``ptos demo``: the paper's gains beside ``ptos tune``'s.
 
 Runs Table 2's targets (double integrator (1), 2π…16π, no speed limit) and Fig. 9's moves
 (PMSM (22), π, 2π, 4π out and back, no load) once with the paper's gains
@@ -10,7 +10,7 @@ written by ``ptos tune --plant pmsm``: ζ, y_l, α, ω_o). Its report adds to th
   first move, paper's gains | tuned gains, and tuned ÷ paper settling;
 * the Monte-Carlo percentiles of ``ptos robustness`` (:mod:`ptos_servo.tuning.robustness`,
   batch simulator on the PMSM) for both gain sets, with a small N so the demo stays fast
-  (:data:`ROBUSTNESS_N`; the README quotes N = 400).
+  (:data:`ROBUSTNESS_N`; doc/tuning.md quotes N = 400).
 
 Every settling number comes from the recorded bags (as ``ptos analyze`` measures them); the
 robustness numbers are offline (no ROS).
@@ -149,7 +149,7 @@ def robustness_lines(study: Mapping[str, Any]) -> list[str]:
     """The robustness table (p50 / p95 / max per metric, both gain sets)."""
     lines = [f"`ptos robustness --n {study['n']} --seed {study['seed']}` on the PMSM (batch simulator: "
              "target ∈ {π…16π}, b_plant/b ~ U[0.75, 1.25], opposing load ~ U[0, rated], encoder noise "
-             "σ ~ U[0, 2 counts], delay ~ U[0, 0.7 ms]; the README quotes N = 400):", "",
+             "σ ~ U[0, 2 counts], delay ~ U[0, 0.7 ms]; `ptos robustness --n 400` for the full study):", "",
              "| metric | paper p50 / p95 / max | tuned p50 / p95 / max |", "|---|---|---|"]
     tables = study["percentiles"]
     for metric, label, scale in ROBUSTNESS_ROWS:

@@ -331,7 +331,7 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
         self._move.output(stamp, out)
         return out
 
-    # --- diagnostics and encoder joint (issue 12) ----------------------------------------
+    # --- diagnostics and encoder joint ----------------------------------------------------
     def _init_diagnostics(self, period: float, log_interval: float) -> None:
         """The joint selection, the loop health and /diagnostics (1 Hz, wall time)."""
         joint = self.get_parameter("joint_name").value

@@ -4,8 +4,8 @@ A realtime driver (``ptos setpoint``, ``ptos replay`` in ``ptos run``) must not 
 schedule into a drive that does not act on it yet: the controller subscribes ``setpoint``
 before its first encoder sample, and on a loaded machine the loop may start seconds after
 that (the controller publishes the NO_ENCODER fault meanwhile). A schedule started on the
-subscription alone was seen played out before the first sample (no move at all), or with a
-target taken late by a stalled controller (the run ended inside the last move).
+subscription alone can be played out before the first sample (no move at all), or have a
+target taken late by a stalled controller (the run ends inside the last move).
 :class:`ControllerWatch` gives the events to wait for instead:
 
 * :func:`answering` -- the drive answers encoder samples: ENABLED (mode IDLE, PTOS,

@@ -1,4 +1,4 @@
-"""The controller's lifecycle transitions (issue 12): a mixin of
+"""The controller's lifecycle transitions: a mixin of
 :class:`~ptos_servo.nodes.controller.ControllerNode`, wiring only.
 
 What each lifecycle state lets out is :class:`~ptos_servo.drive.lifecycle.LifecycleGate`'s

@@ -71,9 +71,9 @@ def request_for_offers(offers: Iterable[QosProfile], depth: int) -> QoSProfile:
 LOOP_DEPTH = 500
 
 #: QoS of the loop's publishers: reliable, keep-last LOOP_DEPTH and transient-local, so that
-#: a recorder whose reader the writer matched late (discovery on a busy machine took 0.75 s
-#: after the recorder subscribed: a lockstep run's first 0.42 s of controller_state were
-#: lost) still gets the samples published before, up to LOOP_DEPTH of them (a volatile
+#: a recorder whose reader the writer matched late (discovery on a busy machine can take
+#: most of a second after the recorder subscribed, longer than a short lockstep move)
+#: still gets the samples published before, up to LOOP_DEPTH of them (a volatile
 #: reader, such as the controller's and the simulator's own, gets no history).
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOOP_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,

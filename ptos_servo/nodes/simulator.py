@@ -203,7 +203,7 @@ class SimulatorNode(Node):
         self.create_timer(0.01, on_watch)
         return strategy
 
-    # --- diagnostics (issue 12) -----------------------------------------------------------
+    # --- diagnostics ----------------------------------------------------------------------
     def _init_diagnostics(self, s: SimulatorSettings) -> None:
         """The loop health and /diagnostics (1 Hz, wall time)."""
         self._health = LoopHealth(s.period)

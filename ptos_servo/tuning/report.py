@@ -4,7 +4,7 @@ The parameter file is ROS-style (``/**/controller: ros__parameters: {...}``), re
 :meth:`PtosParams.from_yaml` (and ``--params-file`` of the controller node). The report
 (markdown) compares the start (the paper's gains by default) with the tuned gains per target
 (nominal and worst-case settling [s], ratio to the physical limit) and per scenario, and
-states the goal of issue #13.4 with PASS/FAIL.
+states the tuning targets (:func:`goal_lines`) with PASS/FAIL.
 """
 
 from __future__ import annotations
@@ -40,7 +40,9 @@ def _fmt(value: float, digits: int = 4) -> str:
 
 
 def goal_lines(result: TuneResult, plant: str) -> list[str]:
-    """The goal of #13.4, each line PASS or FAIL (nominal ratios on the PMSM; worst case)."""
+    """The tuning targets, each line PASS or FAIL: the nominal settling ratio at most 1.25 at pi
+    and 1.10 from 2 pi on, the worst case at least 10 % faster than the start at every
+    target, and the constraints met in every scenario."""
     start, best = result.start_evaluation.by_target(), result.best_evaluation.by_target()
     lines = []
     for target, row in best.items():
@@ -92,7 +94,7 @@ def write_report(result: TuneResult, plant: str, path: Path, figure: Path | None
                    f"| {_fmt(a['worst_settling'])} ({_fmt(a['worst_ratio'], 3)}) "
                    f"| {_fmt(b['worst_settling'])} ({_fmt(b['worst_ratio'], 3)}) "
                    f"| {a['max_overshoot']:.2f} | {b['max_overshoot']:.2f} |")
-    out += ["", "## Goal (issue #13.4)", ""] + goal_lines(result, plant)
+    out += ["", "## Targets", ""] + goal_lines(result, plant)
     out += ["", "## Per scenario", ""] + _scenario_rows(result.start_evaluation, result.best_evaluation)
     if figure is not None:
         _figure(result, figure)

@@ -1,4 +1,4 @@
-"""``ptos robustness``: a Monte-Carlo study of the loop with the batch simulator (#13.6).
+"""``ptos robustness``: a Monte-Carlo study of the loop with the batch simulator.
 
 N scenarios drawn from ``numpy.random.default_rng(seed)``: target uniform over
 {pi, 2pi, 4pi, 8pi, 16pi}, b_plant/b ~ U[0.75, 1.25], an opposing load ~ U[0, rated]

@@ -1,4 +1,4 @@
-"""Scenario sets of the tuner and their evaluation on the batch simulator (#13.4).
+"""Scenario sets of the tuner and their evaluation on the batch simulator.
 
 A set is the factorial product of targets x b_plant/b x loads x input delays, with the rig's
 encoder (10 000 counts/rev) on. Loads oppose the move (T_L > 0 on the PMSM as in the paper's
@@ -30,7 +30,7 @@ PI = math.pi
 K_T = 0.712
 RATED_TORQUE = 0.64
 RATED_D = RATED_TORQUE / K_T
-#: The measured command latency of the realtime loop (issue #13: ~0.7 ms median) [s].
+#: The measured command latency of the realtime loop (median, ~0.7 ms) [s].
 MEASURED_LATENCY = 0.0007
 #: Constraint limits [%].
 MAX_OVERSHOOT = 2.0

@@ -1,4 +1,4 @@
-"""``ptos tune``: choose zeta, y_l, alpha, omega_o (and k_p) for the worst case of a set (#13.4).
+"""``ptos tune``: choose zeta, y_l, alpha, omega_o (and k_p) for the worst case of a set.
 
 Minimises the worst settling ratio over a :class:`~ptos_servo.tuning.scenarios.ScenarioSet`
 subject to overshoot <= 2 % and speed excess <= 2 % in every scenario (a penalty:
