@@ -1,7 +1,7 @@
 # The controller facing the simulated paper's drive (config/pmsm_60cb020c.yaml). A default
 # wherever the product pairs the controller with the PMSM: `ptos run` (plant pmsm, the
 # default) without --config adds it after the two paper files, and `ptos offline step|compare
-# --plant pmsm` read it (ptos_servo.core.experiments.default_controller; --paper-controller
+# --plant pmsm` read it (ptos_servo.closedloop.experiments.default_controller; --paper-controller
 # leaves it out). With an explicit --config, list it yourself:
 #   ptos run --config config/ptos_paper.yaml --config config/pmsm_60cb020c.yaml \
 #            --config config/ptos_pmsm_drive.yaml
