@@ -10,7 +10,7 @@ written by ``ptos tune --plant pmsm``: ζ, y_l, α, ω_o). Its report adds to th
   first move, paper's gains | tuned gains, and tuned ÷ paper settling;
 * the Monte-Carlo percentiles of ``ptos robustness`` (:mod:`ptos_servo.tuning.robustness`,
   batch simulator on the PMSM) for both gain sets, with a small N so the demo stays fast
-  (:data:`ROBUSTNESS_N`; the README quotes N = 400).
+  (:data:`ROBUSTNESS_N`; doc/tuning.md quotes N = 400).
 
 This module defines the gain sets and the runs; :mod:`ptos_servo.demo.tuned_report` writes
 the report sections. Every settling number comes from the recorded bags (as ``ptos analyze``

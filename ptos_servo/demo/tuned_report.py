@@ -91,7 +91,7 @@ def robustness_lines(study: Mapping[str, Any]) -> list[str]:
     """The robustness table (p50 / p95 / max per metric, both gain sets)."""
     lines = [f"`ptos robustness --n {study['n']} --seed {study['seed']}` on the PMSM (batch simulator: "
              "target ∈ {π…16π}, b_plant/b ~ U[0.75, 1.25], opposing load ~ U[0, rated], encoder noise "
-             "σ ~ U[0, 2 counts], delay ~ U[0, 0.7 ms]; the README quotes N = 400):", "",
+             "σ ~ U[0, 2 counts], delay ~ U[0, 0.7 ms]; `ptos robustness --n 400` for the full study):", "",
              "| metric | paper p50 / p95 / max | tuned p50 / p95 / max |", "|---|---|---|"]
     tables = study["percentiles"]
     for metric, label, scale in ROBUSTNESS_ROWS:
