@@ -71,8 +71,8 @@ def recorder_counts() -> dict[str, int]:
     """Subscribers of each topic the loop publishes once the recorder records it too: its
     loop readers and the recorder. A realtime driver waits for them before its first
     set-point, as the recorder subscribes a topic only once it discovers a publisher (under
-    load seen seconds after the loop and the set-points had started: a bag without the run's
-    first move)."""
+    load that can be seconds after the loop and the set-points start: a bag without the
+    run's first move)."""
     return {t: LOOP_READERS[t] + 1 for t in LOOP_TOPICS}
 
 
