@@ -15,7 +15,7 @@ in place before the first sample. In realtime the set-point driver starts its sc
 the controller answers encoder samples, and holds each target from when the controller
 reports it in use (``ptos setpoint --wait-controller``): on a loaded machine the loop may
 start seconds after the controller subscribed, and a stalled controller takes a set-point
-late; a schedule on wall time alone then went by without a move, or the run ended inside
+late; a schedule on wall time alone could then go by without a move, or the run end inside
 its last move. With ``--record`` it also waits until the recorder subscribes every topic.
 
 Parameter files: without ``--config`` the paper's (config/ptos_paper.yaml,
