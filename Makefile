@@ -17,7 +17,7 @@ PIP_QUIET := --quiet --disable-pip-version-check
 # pip warns about absent local mirror folders on these machines; the filter keeps the log readable
 PIP_FILTER := 2>&1 | grep -v "^WARNING: Location" || true
 MSG_FILES := $(wildcard msg_defs/msg/*.msg) $(wildcard msg_defs/action/*.action) msg_defs/CMakeLists.txt msg_defs/package.xml
-PKG_FILES := setup.py setup.cfg package.xml $(wildcard config/*.yaml) \
+PKG_FILES := setup.py setup.cfg package.xml $(wildcard config/*.yaml) $(wildcard ptos_sim/canopen/*.eds) \
              $(shell find ptos_servo ptos_sim -name '*.py' 2>/dev/null)
 PYTEST_ARGS ?=
 

@@ -28,6 +28,10 @@
        pip package requires mcap, which has no rosdep key of its own and comes with it.
        Versions are pinned in requirements.txt (make setup installs them). -->
   <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- CANopen (ptos_servo.canopen, ptos_sim.canopen): python-can and python-canopen, versions
+       pinned in requirements.txt -->
+  <exec_depend>python3-can</exec_depend>
+  <exec_depend>python3-canopen</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>test_msgs</test_depend>

@@ -15,7 +15,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
     ],
-    package_data={PACKAGE: ["py.typed"]},
+    package_data={PACKAGE: ["py.typed"], "ptos_sim.canopen": ["*.eds"]},
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="ptos_servo maintainers",
@@ -27,6 +27,7 @@ setup(
             "ptos = ptos_servo.cli.main:program",
             "controller = ptos_servo.cli.controller:main",
             "simulator = ptos_servo.cli.simulator:main",
+            "canopen_master = ptos_servo.cli.canopen:main",
         ],
     },
 )

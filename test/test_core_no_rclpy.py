@@ -17,7 +17,8 @@ import ptos_sim
 
 #: Packages whose every module must import without rclpy (the CLI loads it in its handlers).
 PURE_PACKAGES = ("ptos_servo.core", "ptos_servo.drive", "ptos_servo.bag", "ptos_servo.analysis",
-                 "ptos_servo.tuning", "ptos_servo.demo", "ptos_servo.cli", "ptos_sim")
+                 "ptos_servo.tuning", "ptos_servo.demo", "ptos_servo.cli", "ptos_servo.canopen",
+                 "ptos_sim")
 #: The only package that may load rclpy at import.
 ROS_PACKAGES = ("ptos_servo.nodes",)
 
@@ -41,7 +42,8 @@ def test_the_walk_finds_the_layers() -> None:
                      "ptos_servo.validation", "ptos_servo.processes", "ptos_servo.workspace",
                      "ptos_servo.core.controller", "ptos_servo.core.experiments",
                      "ptos_servo.bag.reader", "ptos_servo.analysis.moves", "ptos_sim.stepping",
-                     "ptos_sim.pmsm", "ptos_servo.cli.offline"):
+                     "ptos_sim.pmsm", "ptos_servo.cli.offline", "ptos_servo.canopen.master",
+                     "ptos_sim.canopen.drive"):
         assert expected in names
     assert not [n for n in names if n.startswith("ptos_servo.nodes")]
     assert ptos_sim.__name__ == "ptos_sim"

@@ -1,0 +1,261 @@
+"""The CANopen master and the emulated CiA 402 drive, pure layers (no ROS).
+
+Units and names against their definitions, the drive's state machine, the cycle
+bookkeeping, and master + drive over python-can's virtual bus with the SYNCs sent by the
+test, one at a time (each cycle deterministic: the drive integrates exactly T per SYNC).
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from canopen_bus import Rig
+from ptos_servo.canopen import profile as p
+from ptos_servo.canopen.cycle import CycleBook, JointSample
+from ptos_servo.canopen.startup import StartupError
+from ptos_servo.canopen.units import DriveUnits, TorqueSetpoints, counts_per_rev_of
+from ptos_sim.canopen.device import DeviceStateMachine
+from ptos_sim.canopen.drive import REST_SPEED
+
+T = 0.002
+
+
+# --- names, units, states ----------------------------------------------------------------------
+def test_emcy_codes_are_named_from_the_cia_ranges() -> None:
+    assert p.emcy_name(0x2310) == "continuous over-current"
+    assert p.emcy_name(0x3220) == "DC link under-voltage"
+    assert p.emcy_name(0x4312) == "excess drive (motor) temperature"
+    assert p.emcy_name(0x7305) == "incremental encoder 1 fault"
+    assert p.emcy_name(0x8130) == "heartbeat / life guard error"
+    assert p.emcy_name(0x6100) == "device software"  # python-canopen's coarse class
+    assert p.describe_emcy(0x2310) == "EMCY 0x2310 (continuous over-current)"
+    assert "0x06090030" in p.describe_abort(0x06090030)
+    assert "Value range" in p.describe_abort(0x06090030)
+
+
+def test_units_convert_both_ways_and_count_the_rounding() -> None:
+    assert counts_per_rev_of(10000, 1, 3, 1) == 30000.0
+    units = DriveUnits(10000.0, 0.641, 0.712)
+    assert units.position(2500) == pytest.approx(math.pi / 2, rel=1e-12)
+    assert units.counts(math.pi / 2 + 1e-9) == 2500
+    assert units.current(1000) == pytest.approx(0.641 / 0.712, rel=1e-12)
+    assert units.effort(-500) == pytest.approx(-0.3205, rel=1e-12)
+    setpoints = TorqueSetpoints(units)
+    assert setpoints(1.0) == round(1000 * 0.712 / 0.641)
+    assert 0.0 < setpoints.largest_rounding <= units.amps_per_permille / 2
+    assert setpoints(1e6) == 32767 and setpoints.saturated == 1
+    assert units.max_torque(2.7) == math.floor(2.7 * 0.712 / 0.641 * 1000)
+
+
+def test_statusword_and_controlword_paths() -> None:
+    for state in (p.SWITCH_ON_DISABLED, p.OPERATION_ENABLED, p.QUICK_STOP_ACTIVE, p.FAULT):
+        assert p.state_of(p.statusword_of(state)) == state
+    path, state = [], p.SWITCH_ON_DISABLED
+    device = DeviceStateMachine()
+    while (cw := p.next_command(state, p.OPERATION_ENABLED)) is not None:
+        state = device.controlword(cw)
+        path.append(state)
+    assert path == ["READY TO SWITCH ON", "SWITCHED ON", p.OPERATION_ENABLED]
+    assert device.controlword(p.CW["QUICK STOP ACTIVE"]) == p.QUICK_STOP_ACTIVE
+
+
+def test_the_drive_state_machine_faults_and_resets_on_a_rising_edge() -> None:
+    device = DeviceStateMachine()
+    device.controlword(0x06)
+    device.controlword(0x0F)
+    assert device.state == p.OPERATION_ENABLED and device.torque_on
+    device.fault()
+    assert device.state == p.FAULT_REACTION_ACTIVE and not device.torque_on
+    device.reacted()
+    assert device.controlword(0x0F) == p.FAULT  # no command leaves FAULT
+    device.fault_persists = True
+    assert device.controlword(0x80) == p.FAULT  # the cause persists
+    device.fault_persists = False
+    assert device.controlword(0x80) == p.FAULT  # bit 7 still high: no rising edge
+    device.controlword(0x00)
+    assert device.controlword(0x80) == p.SWITCH_ON_DISABLED
+
+
+def test_the_cycle_book_pairs_late_answers_and_counts_missing() -> None:
+    book = CycleBook(["a", "b"])
+    sample = JointSample(0.0, 0x27)
+    book.sync(500)
+    book.sample("a", sample)
+    assert book.sample("b", sample).stamp_ns == 500
+    book.sync(1000)
+    assert book.sample("a", sample) is None
+    book.sync(2000)  # b answers SYNC 1000 after SYNC 2000 was sent: still that one's sample
+    done = book.sample("b", sample)
+    assert done is not None and done.stamp_ns == 1000
+    assert book.command(1000) == "late" and book.command(2000) == "on_time"
+    assert book.command(5) == "unknown"
+    assert book.sample("a", sample) is None and book.sample("b", sample).stamp_ns == 2000
+    book.sync(3000)
+    book.sample("a", sample)   # b misses cycle 3
+    book.sync(4000)
+    partial = book.sync(5000)  # cycle 3 closes with a only
+    assert partial is not None and set(partial.samples) == {"a"}
+    assert book.missing == {"a": 0, "b": 1} and book.missing_run["b"] == 1
+    assert book.published == 4 and book.on_time == 1
+
+
+# --- master and drive on the virtual bus ----------------------------------------------------------
+@pytest.fixture
+def rig():
+    made: list[Rig] = []
+
+    def make(*args, **kwargs) -> Rig:
+        made.append(Rig(*args, **kwargs))
+        return made[-1]
+
+    yield make
+    for r in made:
+        r.stop()
+
+
+@pytest.mark.timeout(30)
+def test_start_up_is_reported_step_by_step_and_maps_the_pdos(rig) -> None:
+    r = rig((3,), ("j3",)).start()
+    steps = [line for line in r.lines if ": step " in line]
+    assert [s.split(": ", 2)[2] for s in steps][:3] == [
+        "NMT pre-operational", "device type 0x1000", "supported drive modes 0x6502"]
+    assert all(line.startswith("drive 3 (j3)") for line in steps)
+    drive = r.bus[3]
+    assert [v.index for v in drive.node.tpdo[1]] == [0x6041, 0x6064, 0x6077]
+    assert [v.index for v in drive.node.rpdo[1]] == [0x6040, 0x6071]
+    assert drive.node.tpdo[1].trans_type == 1 and not drive.node.tpdo[2].enabled
+    assert drive.node.sdo[0x6007].raw == 3 and drive.mode == 10
+    assert drive.node.sdo[0x1016][1].raw == 127 << 16 | 200
+    assert drive._period == pytest.approx(T)
+    setup = r.master.drives[3].setup
+    assert setup.units.counts_per_rev == 10000 and setup.units.rated_torque == pytest.approx(0.641)
+    assert drive.device.state == p.SWITCH_ON_DISABLED  # started, not enabled: no motion
+
+
+@pytest.mark.timeout(30)
+def test_a_torque_command_acts_one_sync_after_its_sample(rig) -> None:
+    r = rig((1,), ("j",)).start()
+    assert r.master.enable(timeout=0) is not None  # bounded: not there without SYNCs
+    assert r.during(r.master.enable) is None
+    assert r.master.drives[1].state == p.OPERATION_ENABLED
+    first = r.step()
+    r.master.command({"j": 1.0}, first.stamp_ns)
+    assert r.master.book.on_time == 1
+    second = r.step()   # the sample of the SYNC at which the command starts to act
+    assert second.samples["j"].position == first.samples["j"].position
+    third = r.step()    # one period of 1 A: theta = b i T^2 / 2 (the current loop lags it)
+    moved = third.samples["j"].position - first.samples["j"].position
+    assert 0.0 < moved < 1120.0 * 1.0 * T**2 / 2 + 2 * math.pi / 10000
+    assert r.bus[1].iq_ref == pytest.approx(r.master.drives[1].setup.units.current(1111))
+    r.step(4)
+    assert r.bus[1].plant.speed > 0.5 * 1120.0 * 5 * T  # accelerating under 1 A
+    assert r.during(r.master.quick_stop) is None
+    assert r.bus[1].device.state == p.SWITCH_ON_DISABLED
+    assert abs(r.bus[1].plant.speed) < REST_SPEED
+
+
+@pytest.mark.timeout(30)
+def test_a_drive_that_does_not_answer_is_named_with_the_object(rig) -> None:
+    r = rig((1, 9), ("j1", "j9"))  # no drive 9 on the bus
+    r.bus.drives = [d for d in r.bus.drives if d.node_id == 1]
+    with pytest.raises(StartupError, match=r"^drive 9 \(j9\): read 0x1000 \(device type\): no answer"):
+        r.start()
+    assert r.bus[1].device.state == p.SWITCH_ON_DISABLED
+
+
+@pytest.mark.timeout(30)
+def test_a_refused_mode_and_a_refused_mapping_name_the_abort_code(rig) -> None:
+    from canopen.sdo import SdoAbortedError
+
+    r = rig((2,), ("j",))
+
+    def refuse_mode(index, subindex, od, data):
+        if index == 0x6060:
+            raise SdoAbortedError(0x06090030)
+
+    r.bus[2].node._write_callbacks.insert(0, refuse_mode)
+    with pytest.raises(StartupError) as err:
+        r.start()
+    message = str(err.value)
+    assert message.startswith("drive 2 (j): write 0x6060 (modes of operation) = 10: SDO abort 0x06090030")
+    assert "\n" not in message and message.endswith("no motion")
+
+    r2 = rig((4,), ("k",))
+    r2.bus[4].node.object_dictionary[0x6077].pdo_mappable = False
+    with pytest.raises(StartupError, match=r"drive 4 \(k\): TPDO1 mapping 0x1A00 \(0x6041 \+ 0x6064 \+ "
+                                           r"0x6077\) refused: SDO abort 0x06040041"):
+        r2.start()
+
+
+def _enabled(r: Rig) -> None:
+    assert r.during(r.master.enable) is None
+    assert all(d.state == p.OPERATION_ENABLED for d in r.master.drives.values())
+
+
+@pytest.mark.timeout(30)
+def test_an_injected_fault_latches_with_its_emcy_and_recovers(rig) -> None:
+    r = rig((1, 2), ("a", "b")).start()
+    _enabled(r)
+    r.bus[2].inject("over_current", persists=True)
+    cycle = r.step(2)
+    reason = r.master.faults.of(2)
+    assert "drive 2 (b): EMCY 0x2310 (continuous over-current)" in reason
+    assert "fault bit set" in reason and r.master.drives[2].state == p.FAULT
+    assert set(r.step().samples) == {"a"}  # the faulted joint is left out
+    assert cycle is not None and not r.master.faults.of(1)
+    why = r.during(lambda: r.master.recover(timeout=0.05))
+    assert why.startswith("drive 2 (b): not its state before the fault")
+    assert "fault reset refused (the cause persists)" in r.master.faults.of(2)
+    r.bus[2].clear()
+    assert r.during(r.master.recover) is None
+    assert r.master.drives[2].state == p.OPERATION_ENABLED and not r.master.faults.describe()
+    assert set(r.step().samples) == {"a", "b"}
+
+
+@pytest.mark.timeout(30)
+def test_a_drive_leaving_operation_enabled_by_itself_latches(rig) -> None:
+    r = rig((1,), ("a",)).start()
+    _enabled(r)
+    r.bus[1].inject("disable")
+    r.step(2)
+    assert r.master.faults.of(1) == ("drive 1 (a): left OPERATION ENABLED by itself, "
+                                     "now SWITCH ON DISABLED")
+
+
+@pytest.mark.timeout(30)
+def test_lost_heartbeats_and_a_stalled_sync_latch_in_the_master(rig) -> None:
+    import time
+
+    r = rig((1,), ("a",)).start()
+    r.step()
+    r.master.watch(time.time())
+    assert not r.master.faults.describe() or "SYNC stalled" in r.master.faults.describe()
+    r.bus[1].node.nmt.stop_heartbeat()
+    later = time.time() + 1.0
+    r.master.watch(later)
+    assert r.master.faults.of(1).startswith("drive 1 (a): heartbeat lost (none for ")
+    assert r.master.faults.bus.startswith("SYNC stalled: none for ")
+
+
+@pytest.mark.timeout(30)
+def test_the_drive_quick_stops_by_itself_when_the_master_is_gone(rig) -> None:
+    r = rig((1,), ("a",)).start()
+    _enabled(r)
+    stamp = r.step().stamp_ns
+    r.master.command({"a": 2.0}, stamp)
+    r.step(10)
+    drive = r.bus[1]
+    assert drive.plant.speed > 5.0
+    r.master._heartbeat.stop_heartbeat()  # the master is gone: no heartbeat, no SYNC
+    seen = drive._master.timestamp
+    now = seen + 0.1
+    drive.watch(now)
+    assert drive.device.state == p.OPERATION_ENABLED  # within the consumer time 0.2 s
+    while now < seen + 1.0 and drive.device.state != p.SWITCH_ON_DISABLED:
+        now += 0.01
+        drive.watch(now)
+    assert drive.heartbeat_lost and p.EMCY_HEARTBEAT in drive.emcy_sent
+    assert drive.device.state == p.SWITCH_ON_DISABLED
+    assert abs(drive.plant.speed) < REST_SPEED
