@@ -32,6 +32,8 @@
        pinned in requirements.txt -->
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-canopen</exec_depend>
+  <!-- python-can's slcan interface (serial-line CAN adapters; ptos canopen-drive on one) -->
+  <exec_depend>python3-serial</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>test_msgs</test_depend>
