@@ -29,7 +29,7 @@ VENV_FLAGS :=
 ROS_REQUIREMENTS := -r requirements-ros.txt
 endif
 
-.PHONY: setup demo lint test test-stress bench clean
+.PHONY: setup demo lint test test-stress coverage bench clean
 
 setup: $(STAMP_BUILD)
 
@@ -72,6 +72,13 @@ test: lint
 # stops them when the tests end (also on failure or Ctrl-C)
 test-stress: setup
 	tools/stress.sh $(MAKE) --no-print-directory test
+
+# line coverage of ptos_servo/ and ptos_sim/ over the whole suite, measured in the pytest
+# process (the node processes the tests start are not measured); report on the console
+coverage: setup
+	$(VPY) -m ptos_servo.workspace $(VPY) -m coverage run --data-file=.coverage \
+	  --source=ptos_servo,ptos_sim -m pytest $(PYTEST_ARGS)
+	$(VPY) -m coverage report --data-file=.coverage
 
 bench: setup
 	@for script in bench/*.py; do echo "== $$script"; $(VPY) -m ptos_servo.workspace $(VPY) $$script || exit 1; done
