@@ -42,6 +42,10 @@ LAYERS: dict[str, set[str]] = {
     "ptos_servo.core": _BASE | {"ptos_servo.paramfile"},
     "ptos_servo.bag": _BASE | {"ptos_servo"},
     "ptos_servo.diagnostics": {"ptos_servo.core"},  # the drive's health rules (mode names)
+    # the CANopen master's pure layers (CiA 402 profile, units, start-up, the cycle), and
+    # the emulated CiA 402 drive on the simulator's motor, speaking the master's profile
+    "ptos_servo.canopen": _BASE,
+    "ptos_sim.canopen": _BASE | {"ptos_sim", "ptos_servo.canopen"},
     # above the core: the drive (faults, limits, moves) and the closed loop on a plant
     "ptos_servo.drive": _BASE | {"ptos_servo.core", "ptos_servo.supervision"},
     "ptos_servo.closedloop": _BASE | {"ptos_servo.core", "ptos_sim", "ptos_servo.workspace"},
