@@ -17,7 +17,7 @@ PIP_QUIET := --quiet --disable-pip-version-check
 # pip warns about absent local mirror folders on these machines; the filter keeps the log readable
 PIP_FILTER := 2>&1 | grep -v "^WARNING: Location" || true
 MSG_FILES := $(wildcard msg_defs/msg/*.msg) $(wildcard msg_defs/action/*.action) msg_defs/CMakeLists.txt msg_defs/package.xml
-PKG_FILES := setup.py setup.cfg package.xml $(wildcard config/*.yaml) \
+PKG_FILES := setup.py setup.cfg package.xml $(wildcard config/*.yaml) $(wildcard ptos_sim/canopen/*.eds) \
              $(shell find ptos_servo ptos_sim -name '*.py' 2>/dev/null)
 PYTEST_ARGS ?=
 
@@ -29,7 +29,7 @@ VENV_FLAGS :=
 ROS_REQUIREMENTS := -r requirements-ros.txt
 endif
 
-.PHONY: setup demo lint test test-stress bench clean
+.PHONY: setup demo lint test test-stress coverage bench clean
 
 setup: $(STAMP_BUILD)
 
@@ -72,6 +72,13 @@ test: lint
 # stops them when the tests end (also on failure or Ctrl-C)
 test-stress: setup
 	tools/stress.sh $(MAKE) --no-print-directory test
+
+# line coverage of ptos_servo/ and ptos_sim/ over the whole suite, measured in the pytest
+# process (the node processes the tests start are not measured); report on the console
+coverage: setup
+	$(VPY) -m ptos_servo.workspace $(VPY) -m coverage run --data-file=.coverage \
+	  --source=ptos_servo,ptos_sim -m pytest $(PYTEST_ARGS)
+	$(VPY) -m coverage report --data-file=.coverage
 
 bench: setup
 	@for script in bench/*.py; do echo "== $$script"; $(VPY) -m ptos_servo.workspace $(VPY) $$script || exit 1; done

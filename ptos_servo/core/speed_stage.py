@@ -18,13 +18,14 @@ import math
 from typing import NamedTuple
 
 from ptos_servo.core.params import PtosParams
+from ptos_servo.core.sampled import delay_split
 
 class DeficitTerms(NamedTuple):
     """Constants of the speed stage's current-deficit model (kappa_i; controller docstring)."""
 
     kb: float  # kappa_i b, dimensionless (0: no deficit model)
     one_kb: float  # 1 + kappa_i b
-    bT_s: float  # the entry prediction's b (T + tau) / (1 + kappa_i b) [rad/s per A]
+    bT_s: float  # the entry prediction's b (T + f) / (1 + kappa_i b), f the delay's fraction [rad/s per A]
     k_p_s: float  # the gain of (21) on the drive's gain b / (1 + kappa_i b): k_p (1 + kappa_i b) [A s/rad]
     lag_mean: float  # tau_i (1 - a) / T: the modelled current's mean over a sample is u + (i_hat - u) lag_mean
 
@@ -36,7 +37,8 @@ def deficit_terms(params: PtosParams) -> DeficitTerms:
     lag_mean = 0.0
     if params.tau_i > 0.0:  # i(t) = u + (i_hat - u) e^{-t/tau_i}: its mean over T
         lag_mean = params.tau_i * (1.0 - math.exp(-params.T / params.tau_i)) / params.T
-    return DeficitTerms(kb, one_kb, params.b * (params.T + params.input_delay) / one_kb,
+    frac = delay_split(params.T, params.input_delay)[1]  # from the predicted state: T + f
+    return DeficitTerms(kb, one_kb, params.b * (params.T + frac) / one_kb,
                         params.k_p * one_kb, lag_mean)
 
 
