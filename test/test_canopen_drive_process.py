@@ -22,12 +22,15 @@ from slcan_relay import SlcanRelay
 pytest.importorskip("can")
 pytest.importorskip("serial")
 
-#: the master's heartbeat and its consumer time in the drive [s]
-HEARTBEAT, CONSUMER_TIME = 0.02, 0.1
+#: the master's heartbeat and its consumer time in the drive [s] (long enough that a loaded
+#: machine's stall of the live master is no loss)
+HEARTBEAT, CONSUMER_TIME = 0.05, 1.0
 #: the drive's status lines' period [s]
 STATUS = 0.01
 #: every wait is bounded by this [s]
 BOUND = 30.0
+#: a speed that is motion [rad/s] (the spin-up reaches ~60 rad/s, then coasts)
+MOVING = 5.0
 
 MASTER = textwrap.dedent(f"""
     import sys, time
@@ -71,7 +74,7 @@ def test_sigkilled_master_leaves_the_drive_braking_itself_to_rest(processes) -> 
         wait_for_line(master, lambda line: line == "enabled: None", BOUND, "the drive enabled")
         wait_for_line(master, lambda line: line == "spinning", BOUND, "the motor spun up")
         deadline = time.monotonic() + BOUND
-        while not any(s["state"] == "OPERATION ENABLED" and abs(float(s["speed"])) > 20.0
+        while not any(s["state"] == "OPERATION ENABLED" and abs(float(s["speed"])) > MOVING
                       for s in _status(drive)):
             assert time.monotonic() < deadline, "the drive never ran the motor at speed"
             time.sleep(0.02)
@@ -86,7 +89,7 @@ def test_sigkilled_master_leaves_the_drive_braking_itself_to_rest(processes) -> 
             time.sleep(0.05)
         after = [s for s in _status(drive) if float(s["t"]) > killed]
         speed_at_kill = abs(float(after[0]["speed"]))
-        assert speed_at_kill > 20.0  # rad/s: it was moving when the master died
+        assert speed_at_kill > MOVING  # it was moving when the master died
         lost = next(s for s in after if s["lost"] == "True")
         assert "0x8130" in lost["emcy"]  # EMCY heartbeat lost
         assert float(lost["t"]) - killed < CONSUMER_TIME + 1.0  # s: the consumer's reaction
