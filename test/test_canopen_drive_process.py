@@ -96,6 +96,13 @@ def test_sigkilled_master_leaves_the_drive_braking_itself_to_rest(processes) -> 
         assert any(s["state"] == "QUICK STOP ACTIVE" for s in after)  # braked, not cut off
         rest = next(s for s in after if s["state"] == "SWITCH ON DISABLED")
         assert abs(float(rest["speed"])) < 0.05  # rad/s: at rest (the drive's REST_SPEED)
-        assert int(rest["syncs"]) - int(after[0]["syncs"]) <= 5  # no master: no SYNC, its own clock
+        # and it stays there with no SYNC coming: braked on its own clock, not by a master
+        deadline = time.monotonic() + BOUND
+        while not any(float(s["t"]) > float(rest["t"]) + 0.4 for s in _status(drive)):
+            assert time.monotonic() < deadline, "no status 0.4 s after the rest"
+            time.sleep(0.05)
+        later = [s for s in _status(drive) if float(s["t"]) > float(rest["t"]) + 0.2]
+        assert {s["syncs"] for s in later} == {later[0]["syncs"]}
+        assert all(s["state"] == "SWITCH ON DISABLED" and abs(float(s["speed"])) < 0.05 for s in later)
         print(f"speed at kill {speed_at_kill:.1f} rad/s; heartbeat lost after "
               f"{float(lost['t']) - killed:.3f} s; at rest after {float(rest['t']) - killed:.3f} s")
