@@ -27,6 +27,7 @@ setup(
             "ptos = ptos_servo.cli.main:program",
             "controller = ptos_servo.cli.controller:main",
             "simulator = ptos_servo.cli.simulator:main",
+            "canopen_master = ptos_servo.cli.canopen:main",
         ],
     },
 )

@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CurrentCommands.msg"
   "msg/ControllerState.msg"
   "msg/MotorState.msg"
+  "msg/DriveStates.msg"
   "action/MoveTo.action"
   DEPENDENCIES std_msgs builtin_interfaces action_msgs
 )

@@ -38,7 +38,12 @@ DEFAULT_CONFIGS = ("ptos_paper.yaml", "pmsm_60cb020c.yaml")
 #: plant with more dynamics than the paper's model (1): the PMSM's drive model (current-loop
 #: lag tau_i, current deficit kappa_i, encoder resolution; config/ptos_pmsm_drive.yaml). The
 #: double integrator is the paper's model itself: nothing added (Table 2 bit-identical).
-PLANT_CONFIGS: dict[str, tuple[str, ...]] = {"pmsm": ("ptos_pmsm_drive.yaml",)}
+PLANT_CONFIGS: dict[str, tuple[str, ...]] = {
+    "pmsm": ("ptos_pmsm_drive.yaml",),
+    # the PMSM behind an emulated CiA 402 drive: its drive model, the bus's input delay T and
+    # the master's settings (virtual bus, emulated drive)
+    "canopen": ("ptos_pmsm_drive.yaml", "canopen.yaml"),
+}
 
 
 def config_dir() -> Path:

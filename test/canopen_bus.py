@@ -22,12 +22,14 @@ class Rig:
     (:meth:`step`) once started, so each cycle is one call; the drives' own clocks only
     where the test calls their ``watch``."""
 
-    def __init__(self, node_ids=(1,), joints=(), **settings) -> None:
+    def __init__(self, node_ids=(1,), joints=(), shared: bool = True, **settings) -> None:
         channel = f"test-{uuid.uuid4().hex}"
         base = MasterSettings(can_interface="virtual", can_channel=channel, emulate=True,
                               sdo_timeout=0.1, step_timeout=1.0)
         self.settings = replace(base, **settings)
-        self.bus = EmulatedBus("virtual", channel, list(node_ids), watch_interval=0)
+        self.bus = EmulatedBus("virtual", channel, list(node_ids), watch_interval=0,
+                               wall_time=False)
+        self.shared = shared  # the drives on the master's network object (as the node runs them)
         self.cycles: list[Cycle] = []
         self.lines: list[str] = []
         self.master = CanopenMaster(self.settings, drive_specs(list(node_ids), list(joints)),
@@ -39,10 +41,14 @@ class Rig:
     def start(self, manual_sync: bool = True) -> "Rig":
         """Drives booted, the master's start-up (SYNC running until it is done), then the
         SYNC producer stopped for :meth:`step`."""
-        self.bus.start()
+        if self.shared:
+            self.master.connect()
+            self.bus.start(self.master.network)
+        else:
+            self.bus.start()
         self.master.start()
         if manual_sync:
-            self.master.network.sync.stop()
+            self.master.sync.stop()
             self.quiet()
         return self
 
@@ -84,6 +90,7 @@ class Rig:
 
     def stop(self) -> None:
         try:
-            self.master.stop()
-        finally:
             self.bus.stop()
+        finally:
+            if self.master.network.bus is not None:
+                self.master.stop()

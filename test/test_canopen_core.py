@@ -135,8 +135,9 @@ def test_start_up_is_reported_step_by_step_and_maps_the_pdos(rig) -> None:
 
 
 @pytest.mark.timeout(30)
-def test_a_torque_command_acts_one_sync_after_its_sample(rig) -> None:
-    r = rig((1,), ("j",)).start()
+@pytest.mark.parametrize("shared", [True, False], ids=["one-network", "two-ends"])
+def test_a_torque_command_acts_one_sync_after_its_sample(rig, shared) -> None:
+    r = rig((1,), ("j",), shared=shared).start()
     assert r.master.enable(timeout=0) is not None  # bounded: not there without SYNCs
     assert r.during(r.master.enable) is None
     assert r.master.drives[1].state == p.OPERATION_ENABLED

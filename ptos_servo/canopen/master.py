@@ -2,8 +2,8 @@
 
 :class:`CanopenMaster` owns a python-canopen ``Network`` (python-can bus, own frames
 echoed so the master sees its SYNC's instant), one ``RemoteNode`` per drive (object
-dictionary ``eds``), the SYNC producer (``network.sync``, python-can's periodic send; on
-SocketCAN the kernel's broadcast manager) and the master's heartbeat (python-canopen's
+dictionary ``eds``), the SYNC producer (:class:`~ptos_servo.canopen.sync_clock.SyncClock`:
+python-canopen's, on SocketCAN the kernel's broadcast manager) and the master's heartbeat (python-canopen's
 ``NmtSlave`` producer, watched by the drives' 0x1016). What it does:
 
 * :meth:`start` -- connect, each drive's start-up (:func:`~ptos_servo.canopen.startup.start_up`),
@@ -42,6 +42,7 @@ from ptos_servo.canopen import profile as p
 from ptos_servo.canopen.cycle import Cycle, CycleBook, JointSample
 from ptos_servo.canopen.faults import FaultLatch
 from ptos_servo.canopen.settings import DriveSpec, MasterSettings
+from ptos_servo.canopen.sync_clock import SyncClock
 from ptos_servo.canopen.startup import DriveSetup, StartupError, maps, start_up
 from ptos_servo.canopen.units import TorqueSetpoints
 
@@ -113,6 +114,7 @@ class CanopenMaster:
         self.clamped = 0
         self.refused = 0
         self._heartbeat: NmtSlave | None = None
+        self.sync = SyncClock(self.network, settings.T, settings.can_interface)
 
     # --- start-up and shut-down --------------------------------------------------------------
     def connect(self) -> None:
@@ -129,7 +131,7 @@ class CanopenMaster:
             node.emcy.add_callback(self._emcy_callback(drive))
 
     def start(self) -> None:
-        """Connect, bring every drive up, start heartbeat and SYNC, NMT OPERATIONAL, wait for
+        """Connect (unless :meth:`connect` was called), bring every drive up, start heartbeat and SYNC, NMT OPERATIONAL, wait for
         the first TPDO of each; raises :class:`StartupError` (one line) on the first that fails."""
         s = self.settings
         if not self.drives:
@@ -147,7 +149,7 @@ class CanopenMaster:
         heartbeat.start_heartbeat(round(s.heartbeat_period * 1000))
         self._heartbeat = heartbeat
         if s.produce_sync:
-            self.network.sync.start(s.T)
+            self.sync.start()
         self.report(f"SYNC every {s.T} s ({'this master' if s.produce_sync else 'a drive'}); "
                     f"heartbeat every {s.heartbeat_period} s as node {s.master_node_id}")
         for drive in self.drives.values():
@@ -170,7 +172,7 @@ class CanopenMaster:
         for drive in self.drives.values():
             drive.wanted = p.SWITCH_ON_DISABLED
             self._send(drive, p.CW["DISABLE VOLTAGE"], 0)
-        self.network.sync.stop()
+        self.sync.stop()
         if self._heartbeat is not None:
             self._heartbeat.stop_heartbeat()
         for drive in self.drives.values():
@@ -214,6 +216,8 @@ class CanopenMaster:
             return f"refused: {lost[0].spec} does not answer (heartbeat lost)"
         if self.faults.bus and self._sync_stalled(self.clock()):
             return f"refused: {self.faults.bus} (the bus still fails)"
+        if self.faults.bus:  # every drive was stopped
+            faulted = list(self.drives.values())
         self.faults.clear_bus()
         for drive in faulted:
             drive.recovering = True
@@ -363,7 +367,8 @@ class CanopenMaster:
             try:
                 rpdo.transmit()
             except can.CanError as err:
-                self.faults.latch_bus(f"bus: a frame could not be sent ({err})")
+                if self.faults.latch_bus(f"bus: a frame could not be sent ({err})"):
+                    self.report(f"FAULT {self.faults.bus}")
 
     # --- faults ----------------------------------------------------------------------------------
     def _emcy_callback(self, drive: Drive) -> Callable[[EmcyError], None]:
@@ -410,10 +415,20 @@ class CanopenMaster:
                                    f"{'ever' if age == math.inf else f'{age:.3f} s'})")
         if self._sync_stalled(now):
             gap = math.inf if self.last_sync is None else now - self.last_sync
-            if self.faults.latch_bus(f"SYNC stalled: none for {gap:.3f} s"):
-                self.report(f"FAULT {self.faults.bus}")
+            self._bus_fault(f"SYNC stalled: none for {gap:.3f} s")
         state = getattr(self.network.bus, "state", can.BusState.ACTIVE)
-        if state == can.BusState.ERROR and self.faults.latch_bus("bus-off (CAN controller)"):
-            self.report(f"FAULT {self.faults.bus}")
-        elif state == can.BusState.PASSIVE and self.faults.latch_bus("CAN error passive"):
-            self.report(f"FAULT {self.faults.bus}")
+        if state == can.BusState.ERROR:
+            self._bus_fault("bus-off (CAN controller)")
+        elif state == can.BusState.PASSIVE:
+            self._bus_fault("CAN error passive")
+
+    def _bus_fault(self, reason: str) -> None:
+        """A fault of the bus: every enabled drive quick-stops, none is handed on."""
+        if not self.faults.latch_bus(reason):
+            return
+        self.report(f"FAULT {reason}")
+        for drive in self.drives.values():
+            drive.resume = drive.wanted if drive.wanted == p.OPERATION_ENABLED else p.SWITCH_ON_DISABLED
+            drive.wanted = p.QUICK_STOP_ACTIVE if drive.state == p.OPERATION_ENABLED else p.SWITCH_ON_DISABLED
+            self._send(drive, p.CW["QUICK STOP ACTIVE"] if drive.wanted == p.QUICK_STOP_ACTIVE
+                       else drive.controlword, 0)

@@ -84,11 +84,13 @@ class MasterSettings:
         0.02, "target torque 0 when no command came for this long", "s", low=0.0, high=10.0,
         low_open=True)
     tpdo_missing_limit: int = spec_field(
-        10, "consecutive SYNCs without a drive's TPDO that latch its fault", "", low=1,
+        25, "consecutive SYNCs without a drive's TPDO that latch its fault (a busy machine "
+        "stalls a Python reader for tens of ms; the controller's encoder timeout is shorter)",
+        "", low=1,
         high=1000)
     sync_stall_periods: int = spec_field(
-        5, "no SYNC for this many periods latches SYNC stalled", "", low=2, high=10000)
-    status_every: int = spec_field(5, "publish drive_states every this many SYNCs (and on "
+        50, "no SYNC for this many periods latches SYNC stalled", "", low=2, high=10000)
+    status_every: int = spec_field(50, "publish drive_states every this many SYNCs (and on "
                                    "every change)", "", low=1, high=100000, read_only=True)
     emulate: bool = spec_field(
         False, "run emulated CiA 402 drives (the project's PMSM) in this process on the "

@@ -1,4 +1,5 @@
-"""The processes of one loop of ``ptos run``: controller, set-point driver, simulator, replay.
+"""The processes of one loop of ``ptos run``: controller, set-point driver, simulator (or the
+CANopen master with its emulated drive, ``--plant canopen``), replay.
 
 :func:`loop_commands` builds the ``ptos`` arguments of each (start order) from the run's
 options; :mod:`ptos_servo.cli.run` starts them (one loop) and :mod:`ptos_servo.cli.axes`
@@ -9,6 +10,7 @@ wait for before their first set-point (:func:`recorder_counts`) are defined here
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 from pathlib import Path
 
@@ -23,7 +25,18 @@ REPLAY_TOPICS = ("setpoint", "load_torque")
 #: the simulator iq_command and load_torque).
 LOOP_TOPICS = ("encoder", "iq_command", "controller_state", "motor_state")
 LOOP_READERS = {"setpoint": 1, "encoder": 1, "iq_command": 1, "controller_state": 0,
-                "motor_state": 0, "load_torque": 1}
+                "motor_state": 0, "load_torque": 1, "drive_states": 0}
+#: The plant of ``--plant canopen``: the CANopen master node with an emulated CiA 402 drive
+#: around the PMSM, in its process on python-can's virtual bus (config/canopen.yaml); it
+#: publishes the drives' states (``drive_states``) where the simulator publishes motor_state.
+CANOPEN = "canopen"
+
+
+def plant_topics(topics: tuple[str, ...], plant: str) -> tuple[str, ...]:
+    """``topics`` of the loop with ``plant``: drive_states for motor_state with CANopen."""
+    if plant != CANOPEN:
+        return topics
+    return tuple("drive_states" if t == "motor_state" else t for t in topics)
 
 
 def loop_commands(args: argparse.Namespace, files: list[str], setpoints: str | None,
@@ -42,14 +55,20 @@ def loop_commands(args: argparse.Namespace, files: list[str], setpoints: str | N
     if getattr(args, "managed", False):
         controller += ["-p", "autostart:=false"]
     out.append(("controller", controller))
+    canopen = args.plant == CANOPEN
+    if canopen and lockstep:
+        raise UserError("--plant canopen: realtime only (the bus's SYNC is the clock)")
     simulator = ["simulator", *files, "--ros-args", "-p", f"mode:={args.mode}",
                  "-p", f"plant:={args.plant}"]
+    if canopen:  # a virtual bus of this run's own
+        simulator = ["canopen", *files, "--ros-args", "-p", f"can_channel:=ptos-run-{os.getpid()}"]
     if setpoints:
         words = shlex.split(setpoints)
         # the controller and the recorder; the schedule on the controller's progress
         extra = ["--subscribers", str(1 + recording), "--wait-controller"]
         if recording:
-            extra += ["--wait-subscribers", *(f"{t}={n}" for t, n in recorder_counts().items())]
+            extra += ["--wait-subscribers",
+                      *(f"{t}={n}" for t, n in recorder_counts(args.plant).items())]
         if lockstep:  # every set-point at its exact simulated instant, the run ends with them
             schedule = setpoint_schedule(words)
             extra = ["--use-sim-time", "--subscribers", str(2 + recording)]
@@ -60,23 +79,23 @@ def loop_commands(args: argparse.Namespace, files: list[str], setpoints: str | N
     if lockstep:
         simulator += ["-p", f"lockstep_subscribers:={1 + recording}",
                       "-p", f"lockstep_recorders:={int(recording)}"]
-    out.append(("simulator", simulator))
+    out.append((CANOPEN if canopen else "simulator", simulator))
     if replay:
         out.append(("replay", replay_command(args.replay_setpoints, args.replay_topics,
-                                             recording)))
+                                             recording, args.plant)))
     return out
 
 
-def recorder_counts() -> dict[str, int]:
+def recorder_counts(plant: str = "pmsm") -> dict[str, int]:
     """Subscribers of each topic the loop publishes once the recorder records it too: its
     loop readers and the recorder. A realtime driver waits for them before its first
     set-point, as the recorder subscribes a topic only once it discovers a publisher (under
     load that can be seconds after the loop and the set-points start: a bag without the
     run's first move)."""
-    return {t: LOOP_READERS[t] + 1 for t in LOOP_TOPICS}
+    return {t: LOOP_READERS[t] + 1 for t in plant_topics(LOOP_TOPICS, plant)}
 
 
-def replay_command(bag: Path, topics: list[str], recording: bool) -> list[str]:
+def replay_command(bag: Path, topics: list[str], recording: bool, plant: str = "pmsm") -> list[str]:
     """``ptos replay`` arguments that drive the live loop with ``topics`` of ``bag``.
 
     Playback starts at the first replayed message (the recorded run's start-up is skipped),
@@ -96,7 +115,7 @@ def replay_command(bag: Path, topics: list[str], recording: bool) -> list[str]:
     offset = math.floor((first.log_time - reader.start_time) / 1e6) / 1e3  # [s], to the ms below
     subscribers = {t: 1 + (recording and t in topics) for t in REPLAY_TOPICS}
     if recording:
-        subscribers |= recorder_counts()
+        subscribers |= recorder_counts(plant)
     return ["replay", str(bag), "--topics", *names, "--start-offset", repr(offset),
             "--delay", "0", "--to-end", "--wait-controller",
             "--wait-subscribers", *(f"{t}={n}" for t, n in subscribers.items())]

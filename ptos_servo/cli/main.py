@@ -20,7 +20,8 @@ from ptos_servo.workspace import ensure_environment
 
 #: Subcommand modules, in the order ``ptos --help`` lists them.
 SUBCOMMANDS: tuple[str, ...] = (
-    "offline", "controller", "axes_controller", "simulator", "setpoint", "move", "run", "record", "replay", "bag",
+    "offline", "controller", "axes_controller", "simulator", "canopen", "setpoint", "move", "run", "record",
+    "replay", "bag",
     "analyze", "demo", "tune", "robustness", "design", "identify", "lifecycle",
 )
 

@@ -52,7 +52,7 @@ from pathlib import Path
 
 from ptos_servo.cli.arguments import PLANT_CHOICES, plant_argument
 from ptos_servo.cli.axes import axes_commands
-from ptos_servo.cli.loop import RECORD_TOPICS, REPLAY_TOPICS, loop_commands
+from ptos_servo.cli.loop import CANOPEN, RECORD_TOPICS, REPLAY_TOPICS, loop_commands, plant_topics
 from ptos_servo.errors import UserError
 from ptos_servo.workspace import default_configs
 
@@ -70,8 +70,11 @@ def register(subparsers) -> None:
                              "config/pmsm_60cb020c.yaml, and with --plant pmsm the "
                              "controller's drive model config/ptos_pmsm_drive.yaml)")
     parser.add_argument("--mode", choices=("realtime", "lockstep"), default="realtime")
-    parser.add_argument("--plant", type=plant_argument, choices=PLANT_CHOICES, default="pmsm",
-                        help="simulated plant (double-integrator is accepted too)")
+    parser.add_argument("--plant", type=plant_argument, choices=(*PLANT_CHOICES, CANOPEN),
+                        default="pmsm",
+                        help="simulated plant (double-integrator is accepted too); canopen: the "
+                             "CANopen master with an emulated CiA 402 drive around the PMSM "
+                             "(config/canopen.yaml; realtime)")
     parser.add_argument("--setpoints", metavar="ARGS", action="append",
                         help='arguments of "ptos setpoint", e.g. "--sequence 0 3.14 0 --hold 0.5"; '
                              "the run ends after the schedule. With --axes N: once (every axis) "
@@ -111,6 +114,8 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
     if args.record is not None and args.record.exists():
         raise UserError(f"--record {args.record}: exists already (a bag is never overwritten)")
     if args.axes is not None:
+        if args.plant == CANOPEN:
+            raise UserError("--plant canopen: one loop (several drives: node_ids on one master)")
         return axes_commands(args, files)
     setpoints = args.setpoints or []
     if len(setpoints) > 1:
@@ -118,9 +123,9 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
     replay = args.replay_setpoints is not None
     out: list[tuple[str, list[str]]] = []
     if args.record is not None:
-        extra_topics = [t for t in args.replay_topics if replay and t not in RECORD_TOPICS]
-        out.append(("recorder", ["record", str(args.record), "--topics", *RECORD_TOPICS,
-                                 *extra_topics]))
+        topics = plant_topics(RECORD_TOPICS, args.plant)
+        extra_topics = [t for t in args.replay_topics if replay and t not in topics]
+        out.append(("recorder", ["record", str(args.record), "--topics", *topics, *extra_topics]))
     return out + loop_commands(args, files, setpoints[0] if setpoints else None,
                                recording=args.record is not None)
 
@@ -216,7 +221,7 @@ def run(args: argparse.Namespace) -> int:
             finally:
                 # inputs first, then the controller (its last command, 0 A, reaches the
                 # motor), then the simulator; the recorder last: it sees the whole shutdown
-                for stopping in (*DRIVERS, "controller", "simulator", "recorder"):
+                for stopping in (*DRIVERS, "controller", "simulator", CANOPEN, "recorder"):
                     for name, child in children.items():
                         if role(name) == stopping:
                             group.stop(child)

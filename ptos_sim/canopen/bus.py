@@ -1,10 +1,13 @@
-"""Emulated drives on a bus of their own process side (pure): one python-canopen Network
-(one python-can bus object, one notifier thread) for all of them, and one thread for their
-own clocks (:class:`~ptos_sim.canopen.drive.DriveWatch`).
+"""Emulated drives on a bus (pure): one python-canopen Network (one python-can bus object,
+one reader thread) for all of them, and one thread for their own clocks
+(:class:`~ptos_sim.canopen.drive.DriveWatch`).
 
-With python-can's ``virtual`` interface the master's bus and this one are two ends of the
-same in-process channel, so the master in this process talks to its drives as over a
-wire; any other interface (``slcan``, ``socketcan``) puts them on that bus.
+Two ways to join: :meth:`EmulatedBus.start` opens a bus of their own on ``interface`` /
+``channel`` (another process's drives on ``slcan``, or a second end of a ``virtual``
+channel); :meth:`EmulatedBus.start` with ``network`` joins the master's own network object,
+whose frames are echoed back to it (``receive_own_messages``), so master and drives talk
+through CAN frames read by one reader thread: in one process the cheapest emulation, with
+no thread hand-off between a SYNC and the drive's answer.
 """
 
 from __future__ import annotations
@@ -25,24 +28,31 @@ class EmulatedBus:
         config: every drive's PMSM (one plant each).
         watch_interval: period of the drives' own checks [s] (0: no thread; the caller
             calls :meth:`~ptos_sim.canopen.drive.EmulatedDrive.watch`).
+        wall_time: the motors follow the SYNCs' instants (False: T per SYNC).
     """
 
     def __init__(self, interface: str, channel: str, node_ids: Sequence[int],
                  config: PmsmConfig | None = None, *, rated_torque: float = DEFAULT_RATED_TORQUE,
-                 watch_interval: float = 0.002, **bus_options) -> None:
+                 watch_interval: float = 0.002, wall_time: bool = True, **bus_options) -> None:
         self.interface, self.channel = interface, channel
         self.bus_options = bus_options
-        self.drives = [EmulatedDrive(i, config, rated_torque=rated_torque) for i in node_ids]
+        self.drives = [EmulatedDrive(i, config, rated_torque=rated_torque, wall_time=wall_time)
+                       for i in node_ids]
         self.network = canopen.Network()
         self.network.NOTIFIER_CYCLE = NOTIFIER_CYCLE
+        self._own = True  # the network is this bus's own (closed by stop)
         self._watch = DriveWatch(self.drives, watch_interval) if watch_interval else None
 
     def __getitem__(self, node_id: int) -> EmulatedDrive:
         return next(d for d in self.drives if d.node_id == node_id)
 
-    def start(self) -> "EmulatedBus":
-        """Connect, boot every drive (boot-up, PRE-OPERATIONAL), start their clocks."""
-        self.network.connect(interface=self.interface, channel=self.channel, **self.bus_options)
+    def start(self, network: canopen.Network | None = None) -> "EmulatedBus":
+        """Connect (or join ``network``, connected, its frames echoed), boot every drive
+        (boot-up, PRE-OPERATIONAL), start their clocks."""
+        if network is None:
+            self.network.connect(interface=self.interface, channel=self.channel, **self.bus_options)
+        else:
+            self.network, self._own = network, False
         for drive in self.drives:
             drive.attach(self.network)
         if self._watch is not None:
@@ -54,4 +64,5 @@ class EmulatedBus:
             self._watch.stop()
         for drive in self.drives:
             drive.detach()
-        self.network.disconnect()
+        if self._own:
+            self.network.disconnect()

@@ -7,13 +7,15 @@ The drive itself adds what a drive does:
 * **the PDO mapping as the master configures it**: mapping entries are checked when written
   (an object the EDS does not mark mappable, or of the wrong direction, is refused with SDO
   abort 0x06040041); at NMT OPERATIONAL the drive loads the mapping from its dictionary;
-* **SYNC-driven cycle** (:meth:`EmulatedDrive.on_sync`), at SYNC k (t_k = k T, T = 0x1006):
+* **SYNC-driven cycle** (:meth:`EmulatedDrive.on_sync`), at SYNC k (t_k its instant, T = 0x1006):
   take the synchronous RPDO received since SYNC k-1 (controlword to the state machine, target
   torque 0x6071), send the TPDOs with the sample of t_k (0x6041, 0x6064 = the encoder
   counter, 0x606C, 0x6077, 0x6061), then run the PMSM with its current loops over
   [t_k, t_{k+1}] with the reference i_q* = 0x6071 (clamped to 0x6072) when OPERATION ENABLED,
   the quick-stop brake in QUICK STOP ACTIVE, 0 A otherwise. A torque set-point received
-  before SYNC k so acts over the period after it: one period after the sample it answers;
+  before SYNC k so acts over the period after it: one period after the sample it answers.
+  A SYNC later than T after the previous one: first the motor over the time in between,
+  with the reference it had (the motor runs in real time, the SYNCs tell the instants);
 * **CiA 402 states** (:class:`~ptos_sim.canopen.device.DeviceStateMachine`), mode 0x6060:
   only 10 (CST) is accepted (anything else: SDO abort 0x06090030); 0x6061 shows it;
 * **heartbeat consumer** (0x1016): the master's heartbeat watched with python-canopen's
@@ -59,7 +61,10 @@ REST_SPEED = 0.05
 #: periods: above the current loop's lag of ~2 ms, so the brake does not overshoot through 0)
 BRAKE_TIME = 0.005
 #: the drive runs its motor on its own clock when no SYNC came for this many periods
-SYNC_LOST_PERIODS = 3
+SYNC_LOST_PERIODS = 10
+#: longest gap between two SYNCs [s] the drive catches up on at a SYNC (longer: its own
+#: clock ran the motor meanwhile)
+CATCH_UP = 0.05
 #: period [s] used until the master writes 0x1006
 DEFAULT_PERIOD = 0.002
 #: rated torque of the emulated motor [N m]: the 60CB020C's 0.9 A rated current x k_t
@@ -83,11 +88,14 @@ class EmulatedDrive:
         config: the motor, current loops and encoder (the PMSM plant).
         rated_torque: 0x6076 [N m].
         clock: wall time [s] (the heartbeat and its time stamps: ``time.time``).
+        wall_time: the motor follows the SYNCs' time stamps (a SYNC later than T after
+            the previous one: the motor ran the extra time with the reference it had);
+            False: exactly T per SYNC (a test's SYNCs, sent at any pace).
     """
 
     def __init__(self, node_id: int, config: PmsmConfig | None = None, *,
                  rated_torque: float = DEFAULT_RATED_TORQUE,
-                 clock: Callable[[], float] = time.time) -> None:
+                 clock: Callable[[], float] = time.time, wall_time: bool = True) -> None:
         self.config = config or PmsmConfig()
         self.node = canopen.LocalNode(node_id, str(EDS_PATH))
         self.plant = PmsmPlant(self.config)
@@ -96,6 +104,7 @@ class EmulatedDrive:
                                 self.config.motor.k_t)
         self.device = DeviceStateMachine()
         self.clock = clock
+        self.wall_time = wall_time
         self.lock = threading.RLock()
         self.mode = 0
         self.target = 0          # 0x6071 taken at the last SYNC [per mille]
@@ -105,7 +114,7 @@ class EmulatedDrive:
         self.emcy_sent: list[int] = []
         self._period = DEFAULT_PERIOD
         self._last_sync: float | None = None
-        self._plant_time: float | None = None  # wall time the plant is at (running on its own)
+        self._plant_at: float | None = None  # wall time the plant's state is of
         self._master: NmtMaster | None = None
         self._consumer_time = 0.0  # [s]; 0: not watching
         self.heartbeat_lost = False
@@ -127,8 +136,10 @@ class EmulatedDrive:
 
     # --- the bus -------------------------------------------------------------------------
     def attach(self, network: canopen.Network) -> None:
-        """Join ``network`` (connected), boot (boot-up message) and enter PRE-OPERATIONAL."""
-        network.add_node(self.node)
+        """Join ``network`` (connected), boot (boot-up message) and enter PRE-OPERATIONAL.
+        The node is not entered in the network's node table, so a master on the same
+        network object (its own frames echoed) may hold a RemoteNode of this id."""
+        self.node.associate_network(network)
         network.subscribe(0x80, self.on_sync)
         network.subscribe(0, self._on_nmt)
         self.node.nmt.send_command(canopen.nmt.NMT_COMMANDS["RESET"])  # boot-up message
@@ -223,11 +234,14 @@ class EmulatedDrive:
                 return
             self.syncs += 1
             self._last_sync = self.clock()
-            self._plant_time = None
+            stamp = timestamp if self.wall_time and timestamp else None
+            if stamp is not None and self._plant_at is not None and stamp > self._plant_at:
+                self._run(min(stamp - self._plant_at, CATCH_UP))  # a late SYNC: the time in between
             self._take_rpdo()
             self.device.reacted()
             self._send_tpdo()
             self._run(self._period)
+            self._plant_at = None if stamp is None else stamp + self._period
 
     def _take_rpdo(self) -> None:
         for pdo in maps(self.node.rpdo).values():
@@ -300,13 +314,11 @@ class EmulatedDrive:
             sync_lost = (self._last_sync is None
                          or now - self._last_sync > SYNC_LOST_PERIODS * self._period)
             if sync_lost and self.device.torque_on:
-                start = self._plant_time if self._plant_time is not None else now - self._period
+                start = self._plant_at if self._plant_at is not None else now - self._period
                 while now - start >= self._period:
                     self._run(self._period, synchronous=False)
                     start += self._period
-                self._plant_time = start
-            elif not sync_lost:
-                self._plant_time = None
+                self._plant_at = start
             if master is not None and master.timestamp is not None and self.heartbeat_lost \
                     and now - master.timestamp <= self._consumer_time:
                 self.heartbeat_lost = False  # the master is back
