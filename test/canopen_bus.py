@@ -22,12 +22,13 @@ class Rig:
     (:meth:`step`) once started, so each cycle is one call; the drives' own clocks only
     where the test calls their ``watch``."""
 
-    def __init__(self, node_ids=(1,), joints=(), shared: bool = True, **settings) -> None:
-        channel = f"test-{uuid.uuid4().hex}"
-        base = MasterSettings(can_interface="virtual", can_channel=channel, emulate=True,
+    def __init__(self, node_ids=(1,), joints=(), shared: bool = True, interface: str = "virtual",
+                 channel: str | None = None, **settings) -> None:
+        channel = channel or f"test-{uuid.uuid4().hex}"
+        base = MasterSettings(can_interface=interface, can_channel=channel, emulate=True,
                               sdo_timeout=0.1, step_timeout=1.0)
         self.settings = replace(base, **settings)
-        self.bus = EmulatedBus("virtual", channel, list(node_ids), watch_interval=0,
+        self.bus = EmulatedBus(interface, channel, list(node_ids), watch_interval=0,
                                wall_time=False)
         self.shared = shared  # the drives on the master's network object (as the node runs them)
         self.cycles: list[Cycle] = []

@@ -260,3 +260,25 @@ def test_the_drive_quick_stops_by_itself_when_the_master_is_gone(rig) -> None:
     assert drive.heartbeat_lost and p.EMCY_HEARTBEAT in drive.emcy_sent
     assert drive.device.state == p.SWITCH_ON_DISABLED
     assert abs(drive.plant.speed) < REST_SPEED
+
+
+def _socketcan_interface() -> str | None:
+    from pathlib import Path
+
+    names = sorted(p.name for p in Path("/sys/class/net").glob("*") if p.name.startswith(("vcan", "can")))
+    return names[0] if names else None
+
+
+@pytest.mark.timeout(30)
+def test_master_and_drive_over_socketcan(rig) -> None:
+    """The same start-up and cycle over SocketCAN (a vcan or can interface that is up)."""
+    channel = _socketcan_interface()
+    if channel is None:
+        pytest.skip("needs SocketCAN: no can*/vcan* interface on this machine "
+                    "(ip link add dev vcan0 type vcan && ip link set vcan0 up)")
+    r = rig((5,), ("s",), shared=False, interface="socketcan", channel=channel).start()
+    assert r.during(r.master.enable) is None
+    first = r.step()
+    r.master.command({"s": 1.0}, first.stamp_ns)
+    r.step(3)
+    assert r.bus[5].plant.speed > 0.0

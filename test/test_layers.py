@@ -44,7 +44,7 @@ LAYERS: dict[str, set[str]] = {
     "ptos_servo.diagnostics": {"ptos_servo.core"},  # the drive's health rules (mode names)
     # the CANopen master's pure layers (CiA 402 profile, units, start-up, the cycle), and
     # the emulated CiA 402 drive on the simulator's motor, speaking the master's profile
-    "ptos_servo.canopen": _BASE,
+    "ptos_servo.canopen": _BASE | {"ptos_servo.diagnostics"},  # the levels of its /diagnostics
     "ptos_sim.canopen": _BASE | {"ptos_sim", "ptos_servo.canopen"},
     # above the core: the drive (faults, limits, moves) and the closed loop on a plant
     "ptos_servo.drive": _BASE | {"ptos_servo.core", "ptos_servo.supervision"},
@@ -60,7 +60,8 @@ LAYERS: dict[str, set[str]] = {
                                 "ptos_servo.workspace"},
     # the ROS nodes: thin wiring of the pure units to topics, parameters and timers (the
     # fault injector's parameters are the demo's)
-    "ptos_servo.nodes": _BASE | {"ptos_servo.bag", "ptos_servo.core", "ptos_servo.demo",
+    "ptos_servo.nodes": _BASE | {"ptos_servo.bag", "ptos_servo.canopen", "ptos_sim.canopen",
+                                 "ptos_servo.core", "ptos_servo.demo",
                                  "ptos_servo.diagnostics", "ptos_servo.drive",
                                  "ptos_servo.paramdoc", "ptos_servo.paramfile",
                                  "ptos_servo.supervision", "ptos_sim"},
