@@ -42,6 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
+#: characters of the master's fault text shown with a row
+FAULT_TEXT = 200
 #: the square wave of each axis: amplitude [rad], period [s]
 AMPLITUDE, PERIOD = math.pi, 1.0
 #: largest start-up time [s]
@@ -202,7 +204,7 @@ def main() -> int:
               f"{r['machine']:.2f} | {r['load']:.1f} | {bus_load_line(n)} |"
               + (f" master {100 * r['cpu_master']:.1f} %, controller {100 * r['cpu_controller']:.1f} %"
                  if "cpu_master" in r else "")
-              + (f" faults: {r['faults']}" if r["faults"] else ""), flush=True)
+              + (f" faults: {r['faults'][:FAULT_TEXT]}" if r["faults"] else ""), flush=True)
     return 0
 
 
