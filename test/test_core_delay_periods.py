@@ -228,11 +228,67 @@ def test_drive_loop_on_the_delayed_plant_follows_without_fault():
     assert worst < 0.01  # rad: the model moves with the plant
 
 
+class LaggedDoubleIntegrator:
+    """y' = v, v' = b (i + d), i' = (u - i)/tau: exact over any interval with u held."""
+
+    def __init__(self, b: float, tau: float, d: float = 0.0) -> None:
+        self.b, self.tau, self.d = b, tau, d
+        self.time = self.position = self.speed = self.current = 0.0
+
+    def reset(self, position=0.0, speed=0.0) -> None:
+        self.time, self.position, self.speed, self.current = 0.0, position, speed, 0.0
+
+    @property
+    def disturbance(self) -> float:
+        return self.d
+
+    def encoder_position(self) -> float:
+        return self.position
+
+    def advance(self, u: float, h: float) -> None:
+        b, tau, q = self.b, self.tau, self.current - u
+        a = math.exp(-h / tau)
+        self.position += self.speed * h + b * (u + self.d) * h * h / 2 + b * q * tau * (h - tau * (1 - a))
+        self.speed += b * (u + self.d) * h + b * q * tau * (1 - a)
+        self.current = u + q * a
+        self.time += h
+
+
+def run_unlagged_prediction(params, m, tau_i, target):
+    """The lag loop over the delay with the controller's predictor told no lag (tau_i = 0
+    in the controller, the plant lagged)."""
+    plant = DelayedCommand(LaggedDoubleIntegrator(P.b, tau_i), m * T)
+    plant.reset()
+    return simulate(params.replace(tau_i=0.0, input_delay=m * T), plant, target, 0.5)
+
+
+@pytest.mark.parametrize("m", [1, 2])
+def test_current_lag_with_whole_period_delay_is_the_lag_loop_shifted(m):
+    # the drive model tau_i over a bus: on a plant that is exactly the lag, delayed m T, the
+    # observer with the lag model and the predictor through the lag make the loop the
+    # undelayed lag loop shifted by m T (the same commands; y to 1e-9)
+    tau_i, target = 0.0015, 2 * math.pi
+    params = P.replace(tau_i=tau_i, v_max=100.0)
+
+    def run(delay):
+        plant = DelayedCommand(LaggedDoubleIntegrator(P.b, tau_i), delay)
+        plant.reset()
+        return simulate(params.replace(input_delay=delay), plant, target, 0.5)
+
+    base, delayed = run(0.0), run(m * T)
+    np.testing.assert_allclose(delayed.y[m:], base.y[:-m], atol=1e-9)
+    np.testing.assert_allclose(delayed.u, base.u, atol=1e-9)
+    np.testing.assert_allclose(delayed.v_hat, delayed.v, atol=1e-9)  # the observer exact
+    # the same without the predictor's lag (the lag-free flight motion): not the shifted loop
+    assert np.abs(run_unlagged_prediction(params, m, tau_i, target).y[m:] - base.y[:-m]).max() > 1e-4
+
+
 def test_parameters_refuse_what_a_long_delay_does_not_model():
     with pytest.raises(ParameterError, match="nominal"):
         PtosParams(input_delay=T, sample_timing="measured")
     with pytest.raises(ParameterError, match="kappa_i"):
         PtosParams(input_delay=T, kappa_i=1e-4)
     with pytest.raises(ParameterError, match="tau_i"):
-        PtosParams(input_delay=T, tau_i=0.0015)
+        PtosParams(input_delay=1.5 * T, tau_i=0.0015)  # the lag over a split sample
+    PtosParams(input_delay=T, tau_i=0.0015)  # whole periods: the lag model shifted
     PtosController(PtosParams(input_delay=2 * T))  # the longest

@@ -354,14 +354,25 @@ class PtosController:
         commands in flight u[k-m] ... u[k-1] have acted: y_p = y + m T v_hat +
         b (m T)^2/2 d_hat + Y, v_p = v_hat + b m T d_hat + V, z_p = z + b m T d_s + V
         (Y, V: :func:`~ptos_servo.core.sampled.flight_gains` on the observer's
-        :attr:`~ptos_servo.core.observer.ExtendedStateObserver.in_flight`)."""
+        :attr:`~ptos_servo.core.observer.ExtendedStateObserver.in_flight`). With the current
+        lag (tau_i > 0, f = 0) Y, V and the current i_p at t_k + m T through the lag from
+        i_hat (:func:`~ptos_servo.core.observer.input_motion`, exact), z_p = v_p +
+        b tau_i (i_p + d_s)."""
         flight = self.observer.in_flight
+        lead = self._lead_whole
+        b_lead = self._params.b * lead
+        if self._lagged:  # f = 0: u[k-m+i] over [i T, (i+1) T), through the lag from i_hat
+            m = self._whole
+            timing = SampleTiming(lead, tuple((i * self._params.T, flight[m - 1 - i]) for i in range(m)))
+            motion_y, motion_v, i_end = input_motion(self._params.b, timing, self._params.tau_i,
+                                                     self._i_hat)
+            v_p = v_hat + b_lead * d_hat + motion_v
+            e -= v_hat * lead + 0.5 * b_lead * lead * d_hat + motion_y
+            return e, v_p, v_p + self._b_tau_i * (i_end + d_s)
         motion_y = motion_v = 0.0
         for c_y, c_v, u in zip(self._flight_y, self._flight_v, flight):
             motion_y += c_y * u
             motion_v += c_v * u
-        lead = self._lead_whole
-        b_lead = self._params.b * lead
         e -= v_hat * lead + 0.5 * b_lead * lead * d_hat + motion_y
         return e, v_hat + b_lead * d_hat + motion_v, z + b_lead * d_s + motion_v
 
@@ -375,11 +386,13 @@ class PtosController:
         return SampleTiming(self._params.T, ((0.0, u_new),))
 
     def _observe_lagged(self, y: float | None, u_prev: float) -> tuple[float, float]:
-        """Observer update with the current-lag model's known input q = i_hat[k-1] - u[k-1]
-        [A] (the observer's term G_q q); advances i_hat to this sample."""
-        q = self._i_hat - u_prev
+        """Observer update with the current-lag model's known input q = i_hat[k-1] - u_a [A]
+        (the observer's term G_q q), u_a the command acting over the last sample (u[k-1]
+        without a delay, u[k-1-m] with m whole periods); advances i_hat to this sample."""
+        u_acting = self.observer.acting(u_prev)[0]
+        q = self._i_hat - u_acting
         estimates = self.observer.update(y, u_prev, q)
-        self._i_hat = u_prev + self._lag_a * q
+        self._i_hat = u_acting + self._lag_a * q
         return estimates
 
     def _nominal(self, timing: SampleTiming) -> bool:

@@ -11,7 +11,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from ptos_servo.core.sampled import MAX_DELAY_PERIODS, quantization_margin
+from ptos_servo.core.sampled import MAX_DELAY_PERIODS, delay_split, quantization_margin
 from ptos_servo.errors import ParameterError
 from ptos_servo.paramfile import (load_parameter_file, merge_parameters, node_parameters,
                                   node_section, unknown_names)
@@ -79,7 +79,7 @@ class PtosParams:
             are predicted (the law acts on the state when its command will act, from the
             commands in flight), its fraction is the split-sample model
             (:mod:`ptos_servo.core.observer`). A delay of T or more needs the nominal timing
-            and neither tau_i nor kappa_i.
+            and kappa_i = 0; tau_i > 0 needs a whole number of periods (0, T, 2 T).
         tau_i: time constant of the drive's current loop, s, modelled as a first-order lag
             i' = (u - i) / tau_i of the current i behind its reference u (0: no lag, the
             paper's model). The observer and the speed stage (21) use it (see
@@ -199,14 +199,16 @@ class PtosParams:
                 raise ParameterError(
                     f"v_max = {self.v_max!r}: with encoder_resolution = {self.encoder_resolution!r} "
                     f"it must exceed 2 x the quantisation margin {margin:.4g} rad/s")
+        fraction = delay_split(self.T, self.input_delay)[1]
         if self.tau_i > 0.0 and (self.observer != "zoh" or (
-                self.input_delay > 0.0 and self.sample_timing != "measured")):
-            raise ParameterError("tau_i > 0 needs observer = 'zoh', and input_delay = 0 unless "
-                                 "sample_timing = 'measured' (the nominal current-lag model "
-                                 "extends the ZOH observer without a delay; add the delay to "
-                                 "tau_i instead, a delay adds its length to the current step "
-                                 "response's deficit area that tau_i models, or measure the "
-                                 "timing)")
+                fraction > 0.0 and self.sample_timing != "measured")):
+            raise ParameterError("tau_i > 0 needs observer = 'zoh', and input_delay a whole "
+                                 "number of periods (0, T, 2 T) unless sample_timing = "
+                                 "'measured' (the nominal current-lag model extends the ZOH "
+                                 "observer with each command acting over whole samples; add "
+                                 "a fraction of a period to tau_i instead, a delay adds its "
+                                 "length to the current step response's deficit area that "
+                                 "tau_i models, or measure the timing)")
 
     # --- derived gains (5)-(6), (8) -------------------------------------------------------
     @property
