@@ -4,9 +4,11 @@
   ros__parameters:
     # a synchronous RPDO acts at the SYNC after the sample it answers: one period T
     input_delay: 0.002       # [s]
-    # the current-lag (tau_i) and current-deficit (kappa_i) models of ptos_pmsm_drive.yaml
-    # take each command acting within its sample: off with a delay of a whole period
-    tau_i: 0.0               # [s]
+    # the current-lag model tau_i of ptos_pmsm_drive.yaml carries over to a delay of whole
+    # periods (the lag driven by the command acting, the commands in flight predicted through
+    # it); the current-deficit model kappa_i (speed stage) takes each command acting within
+    # its sample: off. Offline, 2 pi on the PMSM a period late settles 0.7 % after the
+    # undelayed drive model with tau_i kept, 3.5 % with tau_i = 0
     kappa_i: 0.0             # [A s^2/rad]
 /**/canopen_master:
   ros__parameters:
