@@ -36,6 +36,16 @@ def drive_states(master: CanopenMaster) -> list[DriveState]:
             for d in master.drives.values()]
 
 
+def summary(master: CanopenMaster) -> str:
+    """One line of the run's cycle counts (logged when the bus closes)."""
+    book = master.book
+    share = book.answered_fraction
+    missing = ", ".join(f"{j} {n}" for j, n in book.missing.items())
+    return (f"{book.cycles} SYNCs sent ({master.sync.skipped} instants missed), {book.published} "
+            f"samples published, commands: {book.on_time} on time ({share:.2%} of the samples), "
+            f"{book.late} late, {book.unknown} answering no sample; TPDO missing: {missing}")
+
+
 def master_status(master: CanopenMaster, started: bool) -> Status:
     """The status of the bus and its drives (module docstring)."""
     book = master.book

@@ -29,6 +29,7 @@ and ``autostart``.
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Any
 
@@ -42,7 +43,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from ptos_servo.canopen.cycle import Cycle
-from ptos_servo.canopen.health import drive_states, master_status
+from ptos_servo.canopen.health import drive_states, master_status, summary
 from ptos_servo.canopen.master import CanopenMaster
 from ptos_servo.canopen.settings import MasterSettings, drive_specs
 from ptos_servo.canopen.startup import StartupError
@@ -118,6 +119,13 @@ class CanopenMasterNode(LifecycleNode):
         except ParameterError as err:
             log.error(f"lifecycle: configure failed, staying unconfigured: {err}")
             return _FAILURE
+        if settings.realtime_priority:  # before the bus threads start: they inherit it
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(settings.realtime_priority))
+                log.info(f"SCHED_FIFO priority {settings.realtime_priority}")
+            except (OSError, AttributeError) as err:
+                log.warning(f"realtime_priority {settings.realtime_priority} refused ({err}): "
+                            f"normal priority")
         eds = self.get_parameter("eds_file").value or str(EDS_PATH)
         master = CanopenMaster(settings, specs, eds, report=log.info, on_cycle=self._publish,
                                on_status=self._publish_states)
@@ -177,6 +185,8 @@ class CanopenMasterNode(LifecycleNode):
         finally:
             self._emulation = None
             if master is not None and master.network.bus is not None:
+                if master.started:
+                    self.get_logger().info(summary(master))
                 master.stop()
 
     def shutdown(self) -> None:
