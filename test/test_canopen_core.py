@@ -236,7 +236,7 @@ def test_lost_heartbeats_and_a_stalled_sync_latch_in_the_master(rig) -> None:
     r.bus[1].node.nmt.stop_heartbeat()
     later = time.time() + 1.0
     r.master.watch(later)
-    assert r.master.faults.of(1).startswith("drive 1 (a): heartbeat lost (none for ")
+    assert r.master.faults.of(1) == "drive 1 (a): heartbeat lost (none within 0.2 s)"
     assert r.master.faults.bus.startswith("SYNC stalled: none for ")
 
 
@@ -282,3 +282,23 @@ def test_master_and_drive_over_socketcan(rig) -> None:
     r.master.command({"s": 1.0}, first.stamp_ns)
     r.step(3)
     assert r.bus[5].plant.speed > 0.0
+
+
+@pytest.mark.timeout(60)
+def test_the_fault_campaign_over_canopen_passes(tmp_path) -> None:
+    """``ptos demo --only canopen``: every case latches, takes the torque off within the
+    bound, and the cases that must brake end at rest (real time, one bus per case)."""
+    import json
+
+    from ptos_servo.demo.canopen_faults import CASES, run_campaign
+
+    results = run_campaign(tmp_path, progress=lambda line: None)
+    failed = [f"{r.case.name}: {r.why}" for r in results if not r.passed]
+    assert not failed
+    assert [r.case.name for r in results] == [c.name for c in CASES]
+    by_name = {r.case.name: r for r in results}
+    assert "drive 1 (rotor): EMCY 0x2310 (continuous over-current)" in by_name["emcy"].reason
+    assert by_name["master_killed"].end_speed < by_name["master_killed"].peak_speed / 100
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert len(summary) == len(CASES) and all(row["passed"] for row in summary)
+    assert "| emcy |" in (tmp_path / "report.md").read_text()

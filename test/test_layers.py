@@ -54,7 +54,8 @@ LAYERS: dict[str, set[str]] = {
     "ptos_servo.paramdoc": _BASE | {"ptos_servo.core", "ptos_servo.drive", "ptos_servo.supervision",
                                     "ptos_sim"},
     # the demo's campaigns (pure; they start `ptos` processes, they import no node)
-    "ptos_servo.demo": _BASE | {"ptos_servo.analysis", "ptos_servo.core", "ptos_servo.drive",
+    "ptos_servo.demo": _BASE | {"ptos_servo.analysis", "ptos_servo.canopen", "ptos_sim.canopen",
+                                "ptos_servo.core", "ptos_servo.drive",
                                 "ptos_servo.paramfile", "ptos_servo.processes",
                                 "ptos_servo.supervision", "ptos_servo.tuning",
                                 "ptos_servo.workspace"},

@@ -37,6 +37,7 @@ import canopen
 from canopen.emcy import EmcyError
 from canopen.nmt import NMT_COMMANDS, NmtSlave
 from canopen.pdo import PdoMap
+from canopen.sdo.exceptions import SdoError
 
 from ptos_servo.canopen import profile as p
 from ptos_servo.canopen.cycle import Cycle, CycleBook, JointSample
@@ -166,6 +167,11 @@ class CanopenMaster:
         with self.lock:
             self.book.restart()
         self.started = True
+
+    def stop_heartbeat(self) -> None:
+        """The master's heartbeat off (the drives' consumers then react)."""
+        if self._heartbeat is not None:
+            self._heartbeat.stop_heartbeat()
 
     def stop(self) -> None:
         """Torque off, SYNC and heartbeat off, drives to NMT PRE-OPERATIONAL, bus closed."""
@@ -391,7 +397,8 @@ class CanopenMaster:
         if self.faults.latch(drive.spec.node_id, reason):
             self.report(f"FAULT {reason}")
         # an enabled drive brakes to rest by its quick stop; any other stays off
-        drive.wanted = p.QUICK_STOP_ACTIVE if drive.state == p.OPERATION_ENABLED else p.SWITCH_ON_DISABLED
+        braking = drive.state in (p.OPERATION_ENABLED, p.QUICK_STOP_ACTIVE)
+        drive.wanted = p.QUICK_STOP_ACTIVE if braking else p.SWITCH_ON_DISABLED
         if drive.torque:
             self._send(drive, drive.controlword, 0)
 
@@ -411,16 +418,28 @@ class CanopenMaster:
         for drive in self.drives.values():
             age = self._heartbeat_age(drive, now)
             if age > self.settings.heartbeat_timeout:
-                self._fault(drive, f"{drive.spec}: heartbeat lost (none for "
-                                   f"{'ever' if age == math.inf else f'{age:.3f} s'})")
-        if self._sync_stalled(now):
+                self._fault(drive, f"{drive.spec}: heartbeat lost (none within "
+                                   f"{self.settings.heartbeat_timeout} s)")
+        if self._sync_stalled(now) and not self.faults.bus:
             gap = math.inf if self.last_sync is None else now - self.last_sync
             self._bus_fault(f"SYNC stalled: none for {gap:.3f} s")
+            self._quick_stop_by_sdo()  # a synchronous RPDO would act at a SYNC only
         state = getattr(self.network.bus, "state", can.BusState.ACTIVE)
         if state == can.BusState.ERROR:
             self._bus_fault("bus-off (CAN controller)")
         elif state == can.BusState.PASSIVE:
             self._bus_fault("CAN error passive")
+
+    def _quick_stop_by_sdo(self) -> None:
+        """The quick stop controlword by SDO to every enabled drive (bounded by the SDO
+        timeout; not from the bus reader's thread, which carries the answers)."""
+        for drive in self.drives.values():
+            if drive.state != p.OPERATION_ENABLED:
+                continue
+            try:
+                drive.node.sdo[p.CONTROLWORD].raw = p.CW["QUICK STOP ACTIVE"]
+            except (SdoError, can.CanError) as err:
+                self.report(f"{drive.spec}: quick stop by SDO failed ({err})")
 
     def _bus_fault(self, reason: str) -> None:
         """A fault of the bus: every enabled drive quick-stops, none is handed on."""

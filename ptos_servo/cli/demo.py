@@ -6,6 +6,7 @@
     ptos demo --out runs/mydemo        where to write (default: runs/demo-<date-time>)
     ptos demo --only faults            the fault-injection campaign (not in the default set)
     ptos demo --only tuned             the paper's gains beside ptos tune's (not in the default set)
+    ptos demo --only canopen           the fault campaign over CANopen, emulated drive (not in the default set)
 
 Each run starts simulator, controller, set-point driver and recorder as separate nodes
 (``ptos run --record``). Per campaign it writes ``<out>/<campaign>/``: ``bags/`` (one MCAP
@@ -20,10 +21,10 @@ import argparse
 import time
 from pathlib import Path
 
-CAMPAIGN_NAMES = ("table2", "fig9", "fig10", "fig11_12", "fig14", "tuned", "faults")
+CAMPAIGN_NAMES = ("table2", "fig9", "fig10", "fig11_12", "fig14", "tuned", "faults", "canopen")
 #: Campaigns run only when named with --only (the fault-injection runs take minutes; tuned adds
 #: 14 runs and a robustness study to the paper's reproduction).
-ON_REQUEST = ("tuned", "faults")
+ON_REQUEST = ("tuned", "faults", "canopen")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -52,9 +53,11 @@ def run(args: argparse.Namespace) -> int:
 
         raise UserError(f"{out} exists and is not empty: choose another --out")
     faults = bool(args.only) and "faults" in args.only
+    canopen = bool(args.only) and "canopen" in args.only
     mode = "realtime" if args.realtime else "lockstep"
-    if faults and not campaigns:
-        return _run_faults(out / "faults")
+    if (faults or canopen) and not campaigns:
+        status = _run_faults(out / "faults") if faults else 0
+        return max(status, _run_canopen(out / "canopen") if canopen else 0)
     total = sum(len(c.scenarios) for c in campaigns)
     print(f"ptos demo: {total} runs in {len(campaigns)} campaign(s), {mode}, into {out}", flush=True)
     started, done, all_checks, summaries = time.monotonic(), 0, [], {}
@@ -80,7 +83,19 @@ def run(args: argparse.Namespace) -> int:
         print(item.line())
     print(f"\nreport: {out / 'report.md'}   summary: {out}/<campaign>/summary.json")
     faults_ok = _run_faults(out / "faults") == 0 if faults else True
-    return 0 if all(c.passed for c in all_checks) and faults_ok else 1
+    canopen_ok = _run_canopen(out / "canopen") == 0 if canopen else True
+    return 0 if all(c.passed for c in all_checks) and faults_ok and canopen_ok else 1
+
+
+def _run_canopen(out: Path) -> int:
+    """The fault campaign over CANopen (in this process): table printed, 1 on a FAIL."""
+    from ptos_servo.demo.canopen_faults import run_campaign
+
+    print(f"ptos demo: faults over CANopen into {out}", flush=True)
+    results = run_campaign(out, progress=lambda line: print(line, flush=True))
+    print()
+    print((out / "report.md").read_text(encoding="utf-8"))
+    return 0 if all(r.passed for r in results) else 1
 
 
 def _run_faults(out: Path) -> int:

@@ -26,7 +26,8 @@ The drive itself adds what a drive does:
   motor on its own clock, so a quick stop brakes the rotor to rest with no master;
 * **quick stop brake**: i_q* = clamp(-omega / (b tau), +-limit) (b = k_t / J; tau =
   :data:`BRAKE_TIME`: at the current limit from speed, then an exponential decay), until
-  |omega| < :data:`REST_SPEED`, then SWITCH ON DISABLED (quick stop option 2);
+  |omega| < :data:`REST_SPEED` with |i_q| < :data:`REST_CURRENT`, then SWITCH ON DISABLED
+  (quick stop option 2);
 * **injectable faults** (:meth:`EmulatedDrive.inject`): over-current (EMCY 0x2310), encoder
   (0x7305), safe torque off (0x9000), DC-link under-voltage (0x3220): EMCY, error register
   0x1001, error code 0x603F, FAULT REACTION ACTIVE -> FAULT (statusword bit 3), torque off;
@@ -55,11 +56,12 @@ from ptos_sim.canopen.device import DeviceStateMachine
 from ptos_sim.params import PmsmConfig
 from ptos_sim.pmsm import PmsmPlant
 
-#: below this speed [rad/s] a quick stop is over
+#: below this speed [rad/s], with the current below REST_CURRENT [A], a quick stop is over
 REST_SPEED = 0.05
-#: time constant of the quick stop's speed decay once below the current limit [s] (2.5
+REST_CURRENT = 0.005
+#: time constant of the quick stop's speed decay once below the current limit [s] (five
 #: periods: above the current loop's lag of ~2 ms, so the brake does not overshoot through 0)
-BRAKE_TIME = 0.005
+BRAKE_TIME = 0.01
 #: the drive runs its motor on its own clock when no SYNC came for this many periods
 SYNC_LOST_PERIODS = 10
 #: longest gap between two SYNCs [s] the drive catches up on at a SYNC (longer: its own
@@ -289,7 +291,7 @@ class EmulatedDrive:
         if state == p.OPERATION_ENABLED and self.mode == p.MODE_CST and synchronous:
             iq = min(max(self.units.current(self.target), -limit), limit)
         elif state == p.QUICK_STOP_ACTIVE:
-            if abs(self.plant.speed) < REST_SPEED:
+            if abs(self.plant.speed) < REST_SPEED and abs(self.plant.state()["iq"]) < REST_CURRENT:
                 self.device.stopped()
                 iq = 0.0
             else:
@@ -335,9 +337,10 @@ class EmulatedDrive:
             self.device.quick_stop()
 
     # --- faults ----------------------------------------------------------------------------
-    def inject(self, kind: str, persists: bool = False) -> None:
+    def inject(self, kind: str, persists: bool = False, emcy: bool = True) -> None:
         """Inject a fault (:data:`FAULTS`) or ``disable`` (SWITCH ON DISABLED by itself);
-        ``persists``: a fault reset is refused until :meth:`clear`."""
+        ``persists``: a fault reset is refused until :meth:`clear`; ``emcy`` False: the
+        statusword's fault bit alone (a drive that sends no EMCY for it)."""
         with self.lock:
             if kind == "disable":
                 self.device.disable()
@@ -345,7 +348,7 @@ class EmulatedDrive:
             if kind not in FAULTS:
                 raise ValueError(f"fault {kind!r}: one of {sorted(FAULTS)} or 'disable'")
             self.device.fault_persists = persists
-            self._fault(FAULTS[kind])
+            self._fault(FAULTS[kind], send=emcy)
 
     def clear(self) -> None:
         """The fault's cause is gone: the next fault reset is accepted."""
