@@ -1,12 +1,13 @@
 """The SYNC every T, from python-canopen's SYNC producer (``network.sync``; pure).
 
 On SocketCAN the producer's periodic send is python-can's broadcast-manager task: the
-kernel sends each SYNC at its instant, no thread of this process involved. Other interfaces
-(``virtual``, ``slcan``) get python-can's thread-based periodic send, which catches up on a
-period it was late for with SYNCs sent back to back: after a 20 ms stall of the process, ten
-SYNCs within a fraction of a millisecond, ten cycles that are none. There
-:class:`SyncClock` sends ``network.sync.transmit()`` from a thread of its own at the instants
-t0 + k T and leaves out the instants it missed (counted in :attr:`SyncClock.skipped`).
+kernel sends each SYNC at its instant, no thread of this process involved; on ``slcan`` (a
+serial adapter) python-can's periodic send is used as well. On python-can's in-process
+``virtual`` bus, where the emulated drives answer, its thread-based periodic send would
+catch up on a period it was late for with SYNCs sent back to back (after a 20 ms stall of
+the process, ten SYNCs within a fraction of a millisecond: ten cycles that are none); there
+:class:`SyncClock` sends ``network.sync.transmit()`` from a thread of its own at the
+instants t0 + k T and leaves out the instants it missed (counted in :attr:`SyncClock.skipped`).
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ import time
 
 import canopen
 
-#: interfaces whose periodic send is the kernel's (exact instants, no catch-up burst)
-KERNEL_PERIODIC = ("socketcan",)
+#: interfaces whose SYNC is python-can's periodic send (SocketCAN: the kernel's exact instants)
+LIBRARY_PERIODIC = ("socketcan", "slcan")
 
 
 class SyncClock:
@@ -27,14 +28,14 @@ class SyncClock:
     def __init__(self, network: canopen.Network, period: float, interface: str) -> None:
         self.network = network
         self.period = period
-        self.kernel = interface in KERNEL_PERIODIC
+        self.library = interface in LIBRARY_PERIODIC
         self.skipped = 0
         self.sent = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
     def start(self) -> None:
-        if self.kernel:
+        if self.library:
             self.network.sync.start(self.period)
             return
         self._stop.clear()
@@ -55,7 +56,7 @@ class SyncClock:
             self._stop.wait(max(0.0, due - time.perf_counter()))
 
     def stop(self) -> None:
-        if self.kernel:
+        if self.library:
             self.network.sync.stop()
             return
         self._stop.set()
