@@ -137,7 +137,7 @@ END_GRACE = 0.2
 #: recorder that lost one (it stalled until its shared-memory port of 512 messages
 #: overflowed) holds every later one back until the writer sends it again, after the
 #: writer's next heartbeat (Fast DDS: every 3 s); a writer that ends before then takes the
-#: rest with it (on CI a two-axis lockstep bag kept 133 of one axis's 401 controller_state,
+#: rest with it (a recorded two-axis lockstep bag kept 133 of one axis's 401 controller_state,
 #: its controller stopped 2.3 s after the loss). One heartbeat period and a margin.
 RECORDER_GRACE = 3.5
 
