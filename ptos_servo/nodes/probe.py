@@ -19,7 +19,7 @@ PROBE_DEPTH = 5000
 #: The loop's topics a probe subscribes by default.
 LOOP_TOPICS = ("controller_state", "iq_command", "encoder", "motor_state")
 #: Bound of every wait for a service's response [s] (reset_fault, set_parameters, the
-#: lifecycle's): 10 s was seen exceeded on a loaded machine (make test-stress)
+#: lifecycle's): a loaded machine (make test-stress) can take more than 10 s
 SERVICE_WAIT = 30.0
 
 
@@ -243,8 +243,8 @@ class LoopProbe:
         """Until 20 samples of HOLD (the drive's start: holding the first sample's position)
         and every topic of the loop received (a holding controller commands, the simulator
         publishes encoder and motor_state): each of the probe's readers matches its writer
-        when discovery gets to it, and one was seen to match 2 s of wall time after the
-        others, when a fast lockstep move was over. A fault latched before that by a stall
+        when discovery gets to it, which can be seconds of wall time after the others, when
+        a fast lockstep move is over. A fault latched before that by a stall
         of a loaded machine (not the caller's subject, which comes after) is reset; bounded
         by ``timeout`` [s]."""
         from ptos_servo.drive.state import MODE_FAULT, MODE_HOLD
