@@ -22,9 +22,6 @@ DOC = ROOT / "doc"
 DESIGN_NOTES = DOC / "design-notes.md"
 #: Longest README [lines]: what it is, the two commands, quick starts, results, where to read on.
 README_MAX_LINES = 350
-#: Pages linked before they exist: the CANopen work writes doc/real-drive.md. A link to one of
-#: these is checked like any other as soon as the page exists.
-PENDING_PAGES = {DOC / "real-drive.md"}
 
 FENCE = re.compile(r"^\s*(```|~~~)")
 HEADING = re.compile(r"^(#{1,6})\s+(.*?)\s*#*\s*$")
@@ -120,8 +117,7 @@ def test_relative_links_lead_to_a_file_and_anchor(page: Path) -> None:
         path_part, _, fragment = target.partition("#")
         destination = page if not path_part else (page.parent / path_part).resolve()
         if not destination.exists():
-            if destination not in PENDING_PAGES:
-                broken.append(f"{page.name}:{number}: {target}: no such file")
+            broken.append(f"{page.name}:{number}: {target}: no such file")
             continue
         if fragment and destination.suffix == ".md" and fragment not in anchors(destination):
             broken.append(f"{page.name}:{number}: {target}: no heading #{fragment}")
