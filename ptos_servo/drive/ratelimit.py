@@ -83,8 +83,9 @@ class RateLimitedLog:
 class DeferredLogger:
     """A logger that holds its lines while the drive answers a sample: the command goes out
     first, the lines after it (:meth:`hold` ... :meth:`release`). An rclpy line with /rosout
-    costs ~0.7 ms here, a third of a sample period: written in the cycle, a set-point's line
-    delayed the command answering the move's first sample by that much. Outside a hold,
+    costs ~0.7 ms on a 2-core machine, a third of a sample period: written in the cycle, a
+    set-point's line would delay the command answering the move's first sample by that much
+    (doc/design-notes.md). Outside a hold,
     lines are written at once.
     """
 
