@@ -53,23 +53,28 @@ def offline():
 def test_every_sample_of_every_drive_answered_in_lockstep(drives, offline) -> None:
     ids = list(range(1, drives + 1))
     joints = [f"j{i}" for i in ids]
-    rig = Rig(ids, joints).start()
+    # the master's command timeout and its bound of a state change are wall time: far beyond
+    # a loaded machine's stall here, so that each cycle's command is the one that acts and
+    # the enabling (one controlword a SYNC) is not cut short (lockstep)
+    rig = Rig(ids, joints, command_timeout=10.0, step_timeout=BOUND).start()
     try:
-        assert rig.during(rig.master.enable) is None
+        assert rig.during(rig.master.enable, steps=2000) is None
+        rig.quiet()  # the enabling's last cycle handed on
         group = AxisGroup(joints, PARAMS, SupervisionParams(), 0.0)
         for k, joint in enumerate(joints):
             group.loops[joint].setpoint(_target(k), 0.0)
-        start = len(rig.cycles)
         book = rig.master.book
         on_time0 = book.on_time
         positions = {j: [] for j in joints}
         for k in range(CYCLES):
+            handed = len(rig.cycles)
             rig.step()
             deadline = time.monotonic() + BOUND
-            while len(rig.cycles) < start + k + 1:  # the cycle handed on by the master's reader
+            while len(rig.cycles) == handed:  # the cycle handed on by the master's reader
                 assert time.monotonic() < deadline, f"cycle {k} not handed on"
                 time.sleep(0.0002)
-            cycle = rig.cycles[start + k]
+            cycle = rig.cycles[-1]
+            assert len(rig.cycles) == handed + 1 and cycle.stamp_ns == book.newest.stamp_ns
             assert sorted(cycle.samples) == sorted(joints)  # every drive's sample
             names = list(cycle.samples)
             outputs = group.on_message(names, [cycle.samples[j].position for j in names],

@@ -132,7 +132,7 @@ from ptos_servo.core.modes import Mode
 from ptos_servo.core.observer import (TIMING_TOLERANCE, ExtendedStateObserver, SampleTiming,
                                       current_lag, input_motion)
 from ptos_servo.core.params import PtosParams
-from ptos_servo.core.sampled import delay_split, flight_gains
+from ptos_servo.core.sampled import delay_split
 from ptos_servo.core.speed_stage import deficit_terms, speed_target
 
 
@@ -217,9 +217,8 @@ class PtosController:
         self._limited = params.speed_limited
         self._lagged = params.tau_i > 0.0
         self._lag_a, self._b_tau_i = current_lag_terms(params)
-        self._whole, self._frac = delay_split(params.T, params.input_delay)
+        self._whole = delay_split(params.T, params.input_delay)[0]
         self._lead_whole = self._whole * params.T  # m T, the predictor's horizon [s]
-        self._flight_y, self._flight_v = flight_gains(params.b, params.T, params.input_delay)
         self._load_deficit(params)
 
     def _load_deficit(self, params: PtosParams) -> None:
@@ -353,37 +352,22 @@ class PtosController:
         """(e, v_hat, z) predicted m T ahead (input_delay = m T + f, m >= 1), to when the
         commands in flight u[k-m] ... u[k-1] have acted: y_p = y + m T v_hat +
         b (m T)^2/2 d_hat + Y, v_p = v_hat + b m T d_hat + V, z_p = z + b m T d_s + V
-        (Y, V: :func:`~ptos_servo.core.sampled.flight_gains` on the observer's
-        :attr:`~ptos_servo.core.observer.ExtendedStateObserver.in_flight`). With the current
-        lag (tau_i > 0, f = 0) Y, V and the current i_p at t_k + m T through the lag from
-        i_hat (:func:`~ptos_servo.core.observer.input_motion`, exact), z_p = v_p +
-        b tau_i (i_p + d_s)."""
-        flight = self.observer.in_flight
+        (Y, V: :meth:`~ptos_servo.core.observer.ExtendedStateObserver.flight_motion`). With
+        the current lag (tau_i > 0, f = 0) Y, V and the current i_p at t_k + m T come through
+        the lag from i_hat, and z_p = v_p + b tau_i (i_p + d_s)."""
+        motion_y, motion_v, i_end = self.observer.flight_motion(self._i_hat)
         lead = self._lead_whole
         b_lead = self._params.b * lead
-        if self._lagged:  # f = 0: u[k-m+i] over [i T, (i+1) T), through the lag from i_hat
-            m = self._whole
-            timing = SampleTiming(lead, tuple((i * self._params.T, flight[m - 1 - i]) for i in range(m)))
-            motion_y, motion_v, i_end = input_motion(self._params.b, timing, self._params.tau_i,
-                                                     self._i_hat)
-            v_p = v_hat + b_lead * d_hat + motion_v
-            e -= v_hat * lead + 0.5 * b_lead * lead * d_hat + motion_y
-            return e, v_p, v_p + self._b_tau_i * (i_end + d_s)
-        motion_y = motion_v = 0.0
-        for c_y, c_v, u in zip(self._flight_y, self._flight_v, flight):
-            motion_y += c_y * u
-            motion_v += c_v * u
         e -= v_hat * lead + 0.5 * b_lead * lead * d_hat + motion_y
-        return e, v_hat + b_lead * d_hat + motion_v, z + b_lead * d_s + motion_v
+        v_p = v_hat + b_lead * d_hat + motion_v
+        if self._lagged:  # the lag-compensated speed from the predicted speed and current
+            return e, v_p, v_p + self._b_tau_i * (i_end + d_s)
+        return e, v_p, z + b_lead * d_s + motion_v
 
     def acting_timing(self) -> SampleTiming:
         """The commands acting over the interval that ends at the next sample under the
-        nominal timing, T long: u[k-2-m] for the fraction f, then u[k-1-m] (k the next
-        sample; u[k-1] the last command, from the input delay on)."""
-        u_new, u_old = self.observer.acting(self._u_prev)
-        if self._frac > 0.0:
-            return SampleTiming(self._params.T, ((0.0, u_old), (self._frac, u_new)))
-        return SampleTiming(self._params.T, ((0.0, u_new),))
+        nominal timing (:meth:`ExtendedStateObserver.acting_timing`)."""
+        return self.observer.acting_timing(self._u_prev)
 
     def _observe_lagged(self, y: float | None, u_prev: float) -> tuple[float, float]:
         """Observer update with the current-lag model's known input q = i_hat[k-1] - u_a [A]

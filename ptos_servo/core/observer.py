@@ -94,7 +94,7 @@ from typing import NamedTuple
 
 import numpy as np
 from ptos_servo.core.params import PtosParams
-from ptos_servo.core.sampled import DESIGNS, delay_split, observer_arrays, sampled_gain
+from ptos_servo.core.sampled import DESIGNS, delay_split, flight_gains, observer_arrays, sampled_gain
 
 def delayed_observer_matrices(params: PtosParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(F, G0, G1, H) of w_hat[k] = F w_hat[k-1] + G0 u[k-1-m] + G1 u[k-2-m] + H (y[k] - y[k-1])
@@ -179,7 +179,7 @@ class ExtendedStateObserver:
 
     __slots__ = ("_f", "_g", "_g1", "_h", "_b", "_T", "_b1y", "v_hat", "d_hat", "_y_prev",
                  "_u_older", "variant", "input_delay", "_lagged", "_lag_e_y", "_lag_g",
-                 "_omega_o", "_whole", "_flight")
+                 "_omega_o", "_whole", "_flight", "_fraction", "_flight_gains", "_tau_i")
 
     def __init__(self, params: PtosParams, y0: float = 0.0) -> None:
         self.v_hat = 0.0
@@ -204,6 +204,9 @@ class ExtendedStateObserver:
         kept = self.in_flight
         self._whole, tau = delay_split(params.T, params.input_delay)
         self._flight = (kept + (kept[-1],) * self._whole)[:self._whole + 1]
+        self._fraction = tau
+        self._flight_gains = flight_gains(params.b, params.T, params.input_delay)
+        self._tau_i = params.tau_i
         self._b1y = params.b * tau * (params.T - tau / 2.0)  # B1_y of DelayedModel
         lag = current_lag(params.b, params.T, params.tau_i)
         self._lagged = params.tau_i > 0.0
@@ -262,6 +265,34 @@ class ExtendedStateObserver:
         m = self._whole
         flight = self._flight
         return (flight[m - 1], flight[m])
+
+    def acting_timing(self, u_applied: float) -> SampleTiming:
+        """The commands acting over the next interval, T long, under the nominal timing, for
+        u_applied = u[k-1]: u[k-2-m] for the fraction f, then u[k-1-m]."""
+        u_new, u_old = self.acting(u_applied)
+        if self._fraction > 0.0:
+            return SampleTiming(self._T, ((0.0, u_old), (self._fraction, u_new)))
+        return SampleTiming(self._T, ((0.0, u_new),))
+
+    def flight_motion(self, i0: float = 0.0) -> tuple[float, float, float]:
+        """(Y [rad], V [rad/s], i [A]): the motion the commands in flight (:attr:`in_flight`)
+        add on y'' = b i over the next m T from rest, and the modelled current at its end
+        (module docstring; zeros for m = 0). Without a current lag Y, V are
+        :func:`~ptos_servo.core.sampled.flight_gains` on the commands; with one (tau_i > 0,
+        whole periods only) :func:`input_motion` of u[k-m+i] over [i T, (i+1) T) from the
+        current i0 [A]."""
+        m = self._whole
+        flight = self._flight
+        if not m:
+            return 0.0, 0.0, i0
+        if self._lagged:
+            timing = SampleTiming(m * self._T, tuple((i * self._T, flight[m - 1 - i]) for i in range(m)))
+            return input_motion(self._b, timing, self._tau_i, i0)
+        motion_y = motion_v = 0.0
+        for c_y, c_v, u in zip(*self._flight_gains, flight):
+            motion_y += c_y * u
+            motion_v += c_v * u
+        return motion_y, motion_v, flight[0]
 
     def predicted_position(self, u_applied: float) -> float:
         """One-sample prediction of y by the ZOH model from the estimates and the commands
