@@ -24,7 +24,6 @@ from ptos_servo.errors import BagError
 from ros_helpers import isolated_ros_environment
 
 COMMANDS = (("analyze",), ("bag", "info"), ("bag", "reindex"), ("replay",))
-NOBODY = 65534
 
 
 def ptos(*args: str, user: int | None = None) -> subprocess.CompletedProcess[str]:
@@ -134,40 +133,53 @@ def test_file_without_read_permission(unreadable_bag: Path) -> None:
         pytest.skip("this user (root) reads a mode-000 file; see the unprivileged variant")
 
 
-#: ``ptos ARGS`` as user nobody: everything the commands import is loaded while still root
-#: (the interpreter and the checkout may not be readable to nobody), then the process drops
-#: its privileges, so that it opens the bag as an unprivileged user would.
-AS_NOBODY = f"""
-import os, sys
+#: ``ptos ARGS`` as root without the capabilities that override file permissions
+#: (CAP_DAC_OVERRIDE, CAP_DAC_READ_SEARCH; capset(2) through libc): the process stays the
+#: owner of the checkout, the interpreter and the bag, and mode 000 then means no access as
+#: it does for any user. Everything the command imports stays readable wherever the checkout
+#: sits (a mode-700 folder too), so nothing needs loading beforehand.
+WITHOUT_OVERRIDE = """
+import ctypes, os, sys
+libc = ctypes.CDLL(None, use_errno=True)
+class Header(ctypes.Structure):
+    _fields_ = [("version", ctypes.c_uint32), ("pid", ctypes.c_int)]
+class Data(ctypes.Structure):
+    _fields_ = [("effective", ctypes.c_uint32), ("permitted", ctypes.c_uint32),
+                ("inheritable", ctypes.c_uint32)]
+header, data = Header(0x20080522, 0), (Data * 2)()  # _LINUX_CAPABILITY_VERSION_3
+if libc.capget(ctypes.byref(header), data) != 0:
+    raise OSError(ctypes.get_errno(), "capget")
+keep = ~((1 << 1) | (1 << 2)) & 0xFFFFFFFF  # CAP_DAC_OVERRIDE = 1, CAP_DAC_READ_SEARCH = 2
+for field in ("effective", "permitted", "inheritable"):
+    setattr(data[0], field, getattr(data[0], field) & keep)
+if libc.capset(ctypes.byref(header), data) != 0:
+    raise OSError(ctypes.get_errno(), "capset")
 from ptos_servo.cli import main as cli
-cli.build_parser()
-import ptos_servo.analysis.moves, ptos_servo.analysis.run_data, ptos_servo.bag.reindex
-os.setgid({NOBODY})
-os.setuid({NOBODY})
 sys.exit(cli.main(sys.argv[1:]))
 """
 
 
-def ptos_as_nobody(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-c", AS_NOBODY, *map(str, args)],
+def ptos_without_override(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-c", WITHOUT_OVERRIDE, *map(str, args)],
                           env=isolated_ros_environment(), capture_output=True, text=True,
                           timeout=60)
 
 
 def test_no_read_permission_for_an_unprivileged_user(unreadable_bag: Path) -> None:
-    """As root: the commands drop to user nobody, for whom mode 000 means no access."""
+    """As root: the commands run without the capabilities that override file permissions,
+    so that mode 000 means no access, as for any user."""
     if os.geteuid() != 0:
         pytest.skip("needs root to drop to another user (as a user, see the test above)")
     for command in COMMANDS:
-        assert_one_line_error(ptos_as_nobody(*command, unreadable_bag), "bag_0.mcap",
+        assert_one_line_error(ptos_without_override(*command, unreadable_bag), "bag_0.mcap",
                               "permission denied")
     (unreadable_bag / "bag_0.mcap").chmod(0o644)
     (unreadable_bag / "metadata.yaml").chmod(0o000)
     for command in COMMANDS[:2] + COMMANDS[3:]:
-        assert_one_line_error(ptos_as_nobody(*command, unreadable_bag), "metadata.yaml",
+        assert_one_line_error(ptos_without_override(*command, unreadable_bag), "metadata.yaml",
                               "permission denied")
     (unreadable_bag / "metadata.yaml").unlink()
-    unreadable_bag.chmod(0o311)  # nobody may enter the directory but not list it
+    unreadable_bag.chmod(0o311)  # the owner may enter the directory but not list it
     for command in COMMANDS:
-        assert_one_line_error(ptos_as_nobody(*command, unreadable_bag), str(unreadable_bag),
+        assert_one_line_error(ptos_without_override(*command, unreadable_bag), str(unreadable_bag),
                               "permission denied")
