@@ -52,7 +52,7 @@ def measure(ctx, mode: str, plant: str, executor: str, seconds: float) -> None:
         controller = group.start("controller", node_argv(
             "controller", executor, f"use_sim_time:={'true' if lockstep else 'false'}"))
         simulator = group.start("simulator", node_argv(
-            "simulator", executor, f"mode:={mode}", f"plant:={plant}", "lockstep_start_delay:=0.2"))
+            "simulator", executor, f"mode:={mode}", f"plant:={plant}"))
         probe = LoopProbe(ctx)
         clock = probe.node.get_clock()
         arrivals: dict[tuple[int, int], float] = {}

@@ -149,13 +149,15 @@ class ProcessGroup:
     children: list[Child] = field(default_factory=list)
 
     def start(self, name: str, argv: Sequence[str], *, stdout: IO | int | None = None,
-              capture: bool = False) -> Child:
+              capture: bool = False, pass_fds: Sequence[int] = ()) -> Child:
         """Start ``argv`` in a new session; its output goes to ``<log_dir>/<name>.log``
         when a log directory is set, else to ``stdout`` (default: inherited). A ``ptos``
         child also ends when this process dies (:func:`die_with_parent`). ``capture``: its
-        stdout and stderr are pipes (text), for ``child.popen.communicate()``."""
+        stdout and stderr are pipes (text), for ``child.popen.communicate()``. ``pass_fds``:
+        file descriptors the child inherits (:class:`subprocess.Popen`)."""
         if capture:
-            return self._start(name, argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            return self._start(name, argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               pass_fds=tuple(pass_fds))
         log_path = None
         out: IO | int | None = stdout
         if self.log_dir is not None and stdout is None:
@@ -163,7 +165,8 @@ class ProcessGroup:
             log_path = self.log_dir / f"{name}.log"
             out = open(log_path, "wb")  # noqa: SIM115 - closed with the child
         child = self._start(name, argv, stdout=out,
-                            stderr=subprocess.STDOUT if out is not None else None, log_path=log_path)
+                            stderr=subprocess.STDOUT if out is not None else None, log_path=log_path,
+                            pass_fds=tuple(pass_fds))
         if log_path is not None:
             out.close()  # type: ignore[union-attr]  # the log file; the child holds its own descriptor
         return child

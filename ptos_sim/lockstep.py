@@ -13,9 +13,11 @@ its watchdog (:class:`~ptos_sim.stepping.CommandHold` on simulated time): a refu
 once it is older than ``command_timeout``. No answer within ``lockstep_timeout`` of wall
 time: fault ``FAULT_LOCKSTEP_TIMEOUT`` and a step with 0 A (the run does not hang).
 
-Start: once the graph shows ``lockstep_subscribers`` encoder subscribers, an
-``iq_command`` publisher and ``lockstep_recorders`` recorders on ``iq_command`` and
-``controller_state`` for ``lockstep_start_delay`` of wall time, sample 0 is published. With ``setpoint_period`` the sample of each instant a set-point is due is held
+Start: once discovery is complete -- the node's encoder publisher matched to
+``lockstep_subscribers`` subscriptions, its iq_command subscription to a publisher, and
+``lockstep_recorders`` recorders on the controller's topics -- sample 0 is published (the
+node decides what "ready" means; :meth:`LockstepStrategy.watch`). With ``setpoint_period``
+the sample of each instant a set-point is due is held
 back until the simulator has seen that set-point (or ``lockstep_timeout`` passed), so the
 controller steps with it at exactly that sample; at ``stop_time`` /clock is published once
 more and the run ends (:class:`~ptos_sim.stepping.LockstepSchedule`).
@@ -55,8 +57,6 @@ class LockstepStrategy(Strategy):
         self._gate = LockstepGate(settings.lockstep_timeout)
         self._hold = CommandHold(settings.command_timeout)
         self._schedule = LockstepSchedule(settings)
-        self._start_delay = settings.lockstep_start_delay
-        self._discovered_at: float | None = None
         self._held_since: float | None = None  # a sample waiting for its set-point
         self._setpoints_seen = 0
         self.running = False
@@ -96,9 +96,9 @@ class LockstepStrategy(Strategy):
         return out
 
     def watch(self, wall: float, ready: Callable[[], bool]) -> StepOutput:
-        """The watch timer at wall time ``wall`` [s]: start when ``ready()`` (the graph
-        shows the subscribers and a commander) has held for the start delay; time out an
-        unanswered sample or a set-point that did not come."""
+        """The watch timer at wall time ``wall`` [s]: start once ``ready()`` (discovery has
+        matched the subscribers and a commander); time out an unanswered sample or a
+        set-point that did not come."""
         out = StepOutput()
         if (self._held_since is not None
                 and wall - self._held_since > SETPOINT_TIMEOUT_FACTOR * self._gate.timeout):
@@ -113,11 +113,7 @@ class LockstepStrategy(Strategy):
             if self._gate.expired(wall):
                 out.faults = FAULT_LOCKSTEP_TIMEOUT
                 self._step(0.0, wall, out)
-        elif not ready():
-            self._discovered_at = None
-        elif self._discovered_at is None:
-            self._discovered_at = wall
-        elif wall - self._discovered_at >= self._start_delay:
+        elif ready():
             self.running = True
             out.note("info", "lockstep: controller found, starting at t = 0")
             self._next_sample(wall, out)

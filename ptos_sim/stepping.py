@@ -54,8 +54,8 @@ class SimulatorSettings:
         command_timeout: i_q* = 0 after this long without a valid command [s] (real time:
             node-clock time; lockstep: simulated time, see :class:`CommandHold`).
         lockstep_timeout: lockstep mode: wall time to wait for the answering command [s].
-        lockstep_start_delay: lockstep mode: wall time between discovering the controller
-            and the first sample, so late-joining nodes are ready [s].
+        last_words_timeout: how long the simulator's end waits until every subscriber has
+            acknowledged every sample it published [s] (0: no wait; a recorded realtime run).
         lockstep_subscribers: lockstep mode: encoder subscribers (the controller, a
             recorder, ...) to discover before the first sample.
         lockstep_recorders: lockstep mode: recorders to discover on ``iq_command`` and
@@ -85,8 +85,10 @@ class SimulatorSettings:
         low=0.0, high=10.0, low_open=True)
     lockstep_timeout: float = spec_field(0.5, "lockstep: wall time to wait for the answering command",
                                          "s", low=0.0, high=60.0, low_open=True)
-    lockstep_start_delay: float = spec_field(
-        0.5, "lockstep: wall time from discovery to the first sample", "s", low=0.0, high=60.0,
+    last_words_timeout: float = spec_field(
+        0.0, "how long the simulator's end waits until every subscriber has acknowledged every "
+        "encoder and motor_state sample (a sample a subscriber lost is sent again at the "
+        "writer's next heartbeat, every 3 s; 0: no wait)", "s", low=0.0, high=60.0,
         read_only=True)
     lockstep_subscribers: int = spec_field(
         1, "lockstep: encoder subscribers to discover before t = 0", "1", low=1, high=100,
@@ -182,6 +184,13 @@ class LockstepSchedule:
     def ends(self, k: int) -> bool:
         """Sample k is at or past ``stop_time``: publish its /clock, nothing more."""
         return k * self._period_ns >= self._stop_ns
+
+    def samples(self) -> int:
+        """K, the samples a run that ends at ``stop_time`` publishes: k = 0 ... K - 1, K the
+        first k that :meth:`ends` (ValueError without a stop_time)."""
+        if self._stop_ns == math.inf:
+            raise ValueError("a lockstep run without stop_time publishes samples until stopped")
+        return -(-int(self._stop_ns) // self._period_ns)
 
     def setpoints_due(self, k: int) -> int:
         """How many set-points must have arrived before sample k is published (0: none):

@@ -57,8 +57,7 @@ def loop_timing(sample_times, command_delays, T: float = 0.002) -> tuple[bool, s
 #: of becoming a 0 A step (the run stays deterministic) [s of wall time]
 LOCKSTEP_IDLE_TIMEOUT, LOCKSTEP_ANSWER_TIMEOUT = 0.1, 10.0
 #: the simulator's arguments of such a test
-MANAGED_LOCKSTEP = ("mode:=lockstep", "lockstep_start_delay:=0.2",
-                    f"lockstep_timeout:={LOCKSTEP_IDLE_TIMEOUT}")
+MANAGED_LOCKSTEP = ("mode:=lockstep", f"lockstep_timeout:={LOCKSTEP_IDLE_TIMEOUT}")
 
 
 def set_lockstep_timeout(probe: Probe, seconds: float, simulator: str = "simulator") -> None:

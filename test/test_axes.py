@@ -45,9 +45,16 @@ def test_two_lockstep_axes_are_two_loops_on_their_own_clocks(tmp_path) -> None:
     assert "stop_time:=0.4" in plan["axis1.simulator"]
     assert "stop_time:=0.6" in plan["axis2.simulator"]
     assert "lockstep_recorders:=1" in plan["axis2.simulator"]
-    recorded = plan["recorder"][plan["recorder"].index("--topics") + 1:]
+    recorder = plan["recorder"]
+    recorded = recorder[recorder.index("--topics") + 1:recorder.index("--expect")]
     assert "/axis1/controller_state" in recorded and "/axis2/motor_state" in recorded
     assert len(recorded) == 10
+    # the run ends once the bag holds each axis's samples: 0.4 s and 0.6 s at T = 2 ms,
+    # a MotorState every 5th, the schedule's set-points
+    expected = recorder[recorder.index("--expect") + 1:]
+    assert {"/axis1/encoder=200", "/axis1/controller_state=200", "/axis1/motor_state=40",
+            "/axis1/setpoint=2", "/axis2/iq_command=300", "/axis2/setpoint=2"} <= set(expected)
+    assert len(expected) == 10
 
 
 def test_realtime_axes_share_the_wall_clock_and_one_schedule() -> None:

@@ -123,3 +123,35 @@ def test_a_recorded_lockstep_run_waits_for_the_recorder(tmp_path) -> None:
     args = build_parser().parse_args(["run", "--mode", "lockstep", "--record", str(tmp_path / "b")])
     simulator = dict(run.commands(args))["simulator"]
     assert {"lockstep_subscribers:=2", "lockstep_recorders:=1"} <= set(simulator)
+
+
+def _plan(*words: str) -> dict[str, list[str]]:
+    from ptos_servo.cli import run
+    from ptos_servo.cli.main import build_parser
+
+    return dict(run.commands(build_parser().parse_args(["run", *words])))
+
+
+def test_a_recorded_lockstep_run_ends_when_the_recorder_holds_its_samples(tmp_path) -> None:
+    """The known end: 0.75 s at T = 2 ms is 375 samples, a MotorState every 5th, 3 set-points;
+    no node waits for acknowledgements beyond its default (the recorder reports)."""
+    plan = _plan("--mode", "lockstep", "--record", str(tmp_path / "b"),
+                 "--setpoints", "--sequence 0 1 2 --hold 0.25")
+    recorder = plan["recorder"]
+    assert recorder[recorder.index("--expect") + 1:] == [
+        "encoder=375", "iq_command=375", "controller_state=375", "motor_state=75", "setpoint=3"]
+    assert not any("last_words_timeout" in w for w in plan["controller"] + plan["simulator"])
+    assert plan["setpoint"][-2:] == ["--ack-timeout", "0.0"]
+
+
+def test_a_recorded_realtime_run_ends_when_the_writers_are_acknowledged(tmp_path) -> None:
+    from ptos_servo.cli.loop import LAST_WORDS_TIMEOUT
+
+    plan = _plan("--record", str(tmp_path / "b"), "--setpoints", "--sequence 0 1 --hold 0.5")
+    assert "--expect" not in plan["recorder"]
+    for node in ("controller", "simulator"):
+        assert f"last_words_timeout:={LAST_WORDS_TIMEOUT!r}" in plan[node]
+    assert plan["setpoint"][-2:] == ["--ack-timeout", repr(LAST_WORDS_TIMEOUT)]
+    unrecorded = _plan("--setpoints", "--sequence 0 1 --hold 0.5")
+    assert not any("last_words_timeout" in w for w in unrecorded["controller"])
+    assert unrecorded["setpoint"][-2:] == ["--ack-timeout", "0.0"]

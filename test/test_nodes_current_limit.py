@@ -125,7 +125,7 @@ def test_lockstep_clamps_1e9_A_and_ignores_nan(processes, ros_context, plant) ->
     probe = DriveProbe(ros_context, script)
     try:
         sim = processes.start("simulator", ptos_node_argv(
-            "simulator", f"plant:={plant}", "mode:=lockstep", "lockstep_start_delay:=0.2",
+            "simulator", f"plant:={plant}", "mode:=lockstep",
             "motor_state_rate:=500.0", f"command_timeout:={LOCKSTEP_COMMAND_TIMEOUT}"))
         probe.spin_until(lambda: probe.counts() == (110, 30), 120.0,
                          lambda: f"110 clamped and 30 refused commands (at {probe.counts()})")

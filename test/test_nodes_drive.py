@@ -111,7 +111,6 @@ def test_quick_stop_on_sigint_brakes_to_rest_before_0_A(processes, probe) -> Non
     # (a late one on a loaded machine is no 0 A step); then the short timeout lets the
     # simulator step on at 0 A without a controller
     processes.start("simulator", ptos_node_argv("simulator", *DI, "mode:=lockstep",
-                                                "lockstep_start_delay:=0.2",
                                                 f"lockstep_timeout:={LOCKSTEP_ANSWER_TIMEOUT}"))
     probe.wait_holding()
     probe.publish_setpoint(900.0)
@@ -185,7 +184,7 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) 
 
     controller = processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true"))
     simulator = processes.start("simulator", ptos_node_argv(
-        "simulator", *DI, "mode:=lockstep", "lockstep_start_delay:=0.2", "lockstep_timeout:=2.0"))
+        "simulator", *DI, "mode:=lockstep", "lockstep_timeout:=2.0"))
     probe.wait_holding()
 
     def key(m):

@@ -32,7 +32,7 @@ def lockstep_run(processes, ros_context) -> dict[str, np.ndarray]:
     try:
         processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true"))
         processes.start("simulator", ptos_node_argv(
-            "simulator", "mode:=lockstep", f"plant:={PLANT}", "lockstep_start_delay:=0.2"))
+            "simulator", "mode:=lockstep", f"plant:={PLANT}"))
         probe.spin_until(lambda: len(probe.states) > 0, 30.0, "the loop to start")
         first = None
         for target in TARGETS:
@@ -133,8 +133,7 @@ def test_loaded_axis_before_the_first_setpoint(processes, ros_context, hold_on_s
         processes.start("controller", ptos_node_argv(
             "controller", "use_sim_time:=true", f"hold_on_start:={str(hold_on_start).lower()}"))
         processes.start("simulator", ptos_node_argv(
-            "simulator", "mode:=lockstep", "plant:=pmsm", "load_torque:=0.24",
-            "lockstep_start_delay:=0.2"))
+            "simulator", "mode:=lockstep", "plant:=pmsm", "load_torque:=0.24"))
         probe.spin_until(lambda: len(probe.states) > 0 and probe.state_arrays(
             len(probe.states) - 1)["t"][0] >= 0.3, 30.0, "0.3 s of simulated time")
         run = probe.state_arrays()

@@ -95,8 +95,7 @@ def test_diagnostics_of_a_running_loop_carry_d_hat_and_the_true_disturbance(proc
     both are OK."""
     diagnostics = Diagnostics(probe)
     processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true"))
-    processes.start("simulator", ptos_node_argv("simulator", *DI, "load_torque:=0.24", "mode:=lockstep",
-                                                "lockstep_start_delay:=0.2"))
+    processes.start("simulator", ptos_node_argv("simulator", *DI, "load_torque:=0.24", "mode:=lockstep"))
     probe.wait_holding()
     d_true = -0.24 / 0.712
     drive = diagnostics.wait(

@@ -112,27 +112,23 @@ def test_realtime_motor_state_every_n_samples() -> None:
 # --- lockstep -------------------------------------------------------------------------------
 
 def lockstep(plant: str = "double_integrator", **changes) -> LockstepStrategy:
-    settings = SimulatorSettings(plant=plant, mode="lockstep", lockstep_start_delay=0.2,
-                                 lockstep_timeout=0.5, **changes)
+    settings = SimulatorSettings(plant=plant, mode="lockstep", lockstep_timeout=0.5, **changes)
     return LockstepStrategy(plant_for(settings)[0], settings)
 
 
 def started(sim: LockstepStrategy) -> StepOutput:
-    """Discover the loop at wall 0 s, start at 0.2 s; return the start's output."""
-    assert sim.watch(0.0, lambda: True) == StepOutput()
+    """Discovery incomplete at wall 0.1 s, complete at 0.2 s: the start; return its output."""
+    assert sim.watch(0.1, lambda: False) == StepOutput()
     out = sim.watch(0.2, lambda: True)
     assert sim.running
     return out
 
 
-def test_lockstep_starts_after_the_loop_is_seen_for_the_start_delay() -> None:
+def test_lockstep_starts_once_discovery_is_complete() -> None:
     sim = lockstep()
     assert sim.watch(0.0, lambda: False) == StepOutput()
-    assert sim.watch(0.1, lambda: True) == StepOutput()  # discovered at 0.1 s
-    assert sim.watch(0.2, lambda: False) == StepOutput()  # lost again: starts over
-    sim.watch(0.3, lambda: True)
-    assert sim.watch(0.49, lambda: True) == StepOutput() and not sim.running
-    out = sim.watch(0.5, lambda: True)
+    assert sim.watch(0.1, lambda: False) == StepOutput() and not sim.running
+    out = sim.watch(0.13, lambda: True)  # at once: no fixed wait after discovery
     assert texts(out) == ["lockstep: controller found, starting at t = 0"]
     assert (out.clock_ns, out.sample.stamp_ns, out.faults) == (0, 0, None)
     sim.watch(0.51, lambda: 1 / 0)  # running: the graph is not asked again

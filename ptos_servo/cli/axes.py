@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import argparse
 
-from ptos_servo.cli.loop import RECORD_TOPICS, loop_commands
+from ptos_servo.cli.loop import RECORD_TOPICS, expect_words, loop_commands, recorded_counts
 from ptos_servo.errors import UserError
 
 #: Largest --axes accepted (each axis is three Python processes).
@@ -75,10 +75,14 @@ def axes_commands(args: argparse.Namespace, files: list[str]) -> list[tuple[str,
     lockstep = args.mode == "lockstep"
     recording = args.record is not None
     out: list[tuple[str, list[str]]] = []
+    schedules = axis_setpoints(args.setpoints, len(namespaces))
     if recording:
         topics = [f"{ns}/{topic}" for ns in namespaces for topic in RECORD_TOPICS]
-        out.append(("recorder", ["record", str(args.record), "--topics", *topics]))
-    for namespace, words in zip(namespaces, axis_setpoints(args.setpoints, len(namespaces))):
+        expect = {f"{ns}/{topic}": n for ns, words in zip(namespaces, schedules)
+                  for topic, n in recorded_counts(args, files, words).items()}
+        out.append(("recorder", ["record", str(args.record), "--topics", *topics,
+                                 *expect_words(expect)]))
+    for namespace, words in zip(namespaces, schedules):
         for role, argv in loop_commands(args, files, words, recording):
             out.append((f"{namespace[1:]}.{role}", in_namespace(argv, namespace, lockstep)))
     return out

@@ -24,6 +24,12 @@ REPLAY_TOPICS = ("setpoint", "load_torque")
 LOOP_TOPICS = ("encoder", "iq_command", "controller_state", "motor_state")
 LOOP_READERS = {"setpoint": 1, "encoder": 1, "iq_command": 1, "controller_state": 0,
                 "motor_state": 0, "load_torque": 1}
+#: How long the controller's and the simulator's last words wait for every subscriber's
+#: acknowledgement in a recorded run whose end is not known beforehand (realtime) [s]: a
+#: reader acknowledges at the writer's heartbeat (Fast DDS: every 3 s) and asks there for
+#: what it lost; after a stall a recorder catching up may take a second heartbeat (5.8 s
+#: seen here once after a 2000-sample burst).
+LAST_WORDS_TIMEOUT = 8.0
 
 
 def loop_commands(args: argparse.Namespace, files: list[str], setpoints: str | None,
@@ -46,6 +52,9 @@ def loop_commands(args: argparse.Namespace, files: list[str], setpoints: str | N
                  "-p", f"plant:={args.plant}"]
     if setpoints:
         words = shlex.split(setpoints)
+        # the controller confirms each target in use; a recorder's acknowledgement is waited
+        # for in a recorded realtime run (a lockstep run's recorder reports its samples)
+        ack = LAST_WORDS_TIMEOUT if recording and not lockstep else 0.0
         # the controller and the recorder; the schedule on the controller's progress
         extra = ["--subscribers", str(1 + recording), "--wait-controller"]
         if recording:
@@ -56,7 +65,11 @@ def loop_commands(args: argparse.Namespace, files: list[str], setpoints: str | N
             spacing = f"setpoint_period:={schedule_spacing(schedule)!r}"
             controller += ["-p", spacing]  # the controller's sample waits for it too
             simulator += ["-p", spacing, "-p", f"stop_time:={schedule.end!r}"]
-        out.append(("setpoint", ["setpoint", *words, *extra]))
+        out.append(("setpoint", ["setpoint", *words, *extra, "--ack-timeout", repr(ack)]))
+    if recording and not (lockstep and setpoints):
+        # no known end: the writers' last words wait for the recorder's acknowledgement
+        for node in (controller, simulator):
+            node += ["-p", f"last_words_timeout:={LAST_WORDS_TIMEOUT!r}"]
     if lockstep:
         simulator += ["-p", f"lockstep_subscribers:={1 + recording}",
                       "-p", f"lockstep_recorders:={int(recording)}"]
@@ -122,3 +135,35 @@ def schedule_spacing(schedule) -> float:
     if times[0] != 0.0 or any(abs(t / spacing - round(t / spacing)) > 1e-9 for t in times):
         raise UserError("--setpoints: lockstep needs set-points at multiples of one spacing from t = 0")
     return spacing
+
+
+def recorded_counts(args: argparse.Namespace, files: list[str], setpoints: str | None) -> dict[str, int]:
+    """The messages per topic a recorder holds once a lockstep loop driven by the set-points
+    ``setpoints`` has ended (empty in realtime or without set-points: no known end). The
+    loop publishes K samples (:meth:`~ptos_sim.stepping.LockstepSchedule.samples`, the
+    simulator's ``period`` from the parameter files), a MotorState with every
+    ``motor_state_every``-th, the controller answers each (iq_command, controller_state;
+    its last words come after), and the driver publishes every event of its schedule."""
+    if args.mode != "lockstep" or not setpoints:
+        return {}
+    from dataclasses import fields
+
+    from ptos_servo.paramfile import load_parameter_file, merge_parameters, node_parameters
+    from ptos_sim.stepping import LockstepSchedule, SimulatorSettings
+
+    schedule = setpoint_schedule(shlex.split(setpoints))
+    values: dict[str, object] = {}
+    for path in files[1::2]:  # --config PATH pairs
+        merge_parameters(values, node_parameters(load_parameter_file(path), "simulator") or {})
+    names = {f.name for f in fields(SimulatorSettings)} - {"mode", "stop_time"}
+    settings = SimulatorSettings(**{k: v for k, v in values.items() if k in names},  # type: ignore[arg-type]
+                                 mode="lockstep", stop_time=schedule.end)
+    samples = LockstepSchedule(settings).samples()
+    return {"encoder": samples, "iq_command": samples, "controller_state": samples,
+            "motor_state": -(-samples // settings.motor_state_every),
+            "setpoint": len(schedule.events)}
+
+
+def expect_words(counts: dict[str, int]) -> list[str]:
+    """``ptos record`` arguments that report once the bag holds ``counts`` (none: none)."""
+    return ["--expect", *(f"{topic}={n}" for topic, n in counts.items())] if counts else []

@@ -1,6 +1,9 @@
 """``ptos record OUT [--topics ...]``: record topics to a rosbag2-compatible MCAP bag.
 
-SIGINT or SIGTERM closes the bag (summary, index, metadata.yaml) and exits 0. From Python, a
+SIGINT or SIGTERM closes the bag (summary, index, metadata.yaml) and exits 0. ``--expect
+TOPIC=N ...`` with ``--notify-fd FD``: once the bag holds at least N messages of every such
+topic, one line ``complete`` is written to the inherited file descriptor FD, which is then
+closed (``ptos run`` waits on it for a lockstep loop's known samples). From Python, a
 recording beside a run is :class:`RecordProcess` (a child of a ProcessGroup) or, in-process,
 :class:`ptos_servo.nodes.recorder.RecorderNode` added to the caller's executor.
 """
@@ -8,10 +11,13 @@ recording beside a run is :class:`RecordProcess` (a child of a ProcessGroup) or,
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import threading
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterable, Mapping
+
+from ptos_servo.cli.arguments import topic_count
 
 if TYPE_CHECKING:
     from ptos_servo.processes import ProcessGroup
@@ -32,7 +38,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="MCAP chunk compression (default zstd)")
     parser.add_argument("--duration", type=float, default=0.0, metavar="S",
                         help="stop after S seconds (0: until SIGINT/SIGTERM)")
+    parser.add_argument("--expect", nargs="+", type=topic_count, default=[], metavar="TOPIC=N",
+                        help="with --notify-fd: the messages per topic to report once held")
+    parser.add_argument("--notify-fd", type=int, metavar="FD",
+                        help="inherited file descriptor to write 'complete' to once the bag "
+                             "holds every --expect count (then closed)")
     parser.set_defaults(handler=run)
+
+
+def notifier(fd: int):  # noqa: ANN201 - a callable
+    """``on_complete`` of the recorder: one line on ``fd``, then ``fd`` closed."""
+    def notify() -> None:
+        with os.fdopen(fd, "w") as stream:
+            stream.write("complete\n")
+
+    return notify
 
 
 def run(args: argparse.Namespace) -> int:
@@ -46,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
         rclpy = init_ros()
         from ptos_servo.nodes.recorder import RecorderNode
 
-        node = RecorderNode(writer, args.topics)
+        node = RecorderNode(writer, args.topics, expect=dict(args.expect),
+                            on_complete=None if args.notify_fd is None else notifier(args.notify_fd))
         # the SingleThreadedExecutor: the recorder's generic (serialised) subscriptions and
         # its close are what the bag tests exercise; the experimental EventsExecutor is the
         # loop nodes' default

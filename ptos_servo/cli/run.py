@@ -46,13 +46,16 @@ recorded run; the run ends with it.
 from __future__ import annotations
 
 import argparse
+import os
+import select
 import signal
 import time
 from pathlib import Path
 
 from ptos_servo.cli.arguments import PLANT_CHOICES, plant_argument
 from ptos_servo.cli.axes import axes_commands
-from ptos_servo.cli.loop import RECORD_TOPICS, REPLAY_TOPICS, loop_commands
+from ptos_servo.cli.loop import (LAST_WORDS_TIMEOUT, RECORD_TOPICS, REPLAY_TOPICS, expect_words,
+                                 loop_commands, recorded_counts)
 from ptos_servo.errors import UserError
 from ptos_servo.workspace import default_configs
 
@@ -119,8 +122,9 @@ def commands(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
     out: list[tuple[str, list[str]]] = []
     if args.record is not None:
         extra_topics = [t for t in args.replay_topics if replay and t not in RECORD_TOPICS]
+        expect = recorded_counts(args, files, setpoints[0] if setpoints else None)
         out.append(("recorder", ["record", str(args.record), "--topics", *RECORD_TOPICS,
-                                 *extra_topics]))
+                                 *extra_topics, *expect_words(expect)]))
     return out + loop_commands(args, files, setpoints[0] if setpoints else None,
                                recording=args.record is not None)
 
@@ -130,23 +134,28 @@ def role(name: str) -> str:
     return name.rsplit(".", 1)[-1]
 
 
-#: How long a run's nodes go on after its last set-point [s], for the last samples to reach
-#: the recorder.
-END_GRACE = 0.2
-#: The same for a recorded run [s]: a reliable reader hands samples over in order, so a
-#: recorder that lost one (it stalled until its shared-memory port of 512 messages
-#: overflowed) holds every later one back until the writer sends it again, after the
-#: writer's next heartbeat (Fast DDS: every 3 s); a writer that ends before then takes the
-#: rest with it (on CI a two-axis lockstep bag kept 133 of one axis's 401 controller_state,
-#: its controller stopped 2.3 s after the loss). One heartbeat period and a margin.
-RECORDER_GRACE = 3.5
+#: How long the end of a recorded lockstep run waits for the recorder to hold every sample
+#: the loop published [s]. A reliable reader hands samples over in order, so a recorder that
+#: lost one (it stalled until its shared-memory port of 512 messages overflowed) holds every
+#: later one back until the writer sends it again, at the writer's next heartbeat (Fast DDS:
+#: every 3 s); the writers live on until then. A bound, not a wait: the recorder reports at
+#: once when nothing was lost.
+RECORDED_TIMEOUT = 10.0
 
 
-def wait_for_end(group, children: dict, duration: float | None,
-                 grace: float = END_GRACE) -> int:
+def recorder_holds_all(notify: int, timeout: float = RECORDED_TIMEOUT) -> bool:
+    """Wait until the recorder reports on the pipe ``notify`` (read end) that the bag holds
+    its expected messages (``ptos record --expect``), at most ``timeout`` [s]; False if it did
+    not (it ended, or time ran out)."""
+    ready, _, _ = select.select([notify], [], [], timeout)
+    return bool(ready) and os.read(notify, 64).startswith(b"complete")
+
+
+def wait_for_end(group, children: dict, duration: float | None, notify: int | None = None) -> int:
     """Watch the run's processes (not the motor's safety: that is :mod:`ptos_servo.supervision`)
-    until every set-point driver (or replay) has finished (then ``grace`` [s] more),
-    ``duration`` [s] has passed, or a node exited on its own; return the run's exit status."""
+    until every set-point driver (or replay) has finished (then, with ``notify``, until the
+    recorder holds the loop's samples, :func:`recorder_holds_all`), ``duration`` [s] has
+    passed, or a node exited on its own; return the run's exit status."""
     deadline = None if duration is None else time.monotonic() + duration
     drivers = [child for name, child in children.items() if role(name) in DRIVERS]
     while deadline is None or time.monotonic() < deadline:
@@ -154,7 +163,9 @@ def wait_for_end(group, children: dict, duration: float | None,
         done = [c for c in ended if c in drivers and c.popen.returncode == 0]
         if ended and done == ended:
             if drivers and len(done) == len(drivers):
-                time.sleep(grace)  # let the last samples reach the recorder
+                if notify is not None and not recorder_holds_all(notify):
+                    print(f"ptos run: the recorder did not report every sample of the loop "
+                          f"within {RECORDED_TIMEOUT} s", flush=True)
                 return 0
         elif ended:
             for child in ended:
@@ -163,6 +174,11 @@ def wait_for_end(group, children: dict, duration: float | None,
             return 1
         time.sleep(0.05)
     return 0
+
+
+#: How long a node may take to stop after each signal (SIGINT, then SIGTERM, then SIGKILL)
+#: [s]: its controlled stop and last words (at most LAST_WORDS_TIMEOUT) and a margin.
+STOP_TIMEOUT = LAST_WORDS_TIMEOUT + 5.0
 
 
 #: The transitions ``--managed`` drives, in order, and the longest wait for each [s].
@@ -205,21 +221,29 @@ def run(args: argparse.Namespace) -> int:
     try:
         with ProcessGroup(log_dir=args.log_dir) as group:
             children = {}
+            notify = None  # read end of the recorder's report (a lockstep run's known end)
             try:
                 for name, argv in plan:
-                    children[name] = group.start(name, ptos_argv(*argv))
+                    passed: tuple[int, ...] = ()
+                    if role(name) == "recorder" and "--expect" in argv:
+                        notify, report = os.pipe()
+                        argv, passed = [*argv, "--notify-fd", str(report)], (report,)
+                    children[name] = group.start(name, ptos_argv(*argv), pass_fds=passed)
+                    for fd in passed:
+                        os.close(fd)  # the recorder's copy is the one that reports
                     if (role(name) == "controller" and args.managed
                             and not bring_up(children[name], controller_node(name))):
                         return 1
-                status = wait_for_end(group, children, args.duration,
-                                      RECORDER_GRACE if args.record is not None else END_GRACE)
+                status = wait_for_end(group, children, args.duration, notify)
             finally:
                 # inputs first, then the controller (its last command, 0 A, reaches the
                 # motor), then the simulator; the recorder last: it sees the whole shutdown
                 for stopping in (*DRIVERS, "controller", "simulator", "recorder"):
                     for name, child in children.items():
                         if role(name) == stopping:
-                            group.stop(child)
+                            group.stop(child, STOP_TIMEOUT)
+                if notify is not None:
+                    os.close(notify)
     except KeyboardInterrupt:
         status = 130
     finally:

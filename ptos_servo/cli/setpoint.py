@@ -50,6 +50,10 @@ def register(subparsers) -> None:
                    controller_help="start once the controller answers encoder samples; hold "
                                    "each target from when the controller reports it in use",
                    wait_help="longest wait for a subscriber (and the controller) [s] (default 30)")
+    parser.add_argument("--ack-timeout", type=float, default=1.0, metavar="S",
+                        help="at the end, wait at most S for every subscriber's acknowledgement "
+                             "of the set-points (a recorder's lost one is sent again at the "
+                             "next heartbeat, every 3 s) [s] (default 1; 0: no wait)")
     parser.set_defaults(handler=run)
 
 
@@ -78,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
     from std_msgs.msg import Float64
 
     from ptos_servo.errors import PtosError
+    from ptos_servo.nodes.qos import wait_all_acked
 
     schedule = schedule_of(args)
     ros_args = [*namespace_arguments(args.ns), *args.ros_args]
@@ -129,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
                 anchor, anchor_offset = clock.now(), offset
         while clock.now() < anchor + Duration(seconds=schedule.end - anchor_offset):
             rclpy.spin_once(node, timeout_sec=0.002)
-        publisher.wait_for_all_acked(Duration(seconds=1.0))
+        wait_all_acked((publisher,), args.ack_timeout)
         if watch is not None:
             watch.close()
         node.destroy_node()

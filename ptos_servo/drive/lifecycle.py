@@ -47,6 +47,11 @@ class LifecycleParams:
     autostart: bool = spec_field(
         True, "true: configure and activate at start (a bare `ros2 run` servos on); "
         "false: start unconfigured and wait for the lifecycle transitions", read_only=True)
+    last_words_timeout: float = spec_field(
+        0.5, "how long the last words (0 A at shutdown) wait until every subscriber has "
+        "acknowledged everything iq_command and controller_state carried (a sample a "
+        "subscriber lost is sent again at the writer's next heartbeat, every 3 s)", "s",
+        low=0.0, high=60.0, read_only=True)
 
     def __post_init__(self) -> None:
         validate_fields(self)

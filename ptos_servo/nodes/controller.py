@@ -54,7 +54,6 @@ import time
 
 from builtin_interfaces.msg import Time
 from ptos_msgs.msg import ControllerState, CurrentCommand
-from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
@@ -72,7 +71,7 @@ from ptos_servo.nodes.lifecycle import DriveLifecycle
 from ptos_servo.nodes.diagnostics import DiagnosticsPublisher, overridable, overridden_qos
 from ptos_servo.nodes.move_action import MoveActionServer
 from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
-from ptos_servo.nodes.qos import LOOP_QOS
+from ptos_servo.nodes.qos import LOOP_QOS, wait_all_acked
 from ptos_servo.errors import ParameterError
 from ptos_servo.supervision import FAULT_NAMES, SupervisionParams
 
@@ -421,8 +420,10 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
         else:
             out = self._gate.unconfigured(self._state.position)
         self._publish(self.get_clock().now().to_msg(), out)
-        self._command_pub.wait_for_all_acked(Duration(seconds=0.5))
-        self.get_logger().info("stopped: last command 0 A")
+        timeout = self._lifecycle.value.last_words_timeout
+        acked = wait_all_acked((self._command_pub, self._state_pub), timeout)
+        self.get_logger().info("stopped: last command 0 A" + ("" if acked else (
+            f" (not yet acknowledged by every subscriber after {timeout} s)")))
 
     def destroy_node(self) -> None:
         self._inbox.destroy_node()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import Any, Iterable
 
 from rclpy.duration import Duration
@@ -78,3 +79,18 @@ LOOP_DEPTH = 500
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOOP_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def wait_all_acked(publishers: Iterable[Any], timeout: float) -> bool:
+    """Wait until every matched reliable subscription of each of ``publishers`` has
+    acknowledged every sample published (a reader acknowledges at the writer's heartbeat,
+    and asks there for a sample it lost: Fast DDS every 3 s), at most ``timeout`` [s] in all
+    (0: do not wait); False if time ran out first."""
+    if timeout <= 0.0:
+        return True
+    give_up = time.monotonic() + timeout
+    for publisher in publishers:
+        left = max(0.0, give_up - time.monotonic())
+        if not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+            return False
+    return True

@@ -9,6 +9,10 @@ queue into the bag, so compression and file I/O never block the reception of mes
 While the queue is empty the thread wakes when the chunk in progress is due
 (:meth:`BagWriter.flush_if_due`), so a message is on disk ``max_chunk_duration`` after it was
 written also when no other message follows (a SIGKILL loses no more than that).
+
+``expect`` (topic -> count) and ``on_complete``: once the bag holds at least that many
+messages of every expected topic, ``on_complete()`` is called once (from the writer thread):
+a run that knows how many samples its loop published learns that the recorder has them all.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Mapping
 
 from rclpy.node import Node
 
@@ -35,7 +39,9 @@ class RecorderNode(Node):
 
     def __init__(self, writer: BagWriter, topics: Iterable[str] | None = None, *,
                  poll_period: float = 0.2, queue_depth: int = QUEUE_DEPTH,
-                 node_name: str = "ptos_recorder", context: Any = None):
+                 node_name: str = "ptos_recorder", context: Any = None,
+                 expect: Mapping[str, int] | None = None,
+                 on_complete: Callable[[], None] | None = None):
         super().__init__(node_name, context=context)
         self._writer = writer
         # relative names ("setpoint") resolve against the node's namespace, as a publisher's do
@@ -45,6 +51,9 @@ class RecorderNode(Node):
         self._skipped: set[str] = set()
         self._queue: queue.SimpleQueue[tuple[str, bytes, int, int] | None] = queue.SimpleQueue()
         self.received = 0
+        self.counts: dict[str, int] = {}  # messages written per topic
+        self._expected = {self.resolve_topic_name(t): n for t, n in (expect or {}).items()}
+        self._on_complete = on_complete
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._drain, name="bag-writer", daemon=True)
         self._thread.start()
@@ -112,10 +121,18 @@ class RecorderNode(Node):
                         return
                     self._writer.write(item[0], item[1], item[2], item[3])
                     self.received += 1
+                    self.counts[item[0]] = self.counts.get(item[0], 0) + 1
+                    if self._on_complete is not None and self._complete():
+                        self._on_complete()
+                        self._on_complete = None
                 due = self._writer.flush_if_due()
             except BaseException as exc:  # noqa: BLE001 - reported by close()
                 self._error = exc
                 return
+
+    def _complete(self) -> bool:
+        counts = self.counts
+        return all(counts.get(topic, 0) >= n for topic, n in self._expected.items())
 
     def close(self) -> BagMetadata:
         """Take what DDS delivered but the executor has not handed over yet, stop subscribing,

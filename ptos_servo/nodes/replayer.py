@@ -27,7 +27,6 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -38,7 +37,7 @@ from ptos_servo.bag.playclock import PlayClock
 from ptos_servo.bag.playback import playback_end, playback_schedule
 from ptos_servo.bag.reader import BagReader
 from ptos_servo.errors import PtosError
-from ptos_servo.nodes.qos import to_rclpy
+from ptos_servo.nodes.qos import to_rclpy, wait_all_acked
 
 #: Publisher history depth at least: a bag's burst (many messages at one time) is not dropped.
 REPLAY_DEPTH = 1000
@@ -145,12 +144,7 @@ class ReplayerNode(Node):
     def wait_for_acked(self, timeout: float) -> bool:
         """Wait until every matched reliable subscription acknowledged every published message
         (best-effort publishers: at once), at most ``timeout`` [s] in all; False on timeout."""
-        give_up = time.monotonic() + timeout
-        for publisher in self._publishers_by_name().values():
-            left = max(0.0, give_up - time.monotonic())
-            if not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
-                return False
-        return True
+        return wait_all_acked(self._publishers_by_name().values(), timeout)
 
     def _wait_for_counts(self, counts: dict[str, int], timeout: float, stop: threading.Event,
                          poll: float) -> list[str] | None:

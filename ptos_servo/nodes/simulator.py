@@ -48,7 +48,7 @@ from ptos_servo.diagnostics import FaultTimes, LoopHealth, Status, simulator_sta
 from ptos_servo.errors import ParameterError
 from ptos_servo.nodes.diagnostics import DiagnosticsPublisher, overridable
 from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
-from ptos_servo.nodes.qos import LOOP_QOS
+from ptos_servo.nodes.qos import LOOP_QOS, wait_all_acked
 from ptos_servo.supervision import FaultEdges
 from ptos_sim.lockstep import LockstepStrategy
 from ptos_sim.params import PmsmConfig
@@ -182,24 +182,26 @@ class SimulatorNode(Node):
             self._carry_out(strategy.setpoint(self._wall()))
 
         def ready() -> bool:
-            """The graph shows the encoder subscribers to wait for, an iq_command publisher,
-            the recorders on the controller's topics (iq_command: this node too) and, with
-            set-point barriers, the set-point driver."""
+            """Discovery is complete: this node's encoder (and motor_state) publisher matched
+            to the subscriptions to wait for, its iq_command subscription to a publisher (and,
+            with set-point barriers, its setpoint subscription to the driver), and the graph
+            shows the recorders on the controller's topics (iq_command: this node too)."""
             recorders = s.lockstep_recorders
-            return (self.count_subscribers("encoder") >= s.lockstep_subscribers
-                    and self.count_publishers("iq_command") > 0
+            return (self._encoder_pub.get_subscription_count() >= s.lockstep_subscribers
+                    and self._state_pub.get_subscription_count() >= recorders
+                    and commands.get_publisher_count() > 0
                     and self.count_subscribers("iq_command") >= 1 + recorders
                     and self.count_subscribers("controller_state") >= recorders
-                    and (not s.setpoint_period or self.count_publishers("setpoint") > 0))
+                    and (setpoints is None or setpoints.get_publisher_count() > 0))
 
         def on_watch() -> None:
             self._apply_pending()
             self._carry_out(strategy.watch(self._wall(), ready))
 
-        if s.setpoint_period:
-            self.create_subscription(Float64, "setpoint", on_setpoint, 10)
-        self.create_subscription(CurrentCommand, "iq_command", on_command, 10,
-                                 qos_overriding_options=overridable())
+        setpoints = (self.create_subscription(Float64, "setpoint", on_setpoint, 10)
+                     if s.setpoint_period else None)
+        commands = self.create_subscription(CurrentCommand, "iq_command", on_command, 10,
+                                            qos_overriding_options=overridable())
         self.create_timer(0.01, on_watch)
         return strategy
 
@@ -242,5 +244,9 @@ class SimulatorNode(Node):
             clamped_total=strategy.limit.clamped, rejected_total=strategy.limit.rejected)
 
     def shutdown(self) -> None:
-        """Nothing to hand over: the plant just stops being simulated."""
-        self.get_logger().info(f"stopped after {self._strategy.samples} samples")
+        """The plant stops being simulated; what it published reaches every subscriber (a
+        recorder) first, bounded by ``last_words_timeout``."""
+        timeout = self._settings.value.last_words_timeout
+        acked = wait_all_acked((self._encoder_pub, self._state_pub), timeout)
+        self.get_logger().info(f"stopped after {self._strategy.samples} samples" + ("" if acked else (
+            f" (not yet acknowledged by every subscriber after {timeout} s)")))
