@@ -37,47 +37,20 @@ import canopen
 from canopen.emcy import EmcyError
 from canopen.nmt import NMT_COMMANDS, NmtSlave
 from canopen.pdo import PdoMap
-from canopen.sdo.exceptions import SdoError
 
 from ptos_servo.canopen import profile as p
 from ptos_servo.canopen.cycle import Cycle, CycleBook, JointSample
 from ptos_servo.canopen.faults import FaultLatch
 from ptos_servo.canopen.settings import DriveSpec, MasterSettings
+from ptos_servo.canopen.drive_view import Drive
 from ptos_servo.canopen.sync_clock import SyncClock
-from ptos_servo.canopen.startup import DriveSetup, StartupError, maps, start_up
+from ptos_servo.canopen.watch import BusWatch
+from ptos_servo.canopen.startup import StartupError, maps, start_up
 from ptos_servo.canopen.units import TorqueSetpoints
 
 
 #: longest wait of the bus reader for a frame [s] (bounds how long closing the bus takes)
 NOTIFIER_CYCLE = 0.1
-
-
-class Drive:
-    """The master's view of one drive: its node, units, wanted state and last sample."""
-
-    def __init__(self, spec: DriveSpec, node: canopen.RemoteNode) -> None:
-        self.spec = spec
-        self.node = node
-        self.setup: DriveSetup | None = None
-        self.setpoints: TorqueSetpoints | None = None
-        self.wanted = p.SWITCH_ON_DISABLED
-        self.resume = p.SWITCH_ON_DISABLED  # where a recover goes back to
-        self.statusword: int | None = None
-        self.state = "UNKNOWN"
-        self.was_enabled = False
-        self.controlword = 0
-        self.torque = 0            # 0x6071 last sent [per mille]
-        self.commanded_at = -math.inf  # wall time of the last command [s]
-        self.reset_pending = False
-        self.recovering = False
-        self.emcy_code = 0
-        self.mode = 0
-        self.tpdos = 0
-        self.lock = threading.Lock()
-
-    @property
-    def rpdo(self):
-        return self.node.rpdo[1]
 
 
 class CanopenMaster:
@@ -116,6 +89,7 @@ class CanopenMaster:
         self.refused = 0
         self._heartbeat: NmtSlave | None = None
         self.sync = SyncClock(self.network, settings.T, settings.can_interface)
+        self.watcher = BusWatch(self)
 
     # --- start-up and shut-down --------------------------------------------------------------
     def connect(self) -> None:
@@ -411,43 +385,6 @@ class CanopenMaster:
         return self.last_sync is None or now - self.last_sync > limit
 
     def watch(self, now: float | None = None) -> None:
-        """The master's own checks (every few ms): heartbeats, SYNC, the bus state."""
-        if not self.started:
-            return
-        now = self.clock() if now is None else now
-        for drive in self.drives.values():
-            age = self._heartbeat_age(drive, now)
-            if age > self.settings.heartbeat_timeout:
-                self._fault(drive, f"{drive.spec}: heartbeat lost (none within "
-                                   f"{self.settings.heartbeat_timeout} s)")
-        if self._sync_stalled(now) and not self.faults.bus:
-            gap = math.inf if self.last_sync is None else now - self.last_sync
-            self._bus_fault(f"SYNC stalled: none for {gap:.3f} s")
-            self._quick_stop_by_sdo()  # a synchronous RPDO would act at a SYNC only
-        state = getattr(self.network.bus, "state", can.BusState.ACTIVE)
-        if state == can.BusState.ERROR:
-            self._bus_fault("bus-off (CAN controller)")
-        elif state == can.BusState.PASSIVE:
-            self._bus_fault("CAN error passive")
-
-    def _quick_stop_by_sdo(self) -> None:
-        """The quick stop controlword by SDO to every enabled drive (bounded by the SDO
-        timeout; not from the bus reader's thread, which carries the answers)."""
-        for drive in self.drives.values():
-            if drive.state != p.OPERATION_ENABLED:
-                continue
-            try:
-                drive.node.sdo[p.CONTROLWORD].raw = p.CW["QUICK STOP ACTIVE"]
-            except (SdoError, can.CanError) as err:
-                self.report(f"{drive.spec}: quick stop by SDO failed ({err})")
-
-    def _bus_fault(self, reason: str) -> None:
-        """A fault of the bus: every enabled drive quick-stops, none is handed on."""
-        if not self.faults.latch_bus(reason):
-            return
-        self.report(f"FAULT {reason}")
-        for drive in self.drives.values():
-            drive.resume = drive.wanted if drive.wanted == p.OPERATION_ENABLED else p.SWITCH_ON_DISABLED
-            drive.wanted = p.QUICK_STOP_ACTIVE if drive.state == p.OPERATION_ENABLED else p.SWITCH_ON_DISABLED
-            self._send(drive, p.CW["QUICK STOP ACTIVE"] if drive.wanted == p.QUICK_STOP_ACTIVE
-                       else drive.controlword, 0)
+        """The master's own checks (every few ms): :class:`~ptos_servo.canopen.watch.BusWatch`."""
+        if self.started:
+            self.watcher.check(self.clock() if now is None else now)
