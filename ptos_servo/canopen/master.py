@@ -2,8 +2,8 @@
 
 :class:`CanopenMaster` owns a python-canopen ``Network`` (python-can bus, own frames
 echoed so the master sees its SYNC's instant), one ``RemoteNode`` per drive (object
-dictionary ``eds``), the SYNC producer (``network.sync``, python-can's periodic send; on
-SocketCAN the kernel's broadcast manager) and the master's heartbeat (python-canopen's
+dictionary ``eds``), the SYNC producer (:class:`~ptos_servo.canopen.sync_clock.SyncClock`:
+python-canopen's, on SocketCAN the kernel's broadcast manager) and the master's heartbeat (python-canopen's
 ``NmtSlave`` producer, watched by the drives' 0x1016). What it does:
 
 * :meth:`start` -- connect, each drive's start-up (:func:`~ptos_servo.canopen.startup.start_up`),
@@ -42,40 +42,15 @@ from ptos_servo.canopen import profile as p
 from ptos_servo.canopen.cycle import Cycle, CycleBook, JointSample
 from ptos_servo.canopen.faults import FaultLatch
 from ptos_servo.canopen.settings import DriveSpec, MasterSettings
-from ptos_servo.canopen.startup import DriveSetup, StartupError, maps, start_up
+from ptos_servo.canopen.drive_view import Drive
+from ptos_servo.canopen.sync_clock import SyncClock
+from ptos_servo.canopen.watch import BusWatch
+from ptos_servo.canopen.startup import StartupError, maps, start_up
 from ptos_servo.canopen.units import TorqueSetpoints
 
 
 #: longest wait of the bus reader for a frame [s] (bounds how long closing the bus takes)
 NOTIFIER_CYCLE = 0.1
-
-
-class Drive:
-    """The master's view of one drive: its node, units, wanted state and last sample."""
-
-    def __init__(self, spec: DriveSpec, node: canopen.RemoteNode) -> None:
-        self.spec = spec
-        self.node = node
-        self.setup: DriveSetup | None = None
-        self.setpoints: TorqueSetpoints | None = None
-        self.wanted = p.SWITCH_ON_DISABLED
-        self.resume = p.SWITCH_ON_DISABLED  # where a recover goes back to
-        self.statusword: int | None = None
-        self.state = "UNKNOWN"
-        self.was_enabled = False
-        self.controlword = 0
-        self.torque = 0            # 0x6071 last sent [per mille]
-        self.commanded_at = -math.inf  # wall time of the last command [s]
-        self.reset_pending = False
-        self.recovering = False
-        self.emcy_code = 0
-        self.mode = 0
-        self.tpdos = 0
-        self.lock = threading.Lock()
-
-    @property
-    def rpdo(self):
-        return self.node.rpdo[1]
 
 
 class CanopenMaster:
@@ -113,6 +88,8 @@ class CanopenMaster:
         self.clamped = 0
         self.refused = 0
         self._heartbeat: NmtSlave | None = None
+        self.sync = SyncClock(self.network, settings.T, settings.can_interface)
+        self.watcher = BusWatch(self)
 
     # --- start-up and shut-down --------------------------------------------------------------
     def connect(self) -> None:
@@ -129,7 +106,7 @@ class CanopenMaster:
             node.emcy.add_callback(self._emcy_callback(drive))
 
     def start(self) -> None:
-        """Connect, bring every drive up, start heartbeat and SYNC, NMT OPERATIONAL, wait for
+        """Connect (unless :meth:`connect` was called), bring every drive up, start heartbeat and SYNC, NMT OPERATIONAL, wait for
         the first TPDO of each; raises :class:`StartupError` (one line) on the first that fails."""
         s = self.settings
         if not self.drives:
@@ -147,7 +124,7 @@ class CanopenMaster:
         heartbeat.start_heartbeat(round(s.heartbeat_period * 1000))
         self._heartbeat = heartbeat
         if s.produce_sync:
-            self.network.sync.start(s.T)
+            self.sync.start()
         self.report(f"SYNC every {s.T} s ({'this master' if s.produce_sync else 'a drive'}); "
                     f"heartbeat every {s.heartbeat_period} s as node {s.master_node_id}")
         for drive in self.drives.values():
@@ -165,12 +142,17 @@ class CanopenMaster:
             self.book.restart()
         self.started = True
 
+    def stop_heartbeat(self) -> None:
+        """The master's heartbeat off (the drives' consumers then react)."""
+        if self._heartbeat is not None:
+            self._heartbeat.stop_heartbeat()
+
     def stop(self) -> None:
         """Torque off, SYNC and heartbeat off, drives to NMT PRE-OPERATIONAL, bus closed."""
         for drive in self.drives.values():
             drive.wanted = p.SWITCH_ON_DISABLED
             self._send(drive, p.CW["DISABLE VOLTAGE"], 0)
-        self.network.sync.stop()
+        self.sync.stop()
         if self._heartbeat is not None:
             self._heartbeat.stop_heartbeat()
         for drive in self.drives.values():
@@ -214,6 +196,8 @@ class CanopenMaster:
             return f"refused: {lost[0].spec} does not answer (heartbeat lost)"
         if self.faults.bus and self._sync_stalled(self.clock()):
             return f"refused: {self.faults.bus} (the bus still fails)"
+        if self.faults.bus:  # every drive was stopped
+            faulted = list(self.drives.values())
         self.faults.clear_bus()
         for drive in faulted:
             drive.recovering = True
@@ -363,7 +347,8 @@ class CanopenMaster:
             try:
                 rpdo.transmit()
             except can.CanError as err:
-                self.faults.latch_bus(f"bus: a frame could not be sent ({err})")
+                if self.faults.latch_bus(f"bus: a frame could not be sent ({err})"):
+                    self.report(f"FAULT {self.faults.bus}")
 
     # --- faults ----------------------------------------------------------------------------------
     def _emcy_callback(self, drive: Drive) -> Callable[[EmcyError], None]:
@@ -386,7 +371,8 @@ class CanopenMaster:
         if self.faults.latch(drive.spec.node_id, reason):
             self.report(f"FAULT {reason}")
         # an enabled drive brakes to rest by its quick stop; any other stays off
-        drive.wanted = p.QUICK_STOP_ACTIVE if drive.state == p.OPERATION_ENABLED else p.SWITCH_ON_DISABLED
+        braking = drive.state in (p.OPERATION_ENABLED, p.QUICK_STOP_ACTIVE)
+        drive.wanted = p.QUICK_STOP_ACTIVE if braking else p.SWITCH_ON_DISABLED
         if drive.torque:
             self._send(drive, drive.controlword, 0)
 
@@ -399,21 +385,6 @@ class CanopenMaster:
         return self.last_sync is None or now - self.last_sync > limit
 
     def watch(self, now: float | None = None) -> None:
-        """The master's own checks (every few ms): heartbeats, SYNC, the bus state."""
-        if not self.started:
-            return
-        now = self.clock() if now is None else now
-        for drive in self.drives.values():
-            age = self._heartbeat_age(drive, now)
-            if age > self.settings.heartbeat_timeout:
-                self._fault(drive, f"{drive.spec}: heartbeat lost (none for "
-                                   f"{'ever' if age == math.inf else f'{age:.3f} s'})")
-        if self._sync_stalled(now):
-            gap = math.inf if self.last_sync is None else now - self.last_sync
-            if self.faults.latch_bus(f"SYNC stalled: none for {gap:.3f} s"):
-                self.report(f"FAULT {self.faults.bus}")
-        state = getattr(self.network.bus, "state", can.BusState.ACTIVE)
-        if state == can.BusState.ERROR and self.faults.latch_bus("bus-off (CAN controller)"):
-            self.report(f"FAULT {self.faults.bus}")
-        elif state == can.BusState.PASSIVE and self.faults.latch_bus("CAN error passive"):
-            self.report(f"FAULT {self.faults.bus}")
+        """The master's own checks (every few ms): :class:`~ptos_servo.canopen.watch.BusWatch`."""
+        if self.started:
+            self.watcher.check(self.clock() if now is None else now)

@@ -7,13 +7,15 @@ The drive itself adds what a drive does:
 * **the PDO mapping as the master configures it**: mapping entries are checked when written
   (an object the EDS does not mark mappable, or of the wrong direction, is refused with SDO
   abort 0x06040041); at NMT OPERATIONAL the drive loads the mapping from its dictionary;
-* **SYNC-driven cycle** (:meth:`EmulatedDrive.on_sync`), at SYNC k (t_k = k T, T = 0x1006):
+* **SYNC-driven cycle** (:meth:`EmulatedDrive.on_sync`), at SYNC k (t_k its instant, T = 0x1006):
   take the synchronous RPDO received since SYNC k-1 (controlword to the state machine, target
   torque 0x6071), send the TPDOs with the sample of t_k (0x6041, 0x6064 = the encoder
   counter, 0x606C, 0x6077, 0x6061), then run the PMSM with its current loops over
   [t_k, t_{k+1}] with the reference i_q* = 0x6071 (clamped to 0x6072) when OPERATION ENABLED,
   the quick-stop brake in QUICK STOP ACTIVE, 0 A otherwise. A torque set-point received
-  before SYNC k so acts over the period after it: one period after the sample it answers;
+  before SYNC k so acts over the period after it: one period after the sample it answers.
+  A SYNC later than T after the previous one: first the motor over the time in between,
+  with the reference it had (the motor runs in real time, the SYNCs tell the instants);
 * **CiA 402 states** (:class:`~ptos_sim.canopen.device.DeviceStateMachine`), mode 0x6060:
   only 10 (CST) is accepted (anything else: SDO abort 0x06090030); 0x6061 shows it;
 * **heartbeat consumer** (0x1016): the master's heartbeat watched with python-canopen's
@@ -24,7 +26,8 @@ The drive itself adds what a drive does:
   motor on its own clock, so a quick stop brakes the rotor to rest with no master;
 * **quick stop brake**: i_q* = clamp(-omega / (b tau), +-limit) (b = k_t / J; tau =
   :data:`BRAKE_TIME`: at the current limit from speed, then an exponential decay), until
-  |omega| < :data:`REST_SPEED`, then SWITCH ON DISABLED (quick stop option 2);
+  |omega| < :data:`REST_SPEED` with |i_q| < :data:`REST_CURRENT`, then SWITCH ON DISABLED
+  (quick stop option 2);
 * **injectable faults** (:meth:`EmulatedDrive.inject`): over-current (EMCY 0x2310), encoder
   (0x7305), safe torque off (0x9000), DC-link under-voltage (0x3220): EMCY, error register
   0x1001, error code 0x603F, FAULT REACTION ACTIVE -> FAULT (statusword bit 3), torque off;
@@ -53,13 +56,17 @@ from ptos_sim.canopen.device import DeviceStateMachine
 from ptos_sim.params import PmsmConfig
 from ptos_sim.pmsm import PmsmPlant
 
-#: below this speed [rad/s] a quick stop is over
+#: below this speed [rad/s], with the current below REST_CURRENT [A], a quick stop is over
 REST_SPEED = 0.05
-#: time constant of the quick stop's speed decay once below the current limit [s] (2.5
+REST_CURRENT = 0.005
+#: time constant of the quick stop's speed decay once below the current limit [s] (five
 #: periods: above the current loop's lag of ~2 ms, so the brake does not overshoot through 0)
-BRAKE_TIME = 0.005
+BRAKE_TIME = 0.01
 #: the drive runs its motor on its own clock when no SYNC came for this many periods
-SYNC_LOST_PERIODS = 3
+SYNC_LOST_PERIODS = 10
+#: longest gap between two SYNCs [s] the drive catches up on at a SYNC (longer: its own
+#: clock ran the motor meanwhile)
+CATCH_UP = 0.05
 #: period [s] used until the master writes 0x1006
 DEFAULT_PERIOD = 0.002
 #: rated torque of the emulated motor [N m]: the 60CB020C's 0.9 A rated current x k_t
@@ -83,11 +90,14 @@ class EmulatedDrive:
         config: the motor, current loops and encoder (the PMSM plant).
         rated_torque: 0x6076 [N m].
         clock: wall time [s] (the heartbeat and its time stamps: ``time.time``).
+        wall_time: the motor follows the SYNCs' time stamps (a SYNC later than T after
+            the previous one: the motor ran the extra time with the reference it had);
+            False: exactly T per SYNC (a test's SYNCs, sent at any pace).
     """
 
     def __init__(self, node_id: int, config: PmsmConfig | None = None, *,
                  rated_torque: float = DEFAULT_RATED_TORQUE,
-                 clock: Callable[[], float] = time.time) -> None:
+                 clock: Callable[[], float] = time.time, wall_time: bool = True) -> None:
         self.config = config or PmsmConfig()
         self.node = canopen.LocalNode(node_id, str(EDS_PATH))
         self.plant = PmsmPlant(self.config)
@@ -96,6 +106,7 @@ class EmulatedDrive:
                                 self.config.motor.k_t)
         self.device = DeviceStateMachine()
         self.clock = clock
+        self.wall_time = wall_time
         self.lock = threading.RLock()
         self.mode = 0
         self.target = 0          # 0x6071 taken at the last SYNC [per mille]
@@ -105,7 +116,7 @@ class EmulatedDrive:
         self.emcy_sent: list[int] = []
         self._period = DEFAULT_PERIOD
         self._last_sync: float | None = None
-        self._plant_time: float | None = None  # wall time the plant is at (running on its own)
+        self._plant_at: float | None = None  # wall time the plant's state is of
         self._master: NmtMaster | None = None
         self._consumer_time = 0.0  # [s]; 0: not watching
         self.heartbeat_lost = False
@@ -127,8 +138,10 @@ class EmulatedDrive:
 
     # --- the bus -------------------------------------------------------------------------
     def attach(self, network: canopen.Network) -> None:
-        """Join ``network`` (connected), boot (boot-up message) and enter PRE-OPERATIONAL."""
-        network.add_node(self.node)
+        """Join ``network`` (connected), boot (boot-up message) and enter PRE-OPERATIONAL.
+        The node is not entered in the network's node table, so a master on the same
+        network object (its own frames echoed) may hold a RemoteNode of this id."""
+        self.node.associate_network(network)
         network.subscribe(0x80, self.on_sync)
         network.subscribe(0, self._on_nmt)
         self.node.nmt.send_command(canopen.nmt.NMT_COMMANDS["RESET"])  # boot-up message
@@ -223,11 +236,14 @@ class EmulatedDrive:
                 return
             self.syncs += 1
             self._last_sync = self.clock()
-            self._plant_time = None
+            stamp = timestamp if self.wall_time and timestamp else None
+            if stamp is not None and self._plant_at is not None and stamp > self._plant_at:
+                self._run(min(stamp - self._plant_at, CATCH_UP))  # a late SYNC: the time in between
             self._take_rpdo()
             self.device.reacted()
             self._send_tpdo()
             self._run(self._period)
+            self._plant_at = None if stamp is None else stamp + self._period
 
     def _take_rpdo(self) -> None:
         for pdo in maps(self.node.rpdo).values():
@@ -275,7 +291,7 @@ class EmulatedDrive:
         if state == p.OPERATION_ENABLED and self.mode == p.MODE_CST and synchronous:
             iq = min(max(self.units.current(self.target), -limit), limit)
         elif state == p.QUICK_STOP_ACTIVE:
-            if abs(self.plant.speed) < REST_SPEED:
+            if abs(self.plant.speed) < REST_SPEED and abs(self.plant.state()["iq"]) < REST_CURRENT:
                 self.device.stopped()
                 iq = 0.0
             else:
@@ -300,13 +316,11 @@ class EmulatedDrive:
             sync_lost = (self._last_sync is None
                          or now - self._last_sync > SYNC_LOST_PERIODS * self._period)
             if sync_lost and self.device.torque_on:
-                start = self._plant_time if self._plant_time is not None else now - self._period
+                start = self._plant_at if self._plant_at is not None else now - self._period
                 while now - start >= self._period:
                     self._run(self._period, synchronous=False)
                     start += self._period
-                self._plant_time = start
-            elif not sync_lost:
-                self._plant_time = None
+                self._plant_at = start
             if master is not None and master.timestamp is not None and self.heartbeat_lost \
                     and now - master.timestamp <= self._consumer_time:
                 self.heartbeat_lost = False  # the master is back
@@ -323,9 +337,10 @@ class EmulatedDrive:
             self.device.quick_stop()
 
     # --- faults ----------------------------------------------------------------------------
-    def inject(self, kind: str, persists: bool = False) -> None:
+    def inject(self, kind: str, persists: bool = False, emcy: bool = True) -> None:
         """Inject a fault (:data:`FAULTS`) or ``disable`` (SWITCH ON DISABLED by itself);
-        ``persists``: a fault reset is refused until :meth:`clear`."""
+        ``persists``: a fault reset is refused until :meth:`clear`; ``emcy`` False: the
+        statusword's fault bit alone (a drive that sends no EMCY for it)."""
         with self.lock:
             if kind == "disable":
                 self.device.disable()
@@ -333,7 +348,7 @@ class EmulatedDrive:
             if kind not in FAULTS:
                 raise ValueError(f"fault {kind!r}: one of {sorted(FAULTS)} or 'disable'")
             self.device.fault_persists = persists
-            self._fault(FAULTS[kind])
+            self._fault(FAULTS[kind], send=emcy)
 
     def clear(self) -> None:
         """The fault's cause is gone: the next fault reset is accepted."""
