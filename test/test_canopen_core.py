@@ -302,3 +302,57 @@ def test_the_fault_campaign_over_canopen_passes(tmp_path) -> None:
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert len(summary) == len(CASES) and all(row["passed"] for row in summary)
     assert "| emcy |" in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.timeout(30)
+def test_bus_off_and_a_refused_frame_stop_every_drive(rig, monkeypatch) -> None:
+    """The interface's bus state (python-can's BusState; the virtual bus reports none of its
+    own, so it is stood in for here) and a frame the bus refuses latch a bus fault: every
+    enabled drive is told to quick-stop, no sample is handed on."""
+    import time
+
+    import can
+
+    r = rig((1,), ("a",)).start()
+    _enabled(r)
+    bus_type = type(r.master.network.bus)
+    monkeypatch.setattr(bus_type, "state", property(lambda self: can.BusState.ERROR), raising=False)
+    r.master.last_sync = time.time()  # SYNC is not what stalls here
+    r.master.watch(time.time())
+    assert r.master.faults.bus == "bus-off (CAN controller)"
+    assert r.master.drives[1].wanted == p.QUICK_STOP_ACTIVE
+    r.step(2)
+    assert r.bus[1].device.state in (p.QUICK_STOP_ACTIVE, p.SWITCH_ON_DISABLED)
+    count = len(r.cycles)
+    r.step(2)
+    assert len(r.cycles) == count  # nothing handed on during a bus fault
+
+    r2 = rig((2,), ("b",)).start()
+    _enabled(r2)
+
+    def refuse(msg, timeout=None):
+        raise can.CanOperationError("Transmit buffer full")
+
+    stamp = r2.step().stamp_ns
+    monkeypatch.setattr(r2.master.network.bus, "send", refuse)
+    r2.master.command({"b": 0.1}, stamp)
+    assert r2.master.faults.bus == "bus: a frame could not be sent (Transmit buffer full)"
+
+
+def test_ptos_run_plant_canopen_starts_the_master_in_place_of_the_simulator(tmp_path) -> None:
+    from ptos_servo.cli import run
+    from ptos_servo.cli.main import build_parser
+    from ptos_servo.errors import UserError
+
+    args = build_parser().parse_args(["run", "--plant", "canopen", "--setpoints", "1.0",
+                                      "--record", str(tmp_path / "bag")])
+    plan = dict(run.commands(args))
+    assert "simulator" not in plan and plan["canopen"][0] == "canopen"
+    assert any(w.startswith("can_channel:=ptos-run-") for w in plan["canopen"])
+    assert any(w.endswith("canopen.yaml") for w in plan["controller"])  # input_delay T
+    recorded = plan["recorder"]
+    assert "drive_states" in recorded and "motor_state" not in recorded
+    assert "drive_states=1" in plan["setpoint"]  # waits for the recorder on it
+    lockstep = build_parser().parse_args(["run", "--plant", "canopen", "--mode", "lockstep"])
+    with pytest.raises(UserError, match="realtime only"):
+        run.commands(lockstep)
