@@ -2,14 +2,11 @@
 # For a real drive: can_interface socketcan, can_channel can0, emulate false (doc/real-drive.md).
 /**/controller:
   ros__parameters:
-    # a synchronous RPDO acts at the SYNC after the sample it answers: one period T
-    input_delay: 0.002       # [s]
-    # the current-lag model tau_i of ptos_pmsm_drive.yaml carries over to a delay of whole
-    # periods (the lag driven by the command acting, the commands in flight predicted through
-    # it); the current-deficit model kappa_i (speed stage) takes each command acting within
-    # its sample: off. Offline, 2 pi on the PMSM a period late settles 0.7 % after the
-    # undelayed drive model with tau_i kept, 3.5 % with tau_i = 0
-    kappa_i: 0.0             # [A s^2/rad]
+    # a synchronous RPDO acts at the SYNC after the sample it answers: one period T later.
+    # The delay adds its length to the current step response's deficit area that tau_i
+    # models (config/ptos_pmsm_drive.yaml: 1.5 ms), so tau_i = 1.5 ms + T; in the
+    # closed loop of the PMSM with this delay the 2 pi move then settles as without it
+    tau_i: 0.0035            # [s]
 /**/canopen_master:
   ros__parameters:
     can_interface: virtual   # python-can's in-process bus
