@@ -356,3 +356,52 @@ def test_ptos_run_plant_canopen_starts_the_master_in_place_of_the_simulator(tmp_
     lockstep = build_parser().parse_args(["run", "--plant", "canopen", "--mode", "lockstep"])
     with pytest.raises(UserError, match="realtime only"):
         run.commands(lockstep)
+
+
+@pytest.mark.timeout(60)
+def test_the_2pi_move_over_the_bus_settles_as_with_the_simulator(rig) -> None:
+    """The controller core (its loop, as the node runs it) over the bus, lockstep: each
+    SYNC's sample in, the answer out as RPDO acting at the next SYNC, with
+    config/canopen.yaml's controller (the period modelled in tau_i). Its 2 pi move settles
+    within 3 % of the same controller on the PMSM without the bus (offline), overshoot
+    within 2 %."""
+    import numpy as np
+
+    from ptos_servo.closedloop.simulate import simulate
+    from ptos_servo.core.metrics import move_metrics
+    from ptos_servo.core.params import PtosParams
+    from ptos_servo.drive.loop import ControlLoop
+    from ptos_servo.supervision import SupervisionParams
+    from ptos_servo.workspace import config_dir
+    from ptos_sim.pmsm import PmsmPlant
+
+    files = [config_dir() / "ptos_paper.yaml", config_dir() / "ptos_pmsm_drive.yaml"]
+    target = 2 * math.pi
+    plant = PmsmPlant()
+    plant.reset()
+    trace = simulate(PtosParams.from_files(files), plant, target, 0.4)
+    reference = move_metrics(trace.t, trace.y_meas, target, y0=0.0)
+
+    params = PtosParams.from_files([*files, config_dir() / "canopen.yaml"])
+    assert params.tau_i == pytest.approx(0.0015 + T)
+    r = rig((1,), ("rotor",)).start()
+    _enabled(r)
+    loop = ControlLoop(params, SupervisionParams(), 0.0)
+    cycle = r.step()
+    times, positions = [], []
+    for k in range(200):
+        t, y = k * T, cycle.samples["rotor"].position
+        loop.receive(y, t, t)
+        if k == 0:
+            loop.setpoint(target, t)
+        out = loop.cycle(t)
+        r.master.command({"rotor": out.u_applied}, cycle.stamp_ns)
+        times.append(t)
+        positions.append(y)
+        cycle = r.step()
+    assert r.master.book.on_time == 200 and r.master.book.late == 0
+    moved = move_metrics(np.array(times), np.array(positions), target, y0=0.0)
+    assert moved.settling_time <= 1.03 * reference.settling_time
+    assert moved.overshoot_percent <= 2.0
+    print(f"over the bus {moved.settling_time:.4f} s, simulator {reference.settling_time:.4f} s, "
+          f"overshoot {moved.overshoot_percent:.2f} %")
