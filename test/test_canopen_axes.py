@@ -44,7 +44,9 @@ def offline():
         plant = DelayedCommand(PmsmPlant(), T)
         plant.reset()
         trace = simulate(PARAMS, plant, _target(k), CYCLES * T)
-        out[k] = settling_time(trace.t, trace.y, _target(k), 0.0)
+        # the encoder's reading, as the drive reports it (0x6064): a move whose overshoot
+        # grazes the 2 % band settles at another instant by the true angle
+        out[k] = settling_time(trace.t, trace.y_meas, _target(k), 0.0)
     return out
 
 
