@@ -302,3 +302,106 @@ def test_the_fault_campaign_over_canopen_passes(tmp_path) -> None:
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert len(summary) == len(CASES) and all(row["passed"] for row in summary)
     assert "| emcy |" in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.timeout(30)
+def test_bus_off_and_a_refused_frame_stop_every_drive(rig, monkeypatch) -> None:
+    """The interface's bus state (python-can's BusState; the virtual bus reports none of its
+    own, so it is stood in for here) and a frame the bus refuses latch a bus fault: every
+    enabled drive is told to quick-stop, no sample is handed on."""
+    import time
+
+    import can
+
+    r = rig((1,), ("a",)).start()
+    _enabled(r)
+    bus_type = type(r.master.network.bus)
+    monkeypatch.setattr(bus_type, "state", property(lambda self: can.BusState.ERROR), raising=False)
+    r.master.last_sync = time.time()  # SYNC is not what stalls here
+    r.master.watch(time.time())
+    assert r.master.faults.bus == "bus-off (CAN controller)"
+    assert r.master.drives[1].wanted == p.QUICK_STOP_ACTIVE
+    r.step(2)
+    assert r.bus[1].device.state in (p.QUICK_STOP_ACTIVE, p.SWITCH_ON_DISABLED)
+    count = len(r.cycles)
+    r.step(2)
+    assert len(r.cycles) == count  # nothing handed on during a bus fault
+
+    r2 = rig((2,), ("b",)).start()
+    _enabled(r2)
+
+    def refuse(msg, timeout=None):
+        raise can.CanOperationError("Transmit buffer full")
+
+    stamp = r2.step().stamp_ns
+    monkeypatch.setattr(r2.master.network.bus, "send", refuse)
+    r2.master.command({"b": 0.1}, stamp)
+    assert r2.master.faults.bus == "bus: a frame could not be sent (Transmit buffer full)"
+
+
+def test_ptos_run_plant_canopen_starts_the_master_in_place_of_the_simulator(tmp_path) -> None:
+    from ptos_servo.cli import run
+    from ptos_servo.cli.main import build_parser
+    from ptos_servo.errors import UserError
+
+    args = build_parser().parse_args(["run", "--plant", "canopen", "--setpoints", "1.0",
+                                      "--record", str(tmp_path / "bag")])
+    plan = dict(run.commands(args))
+    assert "simulator" not in plan and plan["canopen"][0] == "canopen"
+    assert any(w.startswith("can_channel:=ptos-run-") for w in plan["canopen"])
+    assert any(w.endswith("canopen.yaml") for w in plan["controller"])  # input_delay T
+    recorded = plan["recorder"]
+    assert "drive_states" in recorded and "motor_state" not in recorded
+    assert "drive_states=1" in plan["setpoint"]  # waits for the recorder on it
+    lockstep = build_parser().parse_args(["run", "--plant", "canopen", "--mode", "lockstep"])
+    with pytest.raises(UserError, match="realtime only"):
+        run.commands(lockstep)
+
+
+@pytest.mark.timeout(60)
+def test_the_2pi_move_over_the_bus_settles_as_with_the_simulator(rig) -> None:
+    """The controller core (its loop, as the node runs it) over the bus, lockstep: each
+    SYNC's sample in, the answer out as RPDO acting at the next SYNC, with
+    config/canopen.yaml's controller (the period modelled in tau_i). Its 2 pi move settles
+    within 3 % of the same controller on the PMSM without the bus (offline), overshoot
+    within 2 %."""
+    import numpy as np
+
+    from ptos_servo.closedloop.simulate import simulate
+    from ptos_servo.core.metrics import move_metrics
+    from ptos_servo.core.params import PtosParams
+    from ptos_servo.drive.loop import ControlLoop
+    from ptos_servo.supervision import SupervisionParams
+    from ptos_servo.workspace import config_dir
+    from ptos_sim.pmsm import PmsmPlant
+
+    files = [config_dir() / "ptos_paper.yaml", config_dir() / "ptos_pmsm_drive.yaml"]
+    target = 2 * math.pi
+    plant = PmsmPlant()
+    plant.reset()
+    trace = simulate(PtosParams.from_files(files), plant, target, 0.4)
+    reference = move_metrics(trace.t, trace.y_meas, target, y0=0.0)
+
+    params = PtosParams.from_files([*files, config_dir() / "canopen.yaml"])
+    assert params.tau_i == pytest.approx(0.0015 + T)
+    r = rig((1,), ("rotor",)).start()
+    _enabled(r)
+    loop = ControlLoop(params, SupervisionParams(), 0.0)
+    cycle = r.step()
+    times, positions = [], []
+    for k in range(200):
+        t, y = k * T, cycle.samples["rotor"].position
+        loop.receive(y, t, t)
+        if k == 0:
+            loop.setpoint(target, t)
+        out = loop.cycle(t)
+        r.master.command({"rotor": out.u_applied}, cycle.stamp_ns)
+        times.append(t)
+        positions.append(y)
+        cycle = r.step()
+    assert r.master.book.on_time == 200 and r.master.book.late == 0
+    moved = move_metrics(np.array(times), np.array(positions), target, y0=0.0)
+    assert moved.settling_time <= 1.03 * reference.settling_time
+    assert moved.overshoot_percent <= 2.0
+    print(f"over the bus {moved.settling_time:.4f} s, simulator {reference.settling_time:.4f} s, "
+          f"overshoot {moved.overshoot_percent:.2f} %")
