@@ -5,7 +5,7 @@ A JointState driver (``/joint_states``) often publishes several joints. The cont
 
 * ``joint_name`` empty (default): ``position[0]`` -- the only joint, or the first (one log
   line says which, when the message names several); an empty ``position`` is a non-finite
-  sample (NaN), a fault as before;
+  sample (NaN): ``FAULT_ENCODER_NONFINITE``;
 * ``joint_name`` set: the position of that name. A message without it (or whose
   ``position`` is shorter than its ``name``) is **no sample**: the loop never sees it, so
   a driver that stops sending the joint ends in the encoder timeout (latched, 0 A) exactly

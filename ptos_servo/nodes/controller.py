@@ -39,7 +39,7 @@ completes once the axis is at rest; *cleanup* drops the loop; *shutdown* sends 0
 Outside ``active`` no torque: :class:`~ptos_servo.drive.lifecycle.LifecycleGate` (0 A,
 mode DISABLED on controller_state; no iq_command at all until the servo was on once, so a
 holding brake stays on). ``autostart`` (default true) configures and activates at start:
-a bare ``ros2 run`` servos on as before. The transitions are
+a bare ``ros2 run`` servos on as an unmanaged drive does. The transitions are
 :class:`~ptos_servo.nodes.lifecycle.DriveLifecycle`'s. SIGINT/SIGTERM:
 :meth:`ControllerNode.request_stop` starts the loop's quick stop (brake to rest, then 0 A),
 :meth:`ControllerNode.shutdown` (the lifecycle's shutdown) sends 0 A last. Everything
