@@ -24,6 +24,8 @@ _isolated = isolated_environment()
 os.environ.clear()
 os.environ.update(_isolated)
 
+from loop_harness import loop, module_loop  # noqa: E402,F401 (the in-process DDS tests' fixtures)
+
 
 @pytest.fixture
 def processes(tmp_path: Path):

@@ -52,10 +52,12 @@ def loop_timing(sample_times, command_delays, T: float = 0.002) -> tuple[bool, s
 #: Lockstep tests of a managed controller start the simulator with LOCKSTEP_IDLE_TIMEOUT, so
 #: that the samples an unconfigured or never-activated controller leaves unanswered (no
 #: command before the servo is on) pass quickly; from the first activation on the controller
-#: answers every sample (0 A while inactive) and :func:`expect_answers` raises the wait to
-#: LOCKSTEP_ANSWER_TIMEOUT, so that an answer late on a loaded machine is waited for instead
-#: of becoming a 0 A step (the run stays deterministic) [s of wall time]
-LOCKSTEP_IDLE_TIMEOUT, LOCKSTEP_ANSWER_TIMEOUT = 0.1, 10.0
+#: answers every sample (0 A while inactive), and once the activation's response is in
+#: :func:`expect_answers` raises the wait to LOCKSTEP_ANSWER_TIMEOUT, so that an answer late
+#: on a loaded machine is waited for instead of becoming a 0 A step (the run stays
+#: deterministic). Raised before it, the simulator would wait that long for the sample in
+#: flight at the activation, which the controller took while inactive [s of wall time]
+LOCKSTEP_IDLE_TIMEOUT, LOCKSTEP_ANSWER_TIMEOUT = 0.02, 10.0
 #: the simulator's arguments of such a test
 MANAGED_LOCKSTEP = ("mode:=lockstep", "lockstep_start_delay:=0.2",
                     f"lockstep_timeout:={LOCKSTEP_IDLE_TIMEOUT}")

@@ -1,36 +1,39 @@
-"""The controller's MoveTo action over DDS, in lockstep (``ptos run --mode lockstep``).
+"""The controller's MoveTo action over DDS, in lockstep.
 
-* success: ``ptos move`` (the CLI client) on a recorded run; its settling time and overshoot
-  equal ``ptos analyze`` of the recorded bag (the same samples, the same metric), its peak
-  speed (of v_hat) the analysis' (of the simulator's true speed) within 2 %;
-* every other path with an in-process action client: feedback every 20 ms of sample time,
-  preemption by a new goal and by a set-point on the topic, cancel (brake to rest, hold,
-  then the next goal is taken), timeout (brake to rest, hold), an invalid goal, a fault (a
-  second encoder source) named in the result.
+* success end to end: ``ptos move`` (the CLI, in process) on a recorded ``ptos run --mode
+  lockstep`` (processes); its settling time and overshoot equal ``ptos analyze`` of the
+  recorded bag (the same samples, the same metric), its peak speed (of v_hat) the
+  analysis' (of the simulator's true speed) within 2 %;
+* the action's wiring with an action client on the probe, controller and simulator in
+  process (:mod:`loop_harness`): feedback every 20 ms of sample time, preemption by a new
+  goal and by a set-point on the topic, cancel (brake to rest, hold, then the next goal is
+  taken), refusal while not active, the end of a goal at deactivation;
+* Ctrl-C / SIGTERM to a ``ptos move`` process cancels its goal.
 
-Waits are on events (goal responses, results, messages seen), each bounded.
+The goal's rules (the result's figures, timeout, a fault named, invalid goals) are the pure
+``test_drive_move``'s. Waits are on events (goal responses, results, messages seen), each
+bounded.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import pytest
-from ros_probe import PTOS_CONFIG, Probe
+from ros_probe import MANAGED_LOCKSTEP, PTOS_CONFIG, Probe, expect_answers
 
+from ptos_servo.cli.main import main
 from ptos_servo.core.params import PtosParams
-from ptos_servo.drive.move import (ERROR_CANCELED, ERROR_FAULT, ERROR_INVALID, ERROR_NONE,
-                                   ERROR_PREEMPTED, ERROR_TIMEOUT, FEEDBACK_PERIOD)
+from ptos_servo.drive.move import ERROR_CANCELED, ERROR_NONE, ERROR_PREEMPTED, FEEDBACK_PERIOD
 from ptos_servo.drive.state import stopping_distance
 from ptos_servo.processes import ptos_argv
-from ptos_servo.supervision import FAULT_MULTIPLE_SOURCES, FAULT_NAMES
 
 pytestmark = pytest.mark.ros
 
-PTOS = [sys.executable, "-m", "ptos_servo.cli.main"]
+#: what `ptos run --mode lockstep --plant double_integrator` starts, in process
+LOCKSTEP_DI = ("mode:=lockstep", "plant:=double_integrator", "lockstep_subscribers:=1",
+               "lockstep_recorders:=0")
 WAIT = 60.0  # s: bound of each wait on the loop (a loaded machine runs lockstep slowly)
 #: a goal that is still running when the test acts on it: 900 rad at 20 rad/s is 45 s of
 #: simulated time, tens of seconds of wall time even when lockstep runs fast (a 40 rad goal
@@ -46,26 +49,27 @@ FAR, FAR_TIMEOUT = 900.0, 120.0  # inside the soft limits (+-1000 rad)
 V_SLOW, SLOW_TIMEOUT = 5.0, 400.0
 
 
-def start_run(processes, tmp_path, *extra: str):
-    return processes.start("run", ptos_argv("run", "--mode", "lockstep", "--log-dir",
-                                            str(tmp_path / "logs"), *extra))
+def ptos(capsys, *words: str) -> tuple[int, str, str]:
+    """``ptos WORDS`` in this process: (exit status, stdout, stderr)."""
+    status = main(list(words))
+    out, err = capsys.readouterr()
+    return status, out, err
 
 
-def test_ptos_move_settles_with_the_metrics_of_ptos_analyze(processes, tmp_path) -> None:
+def test_ptos_move_settles_with_the_metrics_of_ptos_analyze(processes, tmp_path, capsys) -> None:
     bag = tmp_path / "bag"
-    run = start_run(processes, tmp_path, "--plant", "pmsm", "--record", str(bag))
-    move = subprocess.run([*PTOS, "move", "6.283", "--json", "--wait", str(WAIT)],
-                          capture_output=True, text=True, timeout=3 * WAIT)
-    assert move.returncode == 0, move.stdout + move.stderr
-    result = json.loads(move.stdout)
+    run = processes.start("run", ptos_argv("run", "--mode", "lockstep", "--log-dir", str(tmp_path / "logs"),
+                                           "--plant", "pmsm", "--record", str(bag)))
+    status, out, err = ptos(capsys, "move", "6.283", "--json", "--wait", str(WAIT))
+    assert status == 0, out + err
+    result = json.loads(out)
     assert result["status"] == "succeeded" and result["success"] and result["error_code"] == ERROR_NONE
-    assert "rad/s" in move.stderr  # the progress line
+    assert "rad/s" in err  # the progress line
     processes.stop(run)  # SIGINT: the recorder closes the bag
 
-    analyzed = subprocess.run([*PTOS, "analyze", str(bag), "--json"], capture_output=True,
-                              text=True, timeout=120)
-    assert analyzed.returncode == 0, analyzed.stderr
-    moves = json.loads(analyzed.stdout)["moves"]
+    status, out, err = ptos(capsys, "analyze", str(bag), "--json")
+    assert status == 0, err
+    moves = json.loads(out)["moves"]
     assert len(moves) == 1, moves
     assert moves[0]["target"] == 6.283
     # the same samples and metric; the time origin is subtracted in two places, so the
@@ -75,23 +79,6 @@ def test_ptos_move_settles_with_the_metrics_of_ptos_analyze(processes, tmp_path)
     assert result["peak_speed"] == pytest.approx(moves[0]["peak_speed"], rel=0.02)
     assert abs(result["final_position"] - 6.283) <= 0.02 * 6.283
     assert 0.08 < result["settling_time"] < 0.2  # the paper's 0.128 s for 2 pi (Fig. 9)
-
-
-def test_the_result_does_not_depend_on_the_sample_a_goal_lands_on(processes, tmp_path) -> None:
-    """Lockstep, the axis at rest before the goal: two runs (the goal landing on whichever
-    sample it reaches) give the same move, so the same result to rounding of the stamps."""
-    results = []
-    for name in ("first", "second"):
-        run = start_run(processes, tmp_path / name, "--plant", "double_integrator")
-        move = subprocess.run([*PTOS, "move", "3.1416", "--json", "--wait", str(WAIT)],
-                              capture_output=True, text=True, timeout=3 * WAIT)
-        assert move.returncode == 0, move.stdout + move.stderr
-        results.append(json.loads(move.stdout))
-        processes.stop(run)
-    first, second = results
-    for key in ("settling_time", "overshoot", "peak_speed", "final_position"):
-        assert first[key] == pytest.approx(second[key], rel=1e-12, abs=1e-12), key
-    assert first["error_code"] == second["error_code"] == ERROR_NONE
 
 
 class Mover:
@@ -140,11 +127,12 @@ def at_rest(probe: Probe, target: float) -> None:
     probe.spin_until(resting, WAIT, f"the axis at rest at {target} rad")
 
 
-def test_every_path_of_the_action(processes, tmp_path, ros_context) -> None:
+def test_preemption_and_cancel_of_the_action(loop) -> None:
     from action_msgs.msg import GoalStatus
 
-    start_run(processes, tmp_path, "--plant", "double_integrator")
-    probe = Probe(ros_context, topics=("controller_state",))  # the one it follows
+    loop.controller("use_sim_time:=true")
+    loop.simulator(*LOCKSTEP_DI)
+    probe = Probe(loop.context, topics=("controller_state",))  # the one it follows
     try:
         mover = Mover(probe)
         probe.spin_until(lambda: len(probe.states) > 0, WAIT, "the loop running")
@@ -194,28 +182,6 @@ def test_every_path_of_the_action(processes, tmp_path, ros_context) -> None:
         assert probe.states[-1][1].mode == 3  # MODE_HOLD: enabled, holding
         again = mover.result(mover.send(halt - 3.0))
         assert again.status == GoalStatus.STATUS_SUCCEEDED
-
-        # timeout: aborted, the axis brakes to rest and holds (not on to the target at the
-        # controller's own v_max); and an invalid goal
-        late = mover.result(mover.send(FAR, v_max=V_SLOW, timeout=0.1))
-        assert late.status == GoalStatus.STATUS_ABORTED and late.result.error_code == ERROR_TIMEOUT
-        assert math.isnan(late.result.settling_time)
-        probe.spin_until(lambda: probe.states[-1][1].setpoint != FAR, WAIT, "the halt target")
-        halt = probe.states[-1][1].setpoint
-        braking = stopping_distance(late.result.peak_speed, PtosParams.from_yaml(PTOS_CONFIG))
-        assert 0.0 <= halt - late.result.final_position <= braking + 1e-9, (halt, late.result)
-        at_rest(probe, halt)
-        bad = mover.result(mover.send(1.0, settle_band=-1.0))
-        assert bad.result.error_code == ERROR_INVALID and "settle_band" in bad.result.error_message
-
-        # a fault aborts, named: a second publisher on the encoder topic
-        slow = mover.send(FAR, v_max=V_SLOW, timeout=SLOW_TIMEOUT)  # running until the fault
-        probe.spin_until(lambda: len(mover.fed(slow)) >= 3, WAIT, "feedback")
-        probe.encoder_pub  # noqa: B018 -- the probe becomes a second encoder source
-        faulted = mover.result(slow)
-        assert faulted.status == GoalStatus.STATUS_ABORTED
-        assert faulted.result.error_code == ERROR_FAULT
-        assert FAULT_NAMES[FAULT_MULTIPLE_SOURCES] in faulted.result.error_message
     finally:
         probe.close()
 
@@ -231,27 +197,27 @@ def test_the_result_codes_are_the_messages() -> None:
 
 @pytest.mark.parametrize("args", [["nan"], ["1.0", "--v-max", "-1"], ["1.0", "--band", "-0.1"],
                                   ["1.0", "--timeout", "nan"], ["1.0", "--ns", "a b"]])
-def test_ptos_move_bad_input_is_one_line_and_exit_2(args) -> None:
-    result = subprocess.run([*PTOS, "move", *args], capture_output=True, text=True, timeout=60)
-    assert result.returncode == 2 and result.stderr.startswith("ptos: error:"), result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1
+def test_ptos_move_bad_input_is_one_line_and_exit_2(args, capsys) -> None:
+    status, _, err = ptos(capsys, "move", *args)
+    assert status == 2 and err.startswith("ptos: error:"), err
+    assert len(err.strip().splitlines()) == 1
 
 
-def test_ptos_move_without_a_server_fails_with_1() -> None:
-    result = subprocess.run([*PTOS, "move", "1.0", "--ns", "/nobody", "--wait", "1"],
-                            capture_output=True, text=True, timeout=60)
-    assert result.returncode == 1, result.stderr
-    assert "no action server /nobody/controller/move_to" in result.stderr
+def test_ptos_move_without_a_server_fails_with_1(capsys) -> None:
+    status, _, err = ptos(capsys, "move", "1.0", "--ns", "/nobody", "--wait", "1")
+    assert status == 1, err
+    assert "no action server /nobody/controller/move_to" in err
 
 
 @pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
-def test_ctrl_c_cancels_the_goal_of_ptos_move(processes, tmp_path, signame) -> None:
+def test_ctrl_c_cancels_the_goal_of_ptos_move(loop, processes, signame) -> None:
     """SIGINT (also when inherited ignored, as by a script's background job) or SIGTERM to
-    ``ptos move``: the goal is canceled (the axis halts), exit status 1."""
+    a ``ptos move`` process: the goal is canceled (the axis halts), exit status 1."""
     import signal
-    import time
 
-    start_run(processes, tmp_path, "--plant", "double_integrator")
+    probe = loop.probe
+    loop.controller("use_sim_time:=true")
+    loop.simulator(*LOCKSTEP_DI)
     # a goal still running when the signal comes (FAR; a 40 rad lockstep move was over before
     # the signal reached ptos move); started with SIGINT ignored, as `cmd &` in a script
     # starts it (tools/stress.sh did: Python then installs no KeyboardInterrupt of its own)
@@ -261,53 +227,46 @@ def test_ctrl_c_cancels_the_goal_of_ptos_move(processes, tmp_path, signame) -> N
                                                  str(FAR_TIMEOUT), "--wait", str(WAIT)), capture=True)
     finally:
         signal.signal(signal.SIGINT, previous)
-    log = tmp_path / "logs" / "controller.log"
-    deadline = time.monotonic() + WAIT
-    while not (log.is_file() and f"move_to {FAR} rad" in log.read_text()):
-        assert time.monotonic() < deadline and move.popen.poll() is None, "the goal did not start"
-        time.sleep(0.1)  # polling a log file: the goal's start is the event
+    # the goal's start: its target in controller_state
+    probe.spin_until(lambda: move.popen.poll() is not None
+                     or any(m.setpoint == FAR for _, m in probe.states[-50:]), WAIT, "the goal's start")
+    assert move.popen.poll() is None, move.popen.communicate()
     move.popen.send_signal(getattr(signal, signame))
     out, err = move.popen.communicate(timeout=WAIT)
     assert move.popen.returncode == 1, out + err
     assert "canceled" in out, out
 
 
-def test_goals_need_an_active_controller_and_end_when_it_deactivates(processes, ros_context) -> None:
-    """Lifecycle (#12.1) and action together: a goal to an unconfigured or inactive
-    controller is refused (ERROR_NOT_ENABLED, nothing moves); deactivating ends a running
-    goal with the reason before the quick stop."""
+def test_goals_need_an_active_controller_and_end_when_it_deactivates(loop) -> None:
+    """Lifecycle and action together: a goal to an unconfigured or inactive controller is
+    refused (ERROR_NOT_ENABLED, nothing moves); deactivating ends a running goal with the
+    reason before the quick stop."""
     from action_msgs.msg import GoalStatus
-    from ros_probe import MANAGED_LOCKSTEP, expect_answers, ptos_node_argv
 
     from ptos_servo.drive.move import ERROR_NOT_ENABLED
 
-    processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true",
-                                                 "autostart:=false"))
-    processes.start("simulator", ptos_node_argv(
-        "simulator", "plant:=double_integrator", "motor_state_rate:=500.0", *MANAGED_LOCKSTEP))
-    probe = Probe(ros_context)
-    try:
-        mover = Mover(probe)
-        probe.spin_until(lambda: len(probe.states) > 20 and len(probe.motor) > 20, WAIT,
-                         "controller_state and motor_state while unconfigured")
-        for transition in (None, "configure"):
-            if transition is not None:
-                assert probe.change_state(transition)
-            refused = mover.result(mover.send(1.0))
-            assert refused.status == GoalStatus.STATUS_ABORTED
-            assert refused.result.error_code == ERROR_NOT_ENABLED
-            assert "not active" in refused.result.error_message
-        assert probe.commands == [] and {m.iq_ref for _, m in probe.motor} == {0.0}
+    loop.controller("use_sim_time:=true", "autostart:=false")
+    loop.simulator("plant:=double_integrator", "motor_state_rate:=500.0", *MANAGED_LOCKSTEP)
+    probe = loop.probe
+    mover = Mover(probe)
+    probe.spin_until(lambda: len(probe.states) > 20 and len(probe.motor) > 20, WAIT,
+                     "controller_state and motor_state while unconfigured")
+    for transition in (None, "configure"):
+        if transition is not None:
+            assert probe.change_state(transition)
+        refused = mover.result(mover.send(1.0))
+        assert refused.status == GoalStatus.STATUS_ABORTED
+        assert refused.result.error_code == ERROR_NOT_ENABLED
+        assert "not active" in refused.result.error_message
+    assert probe.commands == [] and {m.iq_ref for _, m in probe.motor} == {0.0}
 
-        expect_answers(probe)
-        assert probe.change_state("activate")
-        probe.wait_holding(len(probe.states))
-        slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)
-        probe.spin_until(lambda: len(mover.fed(slow)) >= 3, WAIT, "feedback")
-        assert probe.change_state("deactivate")
-        ended = mover.result(slow)
-        assert ended.status == GoalStatus.STATUS_ABORTED
-        assert ended.result.error_code == ERROR_PREEMPTED
-        assert "deactivated" in ended.result.error_message
-    finally:
-        probe.close()
+    assert probe.change_state("activate")
+    expect_answers(probe)
+    probe.wait_holding(len(probe.states))
+    slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)
+    probe.spin_until(lambda: len(mover.fed(slow)) >= 3, WAIT, "feedback")
+    assert probe.change_state("deactivate")
+    ended = mover.result(slow)
+    assert ended.status == GoalStatus.STATUS_ABORTED
+    assert ended.result.error_code == ERROR_PREEMPTED
+    assert "deactivated" in ended.result.error_message

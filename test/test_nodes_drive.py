@@ -1,7 +1,10 @@
-"""The servo drive's reactions over DDS (controller, simulator, probe as separate processes).
+"""The drive node's wiring over DDS, in process (controller, simulator and probe nodes on
+one rclpy context, :mod:`loop_harness`): the watchdog's state without an encoder, the
+encoder publishers' matched count, the quick stop of SIGINT, a set-point flood.
 
-Truth from ``motor_state`` (the double integrator reports the applied i_q* and the true
-speed exactly); every wait is on a message seen, bounded.
+The drive's rules themselves (faults, reset, stall, quick stop) are the pure
+``test_drive_loop``'s. Truth from ``motor_state`` (the double integrator reports the
+applied i_q* and the true speed exactly); every wait is on a message seen, bounded.
 """
 
 from __future__ import annotations
@@ -11,8 +14,7 @@ import sys
 import time
 
 import pytest
-from ros_probe import (LOCKSTEP_ANSWER_TIMEOUT, LOCKSTEP_IDLE_TIMEOUT, SLACK,  # noqa: F401 (fixture)
-                       probe, ptos_node_argv, set_lockstep_timeout)
+from ros_probe import LOCKSTEP_ANSWER_TIMEOUT, LOCKSTEP_IDLE_TIMEOUT, SLACK, set_lockstep_timeout
 
 pytestmark = pytest.mark.ros
 
@@ -20,10 +22,11 @@ FAULT, HOLD, QUICK_STOP, DISABLED = 4, 3, 5, 6
 DI = ("plant:=double_integrator", "motor_state_rate:=500.0")
 
 
-def test_no_encoder_from_the_start_is_a_visible_fault_without_commands(processes, probe) -> None:
+def test_no_encoder_from_the_start_is_a_visible_fault_without_commands(loop) -> None:
     from ptos_servo.supervision import FAULT_NO_ENCODER
 
-    processes.start("controller", ptos_node_argv("controller"))
+    probe = loop.probe
+    loop.controller()
     probe.wait_matched("iq_command")  # so that no command received means none was sent
     n = len(probe.states)
     probe.spin_until(lambda: len(probe.states) > n + 50, 30.0, "controller_state without an encoder")
@@ -35,15 +38,17 @@ def test_no_encoder_from_the_start_is_a_visible_fault_without_commands(processes
     assert not response.success and "no encoder sample since start" in response.message
 
 
-def test_a_second_publisher_on_encoder_latches_until_it_is_gone(processes, probe) -> None:
+def test_a_second_publisher_on_encoder_latches_until_it_is_gone(loop) -> None:
+    """The encoder reader's matched count over DDS (the pure rule: test_drive_loop's
+    second source): a second writer faults the loop, 0 A, reset refused until it is gone."""
     from ptos_servo.supervision import FAULT_MULTIPLE_SOURCES
 
-    processes.start("controller", ptos_node_argv("controller", *SLACK))
-    processes.start("simulator", ptos_node_argv("simulator", *DI))
+    probe = loop.probe
+    loop.controller(*SLACK)
+    loop.simulator(*DI)
     probe.wait_holding()
     assert probe.encoder_pub is not None  # a second source appears (it need not even publish)
     n = len(probe.states)
-    # bounded as the other discoveries (30 s): over 10 s was seen at a load of 15
     probe.spin_until(lambda: any(m.fault_bits & FAULT_MULTIPLE_SOURCES for _, m in probe.states[n:]),
                      30.0, "the multiple-sources fault")
     faulted = next(i for i in range(n, len(probe.states)) if probe.states[i][1].mode == FAULT)
@@ -57,65 +62,22 @@ def test_a_second_publisher_on_encoder_latches_until_it_is_gone(processes, probe
     probe.wait_holding(len(probe.states))
 
 
-def test_frozen_encoder_with_a_far_target_faults(processes, probe) -> None:
-    """The probe is the encoder and repeats one position while the target is 100 rad away:
-    stall (or following error) within stall_time, then 0 A -- not 1.5 A forever."""
-    from sensor_msgs.msg import JointState
-
-    from ptos_servo.supervision import FAULT_FOLLOWING_ERROR, FAULT_STALL
-
-    processes.start("controller", ptos_node_argv("controller", "encoder_timeout:=2.0"))
-    probe.spin_until(lambda: probe.encoder_pub.get_subscription_count() > 0, 30.0, "controller")
-    probe.spin_until(lambda: probe.node.count_publishers("iq_command") > 0, 30.0, "iq_command")
-    clock = probe.node.get_clock()
-
-    def sample() -> None:
-        msg = JointState(name=["rotor"], position=[0.0])
-        msg.header.stamp = clock.now().to_msg()
-        probe.encoder_pub.publish(msg)
-        probe.spin_until(lambda: probe.commands and probe.commands[-1][1].header.stamp == msg.header.stamp,
-                         5.0, "the answer")
-        probe.spin_for(0.002)
-
-    probe.await_first_answer()  # the controller's writers matched the probe's readers
-    probe.publish_setpoint(100.0)
-    start = time.monotonic()
-    while probe.states[-1][1].setpoint != 100.0:
-        assert time.monotonic() - start < 10.0, "the target never reached the controller"
-        sample()
-    start = time.monotonic()
-    while probe.states[-1][1].mode != FAULT:
-        assert time.monotonic() - start < 5.0, "no fault with a frozen encoder"
-        sample()
-    state = probe.states[-1][1]
-    assert state.fault_bits & (FAULT_STALL | FAULT_FOLLOWING_ERROR) and state.u_applied == 0.0
-    # the samples' stamps (the probe's clock when it sent them), not the states' arrival
-    saturated = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-                 for _, m in probe.states if abs(m.u_applied) == 1.5]
-    assert saturated and saturated[-1] - saturated[0] <= 0.2 + 0.1  # stall_time, + slack
-    for _ in range(20):
-        sample()
-    assert {m.iq for _, m in probe.commands[-20:]} == {0.0}
-
-
-def test_quick_stop_on_sigint_brakes_to_rest_before_0_A(processes, probe) -> None:
-    """Lockstep, Ctrl-C at 150 rad/s (v_max): the rotor comes to rest under control, then 0 A.
-    (Before the quick stop the controller sent 0 A at once and the frictionless rotor coasted
-    on at full speed.)"""
+def test_quick_stop_on_sigint_brakes_to_rest_before_0_A(loop, capfd) -> None:
+    """Lockstep, Ctrl-C at 150 rad/s (v_max): the rotor comes to rest under control, then 0 A
+    (the node's controlled stop of :func:`~ptos_servo.nodes.runtime.spin_node`)."""
+    probe = loop.probe
     # v_max = 150 rad/s and a target 900 rad away: 6 s of simulated cruising to stop in
-    controller = processes.start("controller", ptos_node_argv(
-        "controller", "use_sim_time:=true", "v_max:=150.0"))
+    controller = loop.controller("use_sim_time:=true", "v_max:=150.0")
     # every sample is answered until the controller has stopped: each answer is waited for
     # (a late one on a loaded machine is no 0 A step); then the short timeout lets the
     # simulator step on at 0 A without a controller
-    processes.start("simulator", ptos_node_argv("simulator", *DI, "mode:=lockstep",
-                                                "lockstep_start_delay:=0.2",
-                                                f"lockstep_timeout:={LOCKSTEP_ANSWER_TIMEOUT}"))
+    loop.simulator(*DI, "mode:=lockstep", "lockstep_start_delay:=0.2",
+                   f"lockstep_timeout:={LOCKSTEP_ANSWER_TIMEOUT}")
     probe.wait_holding()
     probe.publish_setpoint(900.0)
     probe.wait_speed(140.0, 30.0)
     stopped_at = len(probe.motor)
-    assert processes.stop(controller, timeout=10.0) == 0
+    controller.interrupt()
     set_lockstep_timeout(probe, LOCKSTEP_IDLE_TIMEOUT)
 
     def trailing_zero() -> int:
@@ -140,8 +102,8 @@ def test_quick_stop_on_sigint_brakes_to_rest_before_0_A(processes, probe) -> Non
     # the PTOS braking curve at alpha u_max, the settling in its linear zone, REST_SAMPLES
     assert 0.0 < braking < v0 / (1120.0 * 1.5 * 0.95) + 0.15, braking
     assert probe.commands[-1][1].iq == 0.0
-    log = controller.log_path.read_text()
-    assert "quick stop done (at rest): 0 A" in log, log
+    log = capfd.readouterr().err
+    assert "quick stop done (at rest): 0 A" in log, log[-3000:]
 
 
 FLOOD = """
@@ -167,7 +129,7 @@ print(f"sent {n} in {time.monotonic() - start:.2f} s", flush=True)
 """
 
 
-def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) -> None:
+def test_a_setpoint_flood_does_not_disturb_the_loop(loop, processes, tmp_path, capfd) -> None:
     """10,000 set-points at up to 10,000/s (as fast as the sender makes them here), lockstep
     (a stall of this loaded machine cannot raise an encoder timeout; the simulator waits for
     every answer): every encoder sample from the flood on is answered within lockstep_timeout
@@ -178,12 +140,12 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) 
     probe were off by up to seconds, either way, when it fell behind) -- stays under 3 T
     (median over the samples the simulator published while the flooder sent; p99 and max
     printed, with the same figures of a quiet second before), the log holds a line a
-    second, not one per set-point."""
+    second, not one per set-point. The flooder is a process of its own."""
     import numpy as np
 
-    controller = processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true"))
-    simulator = processes.start("simulator", ptos_node_argv(
-        "simulator", *DI, "mode:=lockstep", "lockstep_start_delay:=0.2", "lockstep_timeout:=2.0"))
+    probe = loop.probe
+    controller = loop.controller("use_sim_time:=true")
+    loop.simulator(*DI, "mode:=lockstep", "lockstep_start_delay:=0.2", "lockstep_timeout:=2.0")
     probe.wait_holding()
 
     def key(m):
@@ -246,11 +208,11 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) 
     assert all(m.mode != FAULT for _, m in probe.states[-200:])
     # every sample answered from the flood on (a sample published before the controller's
     # reader matched the simulator's writer, at the start of the run, is not this test's)
-    late = [line for line in simulator.log_path.read_text().splitlines()
-            if "no command answered" in line and float(line.split("[")[2].split("]")[0]) >= flood_start]
+    controller.interrupt()
+    log = capfd.readouterr().err
+    late = [line for line in log.splitlines() if "[simulator]" in line
+            and "no command answered" in line and float(line.split("[")[2].split("]")[0]) >= flood_start]
     assert not late, late
-    processes.stop(controller)
-    log = controller.log_path.read_text()
     targets = log.count("] [controller]: target ")
     stamp = probe.states[-1][1].header.stamp
     simulated = stamp.sec + stamp.nanosec * 1e-9  # log_interval runs on the node clock

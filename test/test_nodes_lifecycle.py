@@ -1,5 +1,5 @@
-"""The managed (lifecycle) controller over DDS: controller, simulator and probe as separate
-processes; truth from ``motor_state`` (the double integrator reports the applied i_q* and
+"""The managed (lifecycle) controller over DDS: controller, simulator and probe nodes in
+process (:mod:`loop_harness`); ``ptos lifecycle`` called in process; truth from ``motor_state`` (the double integrator reports the applied i_q* and
 the true speed exactly). Lockstep where numbers are judged; every wait is on an event,
 bounded.
 """
@@ -7,8 +7,7 @@ bounded.
 from __future__ import annotations
 
 import pytest
-from ros_probe import (MANAGED_LOCKSTEP, SLACK, expect_answers, probe,  # noqa: F401 (fixture)
-                       ptos_node_argv)
+from ros_probe import MANAGED_LOCKSTEP, SLACK, expect_answers
 
 pytestmark = pytest.mark.ros
 
@@ -26,12 +25,12 @@ def _states_since(probe, n: int) -> list:
 
 
 def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_stop(
-        processes, probe) -> None:
-    controller = processes.start("controller", ptos_node_argv(
-        "controller", "use_sim_time:=true", "autostart:=false", "v_max:=150.0"))
+        loop, capfd) -> None:
+    probe = loop.probe
+    loop.controller("use_sim_time:=true", "autostart:=false", "v_max:=150.0")
     # unanswered samples step on at 0 A after the short lockstep_timeout (no answer: no
     # hang); from the first activation on every sample is answered and waited for
-    processes.start("simulator", ptos_node_argv("simulator", *DI, *MANAGED_LOCKSTEP))
+    loop.simulator(*DI, *MANAGED_LOCKSTEP)
     probe.wait_matched("iq_command")  # so that no command received means none was sent
     n = len(probe.states)
     probe.spin_until(lambda: len(probe.states) > n + 20, 60.0, "controller_state while unconfigured")
@@ -47,8 +46,8 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
     assert probe.motor and {(m.iq_ref, m.speed) for _, m in probe.motor} == {(0.0, 0.0)}
 
     # activate: servo on, holding where the axis is (nothing moves without a set-point)
-    expect_answers(probe)
     assert probe.change_state("activate") and probe.lifecycle_state() == "active"
+    expect_answers(probe)
     n = len(probe.states)
     probe.wait_holding(n)
     held = _states_since(probe, n)
@@ -75,7 +74,7 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
     braking = _seconds(after[zero].header.stamp) - _seconds(after[brake].header.stamp)
     # the PTOS braking at alpha u_max from v0 (alpha = 0.95), its linear zone, rest samples
     assert 0.0 < braking < v0 / (B * U_MAX * 0.95) + 0.2, braking
-    log = controller.log_path.read_text()
+    log = capfd.readouterr().err
     assert "quick stop done (at rest): 0 A" in log and "lifecycle: quick stop done, 0 A -> inactive" in log
 
     # inactive after servo-on: explicit 0 A answers, mode DISABLED; a set-point moves nothing
@@ -121,14 +120,15 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
     assert probe.commands[-1][1].iq == 0.0
 
 
-def test_realtime_loaded_axis_is_braked_until_activate_then_held_where_it_is(processes, probe) -> None:
+def test_realtime_loaded_axis_is_braked_until_activate_then_held_where_it_is(loop) -> None:
     """Realtime, T_L = 0.1 N m: no command before the servo is on, so the simulator's holding
     brake keeps the rotor at 0 while unconfigured and inactive (a 0 A command would release
     it and the load would turn the axis); activated, it holds the position it had. (The
     excursion is judged in lockstep below: a realtime loop of Python processes on this
     loaded machine rings under load whether started managed or not.)"""
-    processes.start("controller", ptos_node_argv("controller", "autostart:=false", *SLACK))
-    processes.start("simulator", ptos_node_argv("simulator", *DI, "load_torque:=0.1"))
+    probe = loop.probe
+    loop.controller("autostart:=false", *SLACK)
+    loop.simulator(*DI, "load_torque:=0.1")
     probe.spin_until(lambda: len(probe.states) > 100, 60.0, "controller_state while unconfigured")
     assert probe.change_state("configure")
     n, k = len(probe.states), len(probe.motor)
@@ -145,20 +145,20 @@ def test_realtime_loaded_axis_is_braked_until_activate_then_held_where_it_is(pro
     assert {x.setpoint for x in held} == {0.0}  # where the brake held it
 
 
-def test_lockstep_activation_catches_a_falling_loaded_axis_and_holds_it(processes, probe) -> None:
+def test_lockstep_activation_catches_a_falling_loaded_axis_and_holds_it(loop) -> None:
     """Lockstep (no brake in the model), T_L = 0.1 N m: inactive, the axis falls at 0 A;
     activated, it is braked within the braking distance of its speed and held at the
     position of the activation's first sample (the same as the pure loop test)."""
     load = 0.1 / 0.712  # [A]
-    processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true", "autostart:=false"))
-    processes.start("simulator", ptos_node_argv("simulator", *DI, *MANAGED_LOCKSTEP,
-                                                "load_torque:=0.1"))
+    probe = loop.probe
+    loop.controller("use_sim_time:=true", "autostart:=false")
+    loop.simulator(*DI, *MANAGED_LOCKSTEP, "load_torque:=0.1")
     assert probe.change_state("configure")
     probe.spin_until(lambda: probe.motor and probe.motor[-1][1].angle < -1.0, 60.0, "the axis falling")
     assert probe.commands == [] and {m.iq_ref for _, m in probe.motor} == {0.0}
-    expect_answers(probe)
     n, m = len(probe.states), len(probe.motor)
     assert probe.change_state("activate")
+    expect_answers(probe)
     probe.wait_holding(n)
     hold = [x for x in _states_since(probe, n) if x.mode == HOLD]
     target = hold[0].setpoint
@@ -177,24 +177,25 @@ def test_lockstep_activation_catches_a_falling_loaded_axis_and_holds_it(processe
     assert abs(after[-1].speed) < 0.05
 
 
-def test_configure_with_an_invalid_parameter_fails_and_stays_unconfigured(processes, probe) -> None:
+def test_configure_with_an_invalid_parameter_fails_and_stays_unconfigured(loop, capfd) -> None:
     # each value within its range, the combination not: omega_o <= 2 pi / (10 T) = 314 rad/s
-    controller = processes.start("controller", ptos_node_argv(
-        "controller", "autostart:=false", "omega_o:=1000.0"))
+    probe = loop.probe
+    loop.controller("autostart:=false", "omega_o:=1000.0")
     assert probe.lifecycle_state() == "unconfigured"
     assert not probe.change_state("configure")
     assert probe.lifecycle_state() == "unconfigured"
-    probe.spin_until(lambda: "configure failed" in controller.log_path.read_text(), 10.0, "the log line")
-    line = next(x for x in controller.log_path.read_text().splitlines() if "configure failed" in x)
+    # the line is written before the transition's response is sent
+    line = next(x for x in capfd.readouterr().err.splitlines() if "configure failed" in x)
     assert "omega_o" in line and "staying unconfigured" in line, line
     [result] = probe.set_parameters("controller", omega_o=200.0)
     assert result.successful, result.reason
     assert probe.change_state("configure") and probe.lifecycle_state() == "inactive"
 
 
-def test_autostart_default_is_active_and_the_lifecycle_services_exist(processes, probe) -> None:
-    processes.start("controller", ptos_node_argv("controller", *SLACK))
-    processes.start("simulator", ptos_node_argv("simulator", *DI))
+def test_autostart_default_is_active_and_the_lifecycle_services_exist(loop) -> None:
+    probe = loop.probe
+    loop.controller(*SLACK)
+    loop.simulator(*DI)
     assert probe.lifecycle_state() == "active"
     probe.wait_holding()
     services = dict(probe.node.get_service_names_and_types())
@@ -241,20 +242,30 @@ def _ptos(*words: str, timeout: float = 120.0):
                           capture_output=True, text=True, timeout=timeout)
 
 
-def test_ptos_lifecycle_gets_lists_and_sets_as_ros2_lifecycle(processes) -> None:
-    processes.start("controller", ptos_node_argv("controller", "autostart:=false"))
-    got = _ptos("lifecycle", "get", "/controller")
-    assert (got.returncode, got.stdout.strip()) == (0, "unconfigured"), got.stderr
-    listed = _ptos("lifecycle", "list", "/controller")
-    assert listed.returncode == 0 and {"configure", "shutdown"} <= set(listed.stdout.split())
-    refused = _ptos("lifecycle", "set", "/controller", "activate")  # not from unconfigured
-    assert refused.returncode == 1 and "activate FAILED in state unconfigured" in refused.stdout
-    done = _ptos("lifecycle", "set", "controller", "configure", "activate")
-    assert done.returncode == 0, done.stdout + done.stderr
-    assert done.stdout.splitlines() == ["/controller: configure: unconfigured -> inactive",
-                                        "/controller: activate: inactive -> active"]
-    bad = _ptos("lifecycle", "set", "/controller", "enable")
-    assert bad.returncode == 2 and bad.stderr.startswith("ptos: error: unknown transition 'enable'")
+def test_ptos_lifecycle_gets_lists_and_sets_as_ros2_lifecycle(loop, capsys) -> None:
+    """``ptos lifecycle`` (in process: its own rclpy context and participant) on an
+    in-process controller."""
+    from ptos_servo.cli.main import main
+
+    loop.controller("autostart:=false")
+
+    def ptos(*words: str) -> tuple[int, str, str]:
+        status = main(list(words))
+        out, err = capsys.readouterr()
+        return status, out, err
+
+    status, out, err = ptos("lifecycle", "get", "/controller")
+    assert (status, out.strip()) == (0, "unconfigured"), err
+    status, out, _ = ptos("lifecycle", "list", "/controller")
+    assert status == 0 and {"configure", "shutdown"} <= set(out.split())
+    status, out, _ = ptos("lifecycle", "set", "/controller", "activate")  # not from unconfigured
+    assert status == 1 and "activate FAILED in state unconfigured" in out
+    status, out, err = ptos("lifecycle", "set", "controller", "configure", "activate")
+    assert status == 0, out + err
+    assert [x for x in out.splitlines() if x.startswith("/controller")] == [
+        "/controller: configure: unconfigured -> inactive", "/controller: activate: inactive -> active"]
+    status, _, err = ptos("lifecycle", "set", "/controller", "enable")
+    assert status == 2 and err.startswith("ptos: error: unknown transition 'enable'")
 
 
 def test_a_managed_lockstep_run_records_the_same_bag_as_an_autostarted_one(tmp_path) -> None:

@@ -233,9 +233,11 @@ class LoopProbe:
     def reset_until_accepted(self, timeout: float = SERVICE_WAIT, node_name: str = "controller"):
         """Call reset_fault until it is accepted (the cause may persist for a moment, e.g.
         the samples of a loaded realtime loop), bounded by ``timeout`` [s]; return the last
-        response."""
+        response. "Nothing to reset" ends it too: the fault seen was cleared already (a
+        state published before an accepted reset may reach the probe after it)."""
         deadline = time.monotonic() + timeout
-        while not (response := self.reset_fault(node_name)).success and time.monotonic() < deadline:
+        while (not (response := self.reset_fault(node_name)).success
+               and "nothing to reset" not in response.message and time.monotonic() < deadline):
             self.spin_for(0.05)
         return response
 
