@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import cli_helpers
 import pytest
 
 from analysis_bags import REPO_ROOT, controller_state, header, motor_state, write_bag
@@ -57,8 +58,7 @@ def recorded(tmp_path_factory) -> tuple[Path, dict[str, np.ndarray]]:
 
 
 def ptos(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", *args], cwd=REPO_ROOT,
-                          capture_output=True, text=True, timeout=120)
+    return cli_helpers.ptos(*args, cwd=REPO_ROOT)
 
 
 def test_from_bag_reads_header_stamps_and_motor_state(recorded) -> None:

@@ -7,6 +7,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import cli_helpers
 import pytest
 from mcap.reader import make_reader
 
@@ -20,9 +21,7 @@ from ros_helpers import isolated_ros_environment
 
 
 def ptos(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", *map(str, args)],
-                          env=isolated_ros_environment(), capture_output=True, text=True,
-                          timeout=60)
+    return cli_helpers.ptos(*args)
 
 
 def assert_one_line_error(result: subprocess.CompletedProcess[str], *words: str) -> None:

@@ -7,6 +7,8 @@ and ``ptos replay``. The reader raises the BagError; the commands only print it.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import shutil
 import subprocess
@@ -28,9 +30,18 @@ NOBODY = 65534
 
 
 def ptos(*args: str, user: int | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", *map(str, args)],
-                          env=isolated_ros_environment(), capture_output=True, text=True,
-                          timeout=60, user=user)
+    """``ptos ARGS``: in this process (:func:`ptos_servo.cli.main.main`, output captured),
+    or as a process of ``user``."""
+    if user is not None:
+        return subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", *map(str, args)],
+                              env=isolated_ros_environment(), capture_output=True, text=True,
+                              timeout=60, user=user)
+    from ptos_servo.cli.main import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main([str(a) for a in args])
+    return subprocess.CompletedProcess(["ptos", *map(str, args)], status, out.getvalue(), err.getvalue())
 
 
 def assert_one_line_error(result: subprocess.CompletedProcess[str], *words: str) -> None:

@@ -2,22 +2,17 @@
 figure, and a one-line error for a bad parameter file."""
 
 import json
-import subprocess
-from pathlib import Path
 
+import cli_helpers
 import pytest
 
 from ptos_servo.core.design import analyse
 from ptos_servo.core.params import PtosParams
 
-ROOT = Path(__file__).resolve().parent.parent
-PTOS = ROOT / ".venv" / "bin" / "ptos"
 
 
 def _ptos(*args):
-    if not PTOS.exists():
-        pytest.skip(f"{PTOS} missing: run `make setup`")
-    return subprocess.run([str(PTOS), *args], capture_output=True, text=True, timeout=300)
+    return cli_helpers.ptos(*args)
 
 
 def test_design_json_and_plot(tmp_path):

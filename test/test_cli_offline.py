@@ -4,10 +4,10 @@ test_core_table2.py, test_core_baseline.py)."""
 
 import json
 import math
-import subprocess
 from dataclasses import replace
 from pathlib import Path
 
+import cli_helpers
 import pytest
 
 from ptos_servo.core.experiments import PlantSetup, single_move
@@ -16,15 +16,12 @@ from ptos_servo.paramfile import node_section
 from ptos_sim.params import PmsmConfig
 
 ROOT = Path(__file__).resolve().parent.parent
-PTOS = ROOT / ".venv" / "bin" / "ptos"
 KEYS = {"target", "paper_ptos", "paper_ptos_vm100", "ptos", "ptos_vm100", "toc", "limit", "limit_vm100",
         "ratio_ptos_limit", "ratio_ptos_vm100_limit"}
 
 
 def _ptos(*args, check=True):
-    if not PTOS.exists():
-        pytest.skip(f"{PTOS} missing: run `make setup`")
-    proc = subprocess.run([str(PTOS), *args], capture_output=True, text=True, timeout=120)
+    proc = cli_helpers.ptos(*args)
     if check:
         assert proc.returncode == 0, proc.stderr
     return proc

@@ -22,18 +22,6 @@ def children_of(pid: int) -> list[int]:
     return [int(r[0]) for r in rows if int(r[1]) == pid]
 
 
-def test_lockstep_run_ends_with_its_schedule(tmp_path) -> None:
-    result = subprocess.run(
-        [*PTOS, "run", "--mode", "lockstep", "--plant", "double_integrator",
-         "--setpoints", "--sequence 3.1416 0 --hold 0.3", "--log-dir", str(tmp_path)],
-        capture_output=True, text=True, timeout=90)
-    assert result.returncode == 0, result.stdout + result.stderr
-    controller = (tmp_path / "controller.log").read_text()
-    assert "target 3.1416 rad" in controller and "target 0.0 rad" in controller
-    assert "last command 0 A" in controller  # stopped with SIGINT, clean shutdown
-    assert "lockstep: controller found" in (tmp_path / "simulator.log").read_text()
-
-
 def _recorded(bag) -> dict[str, list[bytes]]:
     from ptos_servo.bag.reader import BagReader
 
@@ -45,18 +33,27 @@ def _recorded(bag) -> dict[str, list[bytes]]:
 
 def test_lockstep_runs_record_identical_bags(tmp_path) -> None:
     """Two lockstep runs of a set-point sequence give byte-identical messages on every topic:
-    each set-point takes effect at its simulated instant, and the run ends at the schedule's."""
+    each set-point takes effect at its simulated instant, and the run ends at the schedule's.
+    The second is ``--managed``: ``ptos run`` configures and activates the controller itself
+    (reported) before the other nodes start, and the loop is then exactly the autostarted one."""
     bags = []
-    for name in ("first", "second"):
+    for name, extra in (("first", []), ("second", ["--managed"])):
         bag = tmp_path / name
         result = subprocess.run(
-            [*PTOS, "run", "--mode", "lockstep", "--plant", "pmsm", "--record", str(bag),
+            [*PTOS, "run", *extra, "--mode", "lockstep", "--plant", "pmsm", "--record", str(bag),
              "--setpoints", "--sequence 0 3.1416 -3.1416 --hold 0.25",
              "--log-dir", str(tmp_path / f"{name}_logs")],
             capture_output=True, text=True, timeout=120)
         assert result.returncode == 0, result.stdout + result.stderr
+        if extra:
+            assert "ptos run: /controller: configure: unconfigured -> inactive" in result.stdout
+            assert "ptos run: /controller: activate: inactive -> active" in result.stdout
         bags.append(_recorded(bag))
     first, second = bags
+    controller = (tmp_path / "first_logs" / "controller.log").read_text()
+    assert "target 3.1416 rad" in controller and "target -3.1416 rad" in controller
+    assert "last command 0 A" in controller  # stopped with SIGINT, clean shutdown
+    assert "lockstep: controller found" in (tmp_path / "first_logs" / "simulator.log").read_text()
     assert sorted(first) == ["/controller_state", "/encoder", "/iq_command", "/motor_state", "/setpoint"]
     assert len(first["/encoder"]) == round(3 * 0.25 / 0.002)  # stop_time = end of the schedule
     assert len(first["/setpoint"]) == 3
@@ -96,13 +93,17 @@ def test_ctrl_c_stops_every_process(tmp_path, inherited) -> None:
 @pytest.mark.parametrize("args", [["setpoint", "nan"], ["setpoint", "--square", "1", "--cycles", "0"],
                                   ["run", "--record", "{existing}"],
                                   ["run", "--config", "{missing}"]])
-def test_user_errors_are_one_line(args, tmp_path) -> None:
-    """Refused before any node starts (nothing runs, nothing is overwritten)."""
+def test_user_errors_are_one_line(args, tmp_path, capsys, monkeypatch) -> None:
+    """Refused before any node starts (nothing runs, nothing is overwritten); in process."""
+    from ptos_servo.cli.main import main
+
     (tmp_path / "existing").mkdir()
+    monkeypatch.chdir(tmp_path)
     args = [a.format(existing=tmp_path / "existing", missing=tmp_path / "missing.yaml") for a in args]
-    result = subprocess.run([*PTOS, *args], capture_output=True, text=True, timeout=60,
-                            cwd=tmp_path)
-    assert result.returncode == 2 and result.stderr.startswith("ptos: error:"), result.stderr
+    status = main(args)
+    err = capsys.readouterr().err
+    assert status == 2 and err.startswith("ptos: error:") and len(err.strip().splitlines()) == 1, err
+    assert [p.name for p in tmp_path.iterdir()] == ["existing"] and not any((tmp_path / "existing").iterdir())
 
 
 @pytest.mark.parametrize("spelling", ["double_integrator", "double-integrator"])

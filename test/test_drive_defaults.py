@@ -9,10 +9,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
+import cli_helpers
 import pytest
 
 from ptos_servo.core.experiments import default_controller
@@ -21,7 +20,6 @@ from ptos_servo.errors import ParameterError
 from ptos_servo.paramfile import node_section
 from ptos_servo.workspace import DEFAULT_CONFIGS, config_dir, default_configs
 
-PTOS = [sys.executable, "-m", "ptos_servo.cli.main"]
 DRIVE_FILE = config_dir() / "ptos_pmsm_drive.yaml"
 #: issue 11 item 7: peak true speed <= v_max + 2 % for every move
 SPEED_TOLERANCE_PERCENT = 2.0
@@ -87,8 +85,7 @@ def test_run_gives_the_pmsm_controller_the_drive_model() -> None:
 # --- ptos offline step --plant pmsm: every v_max kept with the defaults -----------------------
 
 def _step(*words: str) -> dict:
-    result = subprocess.run([*PTOS, "offline", "step", "--plant", "pmsm", "--json", *words],
-                            capture_output=True, text=True, timeout=300)
+    result = cli_helpers.ptos("offline", "step", "--plant", "pmsm", "--json", *words)
     assert result.returncode == 0, result.stderr
     return json.loads(result.stdout)
 

@@ -234,14 +234,6 @@ def test_deferred_parameters_are_validated_at_validate(ros_context) -> None:
         node.destroy_node()
 
 
-def _ptos(*words: str, timeout: float = 120.0):
-    import subprocess
-    import sys
-
-    return subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", *words],
-                          capture_output=True, text=True, timeout=timeout)
-
-
 def test_ptos_lifecycle_gets_lists_and_sets_as_ros2_lifecycle(loop, capsys) -> None:
     """``ptos lifecycle`` (in process: its own rclpy context and participant) on an
     in-process controller."""
@@ -266,30 +258,6 @@ def test_ptos_lifecycle_gets_lists_and_sets_as_ros2_lifecycle(loop, capsys) -> N
         "/controller: configure: unconfigured -> inactive", "/controller: activate: inactive -> active"]
     status, _, err = ptos("lifecycle", "set", "/controller", "enable")
     assert status == 2 and err.startswith("ptos: error: unknown transition 'enable'")
-
-
-def test_a_managed_lockstep_run_records_the_same_bag_as_an_autostarted_one(tmp_path) -> None:
-    """``ptos run --managed`` configures and activates the controller itself (reported)
-    before the other nodes start: the loop is then exactly the autostarted one."""
-    from ptos_servo.bag.reader import BagReader
-
-    bags = []
-    for name, extra in (("managed", ["--managed"]), ("autostart", [])):
-        result = _ptos("run", *extra, "--mode", "lockstep", "--plant", "double_integrator",
-                       "--record", str(tmp_path / name), "--setpoints", "--sequence 0 3.1416 --hold 0.25",
-                       "--log-dir", str(tmp_path / f"{name}_logs"), timeout=180.0)
-        assert result.returncode == 0, result.stdout + result.stderr
-        if extra:
-            assert "ptos run: /controller: configure: unconfigured -> inactive" in result.stdout
-            assert "ptos run: /controller: activate: inactive -> active" in result.stdout
-        recorded: dict[str, list[bytes]] = {}
-        for message in BagReader(tmp_path / name).messages():
-            recorded.setdefault(message.topic, []).append(message.data)
-        bags.append(recorded)
-    managed, autostarted = bags
-    assert sorted(managed) == sorted(autostarted) and len(managed["/iq_command"]) > 200
-    for topic in managed:
-        assert managed[topic] == autostarted[topic], topic
 
 
 def test_an_exception_in_a_transition_is_error_processing_back_to_unconfigured(ros_context) -> None:

@@ -1,10 +1,9 @@
-"""Dataclass-backed ROS parameters (in-process nodes), and start-up errors through `ptos`."""
+"""Dataclass-backed ROS parameters (in-process nodes), and start-up errors through `ptos`
+(called in process)."""
 
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -159,17 +158,26 @@ def test_descriptors_are_the_dataclass_definitions(name, cls, ros_context) -> No
         n.destroy_node()
 
 
-# --- start-up errors through the `ptos` command --------------------------------------------
+# --- start-up errors through the `ptos` command (in process: ptos_servo.cli.main.main) ----
 
-def _ptos(*words: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", *words],
-                          capture_output=True, text=True, timeout=120)
+@pytest.fixture
+def ptos(capfd):
+    """``ptos WORDS`` in this process: (exit status, stderr); fd-level capture, as rcl
+    writes some lines itself."""
+    from ptos_servo.cli.main import main
+
+    def run(*words: str) -> tuple[int, str]:
+        status = main(list(words))
+        return status, capfd.readouterr().err
+
+    return run
 
 
-def _one_line_error(result: subprocess.CompletedProcess, *fragments: str) -> None:
-    assert result.returncode == 2, result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("ptos: error:"), result.stderr
+def _one_line_error(result: tuple[int, str], *fragments: str) -> None:
+    status, stderr = result
+    assert status == 2, stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ptos: error:"), stderr
     for fragment in fragments:
         assert fragment in lines[0], lines[0]
 
@@ -180,22 +188,22 @@ def _one_line_error(result: subprocess.CompletedProcess, *fragments: str) -> Non
     ("controller", "u_max:=3.0", "current_limit"),  # u_max <= current_limit (2.7 A)
     ("simulator", "plant:=foo", "plant"),
 ])
-def test_invalid_start_up_parameter_is_a_one_line_error(node, override, names) -> None:
-    _one_line_error(_ptos(node, "--ros-args", "-p", override), names)
+def test_invalid_start_up_parameter_is_a_one_line_error(ptos, node, override, names) -> None:
+    _one_line_error(ptos(node, "--ros-args", "-p", override), names)
 
 
 @pytest.mark.parametrize("command", [["controller"], ["simulator"], ["run", "--duration", "30"]])
-def test_malformed_parameter_file_is_a_one_line_error(command, tmp_path: Path) -> None:
+def test_malformed_parameter_file_is_a_one_line_error(ptos, command, tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("controller:\n  ros__parameters:\n    zeta: 0.8\n   y_l: 1.2\n")  # indentation
-    _one_line_error(_ptos(*command, "--config", str(bad)), str(bad), "line 4")
+    _one_line_error(ptos(*command, "--config", str(bad)), str(bad), "line 4")
 
 
-def test_ros_arguments_rcl_cannot_parse_are_an_error_not_a_traceback() -> None:
-    result = _ptos("controller", "--ros-args", "-p", "zeta:=[1,a")
-    assert result.returncode == 2, result.stderr
-    last = result.stderr.strip().splitlines()[-1]  # rcl logs its own line before
-    assert last.startswith("ptos: error:") and "zeta:=[1,a" in last and "Traceback" not in result.stderr
+def test_ros_arguments_rcl_cannot_parse_are_an_error_not_a_traceback(ptos) -> None:
+    status, stderr = ptos("controller", "--ros-args", "-p", "zeta:=[1,a")
+    assert status == 2, stderr
+    last = stderr.strip().splitlines()[-1]  # rcl logs its own line before
+    assert last.startswith("ptos: error:") and "zeta:=[1,a" in last and "Traceback" not in stderr
 
 
 @pytest.mark.parametrize("node, words, unknown, near", [
@@ -203,11 +211,11 @@ def test_ros_arguments_rcl_cannot_parse_are_an_error_not_a_traceback() -> None:
     ("controller", ["--ros-args", "-p", "omega_0:=100.0"], "omega_0", "omega_o"),
     ("simulator", ["--config", "{file}"], "motor.k_tt", "motor.k_t"),
 ])
-def test_undeclared_parameter_names_the_nearest_declared_one(node, words, unknown, near,
+def test_undeclared_parameter_names_the_nearest_declared_one(ptos, node, words, unknown, near,
                                                              tmp_path: Path) -> None:
     file = tmp_path / "params.yaml"
     head, _, leaf = unknown.rpartition(".")
     body = f"    {leaf}: 0.1\n" if not head else f"    {head}:\n      {leaf}: 0.1\n"
     file.write_text(f"{node}:\n  ros__parameters:\n{body}")
-    result = _ptos(node, *[w.format(file=file) for w in words])
+    result = ptos(node, *[w.format(file=file) for w in words])
     _one_line_error(result, f"unknown parameter '{unknown}' (did you mean '{near}'?)")
