@@ -1,4 +1,4 @@
-"""`ptos design` through the installed command: JSON equal to the core's analysis, the map
+"""`ptos design` through its command line (in process): JSON equal to the core's analysis, the map
 figure, and a one-line error for a bad parameter file."""
 
 import json

@@ -1,4 +1,4 @@
-"""`ptos offline table2|step|compare` through the installed command: options parsed into the
+"""`ptos offline table2|step|compare` through its command line (in process): options parsed into the
 experiments' dataclasses, results printed (the experiments' values: test_core_experiments.py,
 test_core_table2.py, test_core_baseline.py)."""
 
