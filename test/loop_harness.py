@@ -35,12 +35,14 @@ from ptos_servo.workspace import default_configs
 SWITCH_INTERVAL = 0.0005
 
 
-def ros_args(params: Sequence[str], configs: Sequence[Any] | None = None) -> list[str]:
+def ros_args(params: Sequence[str], configs: Sequence[Any] | None = None,
+             extra: Sequence[str] = ()) -> list[str]:
     """The node's ``cli_args``: the parameter files (default the paper's, as
-    :func:`~ptos_servo.processes.ptos_node_argv`) and the ``name:=value`` overrides."""
+    :func:`~ptos_servo.processes.ptos_node_argv`), the ``name:=value`` overrides and
+    ``extra`` ROS arguments (e.g. ``-r encoder:=/joint_states``)."""
     files = default_configs() if configs is None else configs
     return ["--ros-args", *(w for f in files for w in ("--params-file", str(f))),
-            *(w for p in params for w in ("-p", p))]
+            *(w for p in params for w in ("-p", p)), *extra]
 
 
 class NodeThread:
@@ -108,17 +110,20 @@ class Loop:
         self.nodes.append(spun)
         return spun
 
-    def controller(self, *params: str, configs: Sequence[Any] | None = None) -> NodeThread:
-        """A :class:`~ptos_servo.nodes.controller.ControllerNode` with ``params`` (``name:=value``)."""
+    def controller(self, *params: str, configs: Sequence[Any] | None = None,
+                   extra: Sequence[str] = ()) -> NodeThread:
+        """A :class:`~ptos_servo.nodes.controller.ControllerNode` with ``params``
+        (``name:=value``), as ``ptos controller --config CONFIGS --ros-args -p PARAMS EXTRA``."""
         from ptos_servo.nodes.controller import ControllerNode
 
-        return self.start(ControllerNode(context=self.context, cli_args=ros_args(params, configs)))
+        return self.start(ControllerNode(context=self.context, cli_args=ros_args(params, configs, extra)))
 
-    def simulator(self, *params: str, configs: Sequence[Any] | None = None) -> NodeThread:
+    def simulator(self, *params: str, configs: Sequence[Any] | None = None,
+                  extra: Sequence[str] = ()) -> NodeThread:
         """A :class:`~ptos_servo.nodes.simulator.SimulatorNode` with ``params``."""
         from ptos_servo.nodes.simulator import SimulatorNode
 
-        return self.start(SimulatorNode(context=self.context, cli_args=ros_args(params, configs)))
+        return self.start(SimulatorNode(context=self.context, cli_args=ros_args(params, configs, extra)))
 
     def reset(self) -> None:
         """Every node of the test destroyed (simulator before controller: the controller's

@@ -1,15 +1,13 @@
 """The servo in a ROS system, over DDS: /diagnostics, joint selection, QoS overrides,
-parameter files under a namespace (controller, simulator and probe as separate processes;
-every wait is on a message or an event, bounded)."""
+parameter files under a namespace (controller, simulator and probe nodes in process,
+:mod:`loop_harness`; every wait is on a message or an event, bounded)."""
 
 from __future__ import annotations
 
 import time
 
 import pytest
-from ros_probe import SLACK, probe, ptos_node_argv  # noqa: F401 (fixture)
-
-from ptos_servo.processes import ptos_argv
+from ros_probe import SLACK
 
 pytestmark = pytest.mark.ros
 
@@ -53,13 +51,14 @@ def level(status) -> int:
     return status.level[0] if isinstance(status.level, bytes) else int(status.level)
 
 
-def test_diagnostics_report_a_latched_fault_with_its_first_time(processes, probe) -> None:
+def test_diagnostics_report_a_latched_fault_with_its_first_time(loop) -> None:
+    probe = loop.probe
     """The probe is the encoder, then goes silent: the encoder timeout latches, and
     /diagnostics says ERROR with the fault, when it was raised, the mode and the loop health."""
     from ptos_servo.supervision import FAULT_ENCODER_TIMEOUT
 
     diagnostics = Diagnostics(probe)
-    processes.start("controller", ptos_node_argv("controller"))
+    loop.controller()
     name = "/controller: servo drive"
     # (a status published before the watchdog's first NO_ENCODER output is WARN: no sample)
     first = diagnostics.wait(name, lambda s: level(s) == ERROR, 30.0, "ERROR before any sample")
@@ -87,15 +86,15 @@ def test_diagnostics_report_a_latched_fault_with_its_first_time(processes, probe
     assert values(later)["samples (last 1 s)"] == "0"
 
 
-def test_diagnostics_of_a_running_loop_carry_d_hat_and_the_true_disturbance(processes, probe) -> None:
+def test_diagnostics_of_a_running_loop_carry_d_hat_and_the_true_disturbance(loop) -> None:
+    probe = loop.probe
     """Controller and simulator in lockstep (double integrator, T_L = 0.24 N m): both report
     at 1 Hz of wall time; holding, the controller's d_hat converges to the simulator's true
     disturbance -T_L / k_t = -0.337 A, and with no fault and the timing not judged (lockstep)
     both are OK."""
     diagnostics = Diagnostics(probe)
-    processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true"))
-    processes.start("simulator", ptos_node_argv("simulator", *DI, "load_torque:=0.24", "mode:=lockstep",
-                                                "lockstep_start_delay:=0.2"))
+    loop.controller("use_sim_time:=true")
+    loop.simulator(*DI, "load_torque:=0.24", "mode:=lockstep", "lockstep_start_delay:=0.2")
     probe.wait_holding()
     d_true = -0.24 / 0.712
     drive = diagnostics.wait(
@@ -119,14 +118,15 @@ def test_diagnostics_of_a_running_loop_carry_d_hat_and_the_true_disturbance(proc
     assert 2.7 - 1.5 - 1e-3 <= margin <= 2.7 + d_true + 0.05
 
 
-def test_the_simulator_reports_the_command_timeout_when_the_controller_goes(processes, probe) -> None:
+def test_the_simulator_reports_the_command_timeout_when_the_controller_goes(loop) -> None:
+    probe = loop.probe
     """Realtime loop; the controller stops: the simulator's i_q* drops to 0 A after
     command_timeout, and its /diagnostics say ERROR naming the fault."""
     diagnostics = Diagnostics(probe)
-    controller = processes.start("controller", ptos_node_argv("controller", *SLACK))
-    processes.start("simulator", ptos_node_argv("simulator", *DI))
+    controller = loop.controller(*SLACK)
+    loop.simulator(*DI)
     probe.wait_holding()
-    assert processes.stop(controller, timeout=10.0) == 0
+    controller.interrupt()
     status = diagnostics.wait("/simulator: motor simulator", lambda s: level(s) == ERROR, 20.0,
                               "the simulator's ERROR")
     assert status.message == "FAULT: no i_q command within command_timeout: i_q* = 0"
@@ -143,14 +143,14 @@ def _joint_state(probe, names, positions):
     return msg
 
 
-def test_joint_name_selects_the_joint_and_an_absent_joint_is_no_sample(processes, probe) -> None:
+def test_joint_name_selects_the_joint_and_an_absent_joint_is_no_sample(loop) -> None:
+    probe = loop.probe
     """A two-joint JointState drives from the named joint; messages without it keep nothing
     alive: the encoder timeout latches although messages keep coming."""
     from ptos_servo.supervision import FAULT_ENCODER_TIMEOUT
 
     diagnostics = Diagnostics(probe)
-    processes.start("controller", ptos_node_argv("controller", "joint_name:=axis2",
-                                                 "encoder_timeout:=1.0"))
+    loop.controller("joint_name:=axis2", "encoder_timeout:=1.0")
     probe.spin_until(lambda: probe.encoder_pub.get_subscription_count() > 0, 30.0, "controller")
     deadline = time.monotonic() + 30.0
     while not any(m.mode == HOLD for _, m in probe.states):  # until the controller answers one
@@ -177,7 +177,8 @@ def test_joint_name_selects_the_joint_and_an_absent_joint_is_no_sample(processes
     assert status.hardware_id == "axis2"
 
 
-def test_a_best_effort_joint_states_driver_connects_only_with_the_qos_override(processes, probe) -> None:
+def test_a_best_effort_joint_states_driver_connects_only_with_the_qos_override(loop) -> None:
+    probe = loop.probe
     """A JointState driver on /joint_states with the sensor-data QoS (best effort), the
     controller remapped to it (``-r encoder:=/joint_states``): without an override the
     controller's reliable subscription is incompatible (the publisher's event says so, and
@@ -192,17 +193,16 @@ def test_a_best_effort_joint_states_driver_connects_only_with_the_qos_override(p
     publisher = probe.node.create_publisher(JointState, "/joint_states", qos_profile_sensor_data,
                                             event_callbacks=events)
     remap = ("-r", "encoder:=/joint_states")
-    plain = processes.start("controller", [*ptos_node_argv("controller"), *remap])
+    plain = loop.controller(extra=remap)
     probe.spin_until(lambda: bool(incompatible), 30.0, "the incompatible-QoS event")
     assert "RELIABILITY" in incompatible[-1].last_policy_kind.name
     assert probe.node.count_subscribers("/joint_states") == 1  # in the graph,
     assert publisher.get_subscription_count() == 0  # yet not matched
-    assert processes.stop(plain, timeout=10.0) == 0
+    plain.interrupt()
     probe.spin_until(lambda: probe.node.count_subscribers("/joint_states") == 0, 20.0,
                      "the controller gone")
 
-    processes.start("controller", [*ptos_node_argv(
-        "controller", "qos_overrides./joint_states.subscription.reliability:=best_effort"), *remap])
+    loop.controller("qos_overrides./joint_states.subscription.reliability:=best_effort", extra=remap)
     probe.spin_until(lambda: publisher.get_subscription_count() == 1, 30.0, "a matched controller")
     deadline = time.monotonic() + 30.0
     while True:  # a best-effort sample may be lost while the match completes: until answered
@@ -218,7 +218,8 @@ def test_a_best_effort_joint_states_driver_connects_only_with_the_qos_override(p
     assert answer.position == 0.5 and answer.mode == HOLD
 
 
-def test_the_parameter_files_apply_under_a_namespace(processes, probe, tmp_path) -> None:
+def test_the_parameter_files_apply_under_a_namespace(loop, tmp_path) -> None:
+    probe = loop.probe
     """``-r __ns:=/axis1``: a file keyed ``/**/controller`` still applies (the shipped ones
     are keyed so), and the diagnostics name the namespaced node."""
     from rcl_interfaces.srv import GetParameters
@@ -227,8 +228,7 @@ def test_the_parameter_files_apply_under_a_namespace(processes, probe, tmp_path)
 
     extra = tmp_path / "axis.yaml"
     extra.write_text("/**/controller:\n  ros__parameters:\n    zeta: 0.7\n    joint_name: axis1\n")
-    files = [w for path in (*default_configs(), extra) for w in ("--config", str(path))]
-    processes.start("controller", ptos_argv("controller", *files, "--ros-args", "-r", "__ns:=/axis1"))
+    loop.controller(configs=[*default_configs(), extra], extra=("-r", "__ns:=/axis1"))
     diagnostics = Diagnostics(probe)
     status = diagnostics.wait("/axis1/controller: servo drive", lambda s: True, 30.0,
                               "/axis1/controller on /diagnostics")
