@@ -4,7 +4,8 @@ ignored, one log line per burst; the truth read from ``motor_state``.
 Both plants in lockstep, the test answering every encoder sample as a controller would (so
 what the plant was given is known sample by sample, whatever the machine's load: the
 realtime PMSM needs more CPU than real time on a loaded 2-core machine and falls behind),
-and the realtime node path with the double integrator.
+and the realtime node path with the double integrator. The simulator node runs in process
+(:mod:`loop_harness`), its log read from this process's stderr.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ import time
 from typing import Callable
 
 import pytest
-from ros_probe import ptos_node_argv
 from test_sim_command import LIMIT, PMSM_OVERSHOOT
 
 from ptos_sim.command import BURST_QUIET
@@ -100,15 +100,15 @@ class DriveProbe:
         self.node.destroy_node()
 
 
-def log_lines(child) -> tuple[list[str], list[str]]:
+def log_lines(capfd) -> tuple[list[str], list[str]]:
     """The simulator's clamp lines and refusal lines."""
-    log = child.log_path.read_text().splitlines()
+    log = [line for line in capfd.readouterr().err.splitlines() if "[simulator]" in line]
     return ([line for line in log if "exceeds current_limit" in line],
             [line for line in log if "is not finite" in line])
 
 
 @pytest.mark.parametrize("plant", ["pmsm", "double_integrator"])
-def test_lockstep_clamps_1e9_A_and_ignores_nan(processes, ros_context, plant) -> None:
+def test_lockstep_clamps_1e9_A_and_ignores_nan(loop, capfd, plant) -> None:
     quiet_from: list[float] = []  # wall time at which the quiet phase began
 
     def script(k: int) -> float:
@@ -122,14 +122,13 @@ def test_lockstep_clamps_1e9_A_and_ignores_nan(processes, ros_context, plant) ->
         burst = sum(1 for _, iq in probe.answered if iq == 1e9) - 50
         return 0.0 if quiet or burst >= 10 else 1e9
 
-    probe = DriveProbe(ros_context, script)
+    probe = DriveProbe(loop.context, script)
     try:
-        sim = processes.start("simulator", ptos_node_argv(
-            "simulator", f"plant:={plant}", "mode:=lockstep", "lockstep_start_delay:=0.2",
-            "motor_state_rate:=500.0", f"command_timeout:={LOCKSTEP_COMMAND_TIMEOUT}"))
+        sim = loop.simulator(f"plant:={plant}", "mode:=lockstep", "lockstep_start_delay:=0.2",
+                             "motor_state_rate:=500.0", f"command_timeout:={LOCKSTEP_COMMAND_TIMEOUT}")
         probe.spin_until(lambda: probe.counts() == (110, 30), 120.0,
                          lambda: f"110 clamped and 30 refused commands (at {probe.counts()})")
-        processes.stop(sim)
+        sim.interrupt()
     finally:
         probe.close()
     # motor_state at sample k + 1 shows the reference applied over [t_k, t_k+1]
@@ -147,19 +146,18 @@ def test_lockstep_clamps_1e9_A_and_ignores_nan(processes, ros_context, plant) ->
     assert [by_k[k].commands_rejected for k in range(109, 140)] == list(range(31))
     fields = ("angle", "speed", "iq", "id", "uq", "ud", "disturbance", "iq_ref")
     assert all(math.isfinite(getattr(m, f)) for m in probe.motor for f in fields)
-    clamp_lines, refusal_lines = log_lines(sim)
+    clamp_lines, refusal_lines = log_lines(capfd)
     assert len(clamp_lines) == 2, clamp_lines  # one per burst: 100 commands, then 10
     assert "clamped to +2.7 A" in clamp_lines[0] and "99 more" in clamp_lines[1]
     assert len(refusal_lines) == 1, refusal_lines
 
 
-def test_realtime_clamps_and_ignores_nan(processes, ros_context) -> None:
+def test_realtime_clamps_and_ignores_nan(loop, capfd) -> None:
     """The realtime node path, double integrator (its motor_state iq is the applied i_q*)."""
-    probe = DriveProbe(ros_context)
+    probe = DriveProbe(loop.context)
     try:
-        sim = processes.start("simulator", ptos_node_argv(
-            "simulator", "plant:=double_integrator", "motor_state_rate:=500.0",
-            "command_timeout:=5.0"))  # longer than any stall of a loaded machine
+        sim = loop.simulator("plant:=double_integrator", "motor_state_rate:=500.0",
+                             "command_timeout:=5.0")  # longer than any stall of a loaded machine
 
         def send(values: list[float], counts: tuple[int, int]) -> None:
             for iq in values:  # at most 5 at once: the simulator's subscription keeps 10
@@ -181,8 +179,8 @@ def test_realtime_clamps_and_ignores_nan(processes, ros_context) -> None:
         probe.spin_for(0.02)
         assert {m.iq_ref for m in probe.motor[start:]} == {-0.5}
         assert all(math.isfinite(m.speed) and abs(m.iq) <= LIMIT for m in probe.motor)
-        processes.stop(sim)
+        sim.interrupt()
     finally:
         probe.close()
-    clamp_lines, refusal_lines = log_lines(sim)
+    clamp_lines, refusal_lines = log_lines(capfd)
     assert len(clamp_lines) == 1 and len(refusal_lines) == 1, (clamp_lines, refusal_lines)
