@@ -1,4 +1,9 @@
-"""Real-time closed loop and the safety behaviour of the nodes, over DDS (separate processes)."""
+"""Real-time closed loop and the safety behaviour of the nodes, over DDS.
+
+End to end as ``ros2 run`` starts them: the installed ``controller`` and ``simulator``
+executables as processes (the realtime move, Ctrl-C's last 0 A) and a SIGKILLed controller
+process; the rest with the nodes in process (:mod:`loop_harness`).
+"""
 
 from __future__ import annotations
 
@@ -10,9 +15,10 @@ from typing import Callable
 
 import numpy as np
 import pytest
-from ros_helpers import wait_for_line
 from ros_probe import (PMSM_CONFIG, PTOS_CONFIG, SLACK, loop_timing, probe,  # noqa: F401 (fixture)
                        ptos_node_argv)
+
+from ptos_servo.workspace import default_configs, install_base
 
 pytestmark = pytest.mark.ros
 
@@ -45,6 +51,15 @@ def answered(probe, after: tuple[int, int]) -> Callable[[], list]:
         return [states[k] for k in states.keys() & samples]
 
     return answers
+
+
+def executable_argv(name: str, *params: str) -> list[str]:
+    """The installed executable ``name`` (``controller``, ``simulator``) as ``ros2 run
+    ptos_servo NAME --ros-args --params-file ... -p ...`` starts it."""
+    executable = install_base() / "ptos_servo" / "lib" / "ptos_servo" / name
+    assert executable.is_file(), f"{executable} missing: run make setup"
+    return [str(executable), "--ros-args", *(w for f in default_configs() for w in ("--params-file", str(f))),
+            *(w for p in params for w in ("-p", p))]
 
 
 def offline_settling(target: float) -> float:
@@ -80,8 +95,8 @@ def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, prob
     lockstep's to reproduce (test_nodes_lockstep)."""
     from ptos_servo.core.metrics import BAND, move_metrics
 
-    controller = processes.start("controller", ptos_node_argv("controller", *SLACK))
-    processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
+    controller = processes.start("controller", executable_argv("controller", *SLACK))
+    processes.start("simulator", executable_argv("simulator", f"plant:={PLANT}"))
     probe.wait_holding()  # on the simulator's samples (before them: NO_ENCODER)
     target = 2 * math.pi
     probe.publish_setpoint(target)
@@ -121,19 +136,21 @@ def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, prob
     assert probe.commands[-1][1].iq == 0.0
 
 
-def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) -> None:
-    """Issue 11.1: every fault latches (0 A, bits kept) until ~/reset_fault, which is
-    refused while the cause persists; after a reset the axis holds where it is. After an
-    encoder loss the returning samples do not resume the old move."""
+def test_encoder_faults_latch_until_reset_timeout_and_restart(loop) -> None:
+    """Every fault latches (0 A, bits kept) until ~/reset_fault, which is refused while the
+    cause persists; after a reset the axis holds where it is. After an encoder loss the
+    returning samples do not resume the old move. Nodes in process (the rules: the pure
+    test_drive_loop; here their wiring to the services, the watchdog timer and the
+    encoder's matched count)."""
     from ptos_servo.supervision import (FAULT_ENCODER_JUMP, FAULT_ENCODER_NONFINITE,
                                         FAULT_ENCODER_TIMEOUT)
 
     # a slow test-side encoder first: a long timeout, set to the default 20 ms later; the
     # probe's samples do not move while current flows (a frozen encoder, which the following
     # error and stall monitors catch: test_nodes_drive), so those are off here
-    controller = processes.start("controller", ptos_node_argv(
-        "controller", "position_max:=50.0", "encoder_timeout:=2.0", "stall_time:=60.0",
-        "following_error_window:=.inf"))
+    probe = loop.probe
+    controller = loop.controller("position_max:=50.0", "encoder_timeout:=2.0", "stall_time:=60.0",
+                                 "following_error_window:=.inf")
     # the probe is the encoder first: good, NaN and jumping samples
     clock = probe.node.get_clock()
 
@@ -201,13 +218,14 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
 
     # the simulator takes over (the probe stops being an encoder); still latched until reset
     probe.drop_encoder_pub()
-    # no publisher on encoder now: no sample can come. The reset judges the controller's view,
-    # which learns of the drop from DDS some time later: wait for its own word first
-    wait_for_line(controller, lambda line: line.endswith("encoder publishers: 0"), 30.0,
-                  "that the probe's encoder publisher left")
+    # no publisher on encoder now: no sample can come. The reset judges the controller's view
+    # (its encoder reader's matched publishers): wait for it first
+    encoder_reader = controller.node._encoder_sub
+    probe.spin_until(lambda: encoder_reader.get_publisher_count() == 0, 30.0,
+                     "the controller's reader to lose the probe's encoder publisher")
     response = probe.reset_fault()
     assert not response.success and "timeout" in response.message, response.message
-    sim = processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
+    sim = loop.simulator(f"plant:={PLANT}")
     # until the controller answers the simulator's samples (the probe seeing them, or its
     # own samples, tell nothing about the controller's subscription matching the simulator)
     answers = answered(probe, after=key(state))
@@ -243,9 +261,8 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     probe.spin_until(lambda: probe.states[-1][1].setpoint == 1.0, 10.0, "the set-point 1 rad")
     assert all(m.mode != FAULT for _, m in probe.states[n:]), probe.recent_states()
 
-    # kill the simulator: FAULT and 0 A within 20 ms of the timeout
-    os.killpg(sim.popen.pid, signal.SIGKILL)
-    sim.popen.wait(timeout=5.0)
+    # the simulator ends without a word: FAULT and 0 A within 20 ms of the timeout
+    sim.close()
     killed = len(probe.states)
     probe.spin_until(lambda: any(m.mode == FAULT for _, m in probe.states[killed:]), TIMEOUT + 2.0,
                      "the controller's FAULT")
@@ -264,14 +281,10 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     assert from_fault == pytest.approx([0.0] * len(from_fault))
     assert not probe.reset_fault().success  # no encoder: the cause persists
 
-    # the SIGKILLed simulator could not say goodbye: its writer on encoder stays in the DDS
-    # graph, and matched to the controller (a second source), until its participant's lease
-    # expires (Fast DDS: 20 s); a restart before that is refused a reset for two sources
-    probe.spin_until(lambda: probe.node.count_publishers("encoder") == 0, 40.0,
-                     "the killed simulator's writer to leave the graph")
-
+    probe.spin_until(lambda: encoder_reader.get_publisher_count() == 0, 30.0,
+                     "the simulator's writer gone")
     # restart: the samples return, the axis stays faulted (no resuming the old move)
-    processes.start("simulator2", ptos_node_argv("simulator", f"plant:={PLANT}"))
+    loop.simulator(f"plant:={PLANT}")
     answers = answered(probe, after=key(last_sample[1]))
     probe.spin_until(lambda: len(answers()) > 100, 30.0, "the controller's answers to the new simulator")
     assert all(m.mode == FAULT and m.fault_bits & FAULT_ENCODER_TIMEOUT and m.u_applied == 0.0
@@ -328,22 +341,22 @@ def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
     assert set(currents[first_zero:]) == {0.0}, currents[first_zero:]
 
 
-def test_rotor_is_held_until_the_first_command(processes, probe) -> None:
+def test_rotor_is_held_until_the_first_command(loop, capfd) -> None:
     """Realtime, T_L = 0.24 N m and no controller: the holding brake keeps the rotor at 0;
     the encoder still publishes every period and no command-timeout fault is raised."""
-    simulator = processes.start("simulator", ptos_node_argv(
-        "simulator", "plant:=pmsm", "load_torque:=0.24", "motor_state_rate:=500.0"))
+    probe = loop.probe
+    simulator = loop.simulator("plant:=pmsm", "load_torque:=0.24", "motor_state_rate:=500.0")
     # each of the probe's readers matches on its own (motor_state's was seen later than the
     # encoder's, with no motor_state yet at 150 samples): wait for both topics
     probe.spin_until(lambda: len(probe.encoders) > 150 and len(probe.motor) > 50, 30.0,
                      "0.3 s of encoder samples and 0.1 s of motor_state")
     assert {m.position[0] for _, m in probe.encoders} == {0.0}
     assert {m.speed for _, m in probe.motor} == {0.0}
-    processes.stop(simulator)
-    assert "FAULT" not in simulator.log_path.read_text()
+    simulator.interrupt()
+    assert "FAULT" not in capfd.readouterr().err
 
 
-def test_a_late_transient_local_reader_gets_the_loop_history(processes, probe) -> None:
+def test_a_late_transient_local_reader_gets_the_loop_history(loop) -> None:
     """The loop's writers keep their last LOOP_DEPTH samples for a reader they match late
     (a recorder on a busy machine, nodes.qos.LOOP_QOS): a transient-local reader created
     once the simulator has published for a while receives samples stamped before it
@@ -353,7 +366,8 @@ def test_a_late_transient_local_reader_gets_the_loop_history(processes, probe) -
 
     from ptos_servo.nodes.qos import LOOP_DEPTH
 
-    processes.start("simulator", ptos_node_argv("simulator", "plant:=double_integrator"))
+    probe = loop.probe
+    loop.simulator("plant:=double_integrator")
     probe.spin_until(lambda: len(probe.encoders) > 150, 30.0, "0.3 s of encoder samples")
     created = time.time_ns()
     late: list[int] = []
