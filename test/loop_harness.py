@@ -13,6 +13,11 @@ for the module, the nodes of a test are started by it and stopped when it ends, 
 encoder source) between tests. The run's isolation is ``conftest.py``'s (its own
 ROS_DOMAIN_ID, localhost discovery).
 
+A module's context outlives its tests: a process SIGKILLed while it exists stays known to it
+until the process's DDS lease expires (Fast DDS: 20 s), and a transient-local reader of a
+later test may be handed that dead writer's last samples. A module kills its processes
+before its first in-process test (or keeps them in a module of its own).
+
 ``interrupt()`` is what SIGINT does to a ``ptos controller``/``simulator`` process
 (:func:`ptos_servo.nodes.runtime.spin_node`): the node's controlled stop (the controller's
 quick stop), its ``shutdown()`` (last words), then it is destroyed. The nodes' log lines go

@@ -16,9 +16,10 @@ from ptos_servo.bag.metadata import qos_from_yaml, read_metadata
 from ptos_servo.bag.reader import BagReader, BagWarning
 from ptos_servo.bag.writer import BagWriter
 from ptos_servo.cli.record import RecordProcess
+import cli_helpers
 from ros_helpers import Processes, peer_bags, processes, ros_env  # noqa: F401 - fixtures
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
 LOAD_TOPICS = [f"/load_{k}" for k in range(5)]
 
 
@@ -161,11 +162,10 @@ def test_replay_of_rosbag2_bags_recorded_again(tmp_path: Path, processes: Proces
             # the recorder subscribes to what it discovers: start once the replayer's
             # publishers matched its subscriptions (bounded)
             graph_names = [t if t.startswith("/") else f"/{t}" for t in topics]
-            replay = processes.ptos("replay", str(bags / name), "--rate", "5",
-                                    "--topics", *topics, "--wait-subscribers",
-                                    *[f"{t}=1" for t in graph_names])
-            out, err = replay.communicate(timeout=60)
-            assert replay.returncode == 0, out + err
+            replay = cli_helpers.ptos("replay", str(bags / name), "--rate", "5",  # in process
+                                      "--topics", *topics, "--wait-subscribers",
+                                      *[f"{t}=1" for t in graph_names])
+            assert replay.returncode == 0, replay.stdout + replay.stderr
     again = BagReader(tmp_path / "again")
     decode_again = MessageDecoder(again)
     for name, topics in replayed.items():
@@ -180,18 +180,16 @@ def test_replay_of_rosbag2_bags_recorded_again(tmp_path: Path, processes: Proces
             assert have == want, (name, topic)
 
 
-def test_record_cli_errors_are_one_line(tmp_path: Path, processes: Processes) -> None:
+def test_record_cli_errors_are_one_line(tmp_path: Path) -> None:
     (tmp_path / "exists").mkdir()
-    record = processes.ptos("record", str(tmp_path / "exists"))
-    _, err = record.communicate(timeout=60)
-    assert record.returncode == 2 and err.strip().startswith("ptos: error:")
-    assert "already exists" in err and "Traceback" not in err
-    replay = processes.ptos("replay", str(peer_bags() / "talker"), "--topics", "/nope")
-    _, err = replay.communicate(timeout=60)
-    assert replay.returncode == 2 and "has no topic /nope" in err and "Traceback" not in err
-    rate = processes.ptos("replay", str(peer_bags() / "talker"), "--rate", "0", "--delay", "0")
-    _, err = rate.communicate(timeout=60)
-    assert rate.returncode == 2 and "rate = 0.0" in err and "Traceback" not in err
+    record = cli_helpers.ptos("record", str(tmp_path / "exists"))
+    assert record.returncode == 2 and record.stderr.strip().startswith("ptos: error:")
+    assert "already exists" in record.stderr and len(record.stderr.strip().splitlines()) == 1
+    replay = cli_helpers.ptos("replay", str(peer_bags() / "talker"), "--topics", "/nope")
+    assert replay.returncode == 2 and "has no topic /nope" in replay.stderr
+    assert len(replay.stderr.strip().splitlines()) == 1
+    rate = cli_helpers.ptos("replay", str(peer_bags() / "talker"), "--rate", "0", "--delay", "0")
+    assert rate.returncode == 2 and "rate = 0.0" in rate.stderr and len(rate.stderr.strip().splitlines()) == 1
 
 
 def test_in_process_recorder(tmp_path: Path, processes: Processes,

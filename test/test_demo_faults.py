@@ -15,7 +15,9 @@ from ptos_servo.demo.faults import cases
 
 pytestmark = pytest.mark.ros
 
-QUICK = ("second_publisher", "encoder_silent", "nan_setpoint")
+#: two cases run the campaign's wiring (nodes, injector, bag, report); the second-publisher
+#: fault over DDS is test_nodes_drive's, and its case's judgement the pure test below
+QUICK = ("encoder_silent", "nan_setpoint")
 
 
 def test_the_quickest_fault_cases_pass(tmp_path) -> None:

@@ -136,6 +136,54 @@ def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, prob
     assert probe.commands[-1][1].iq == 0.0
 
 
+# before the first in-process test: the module's rclpy context, once created, would know the
+# SIGKILLed controller until its DDS lease expires, and hand a late-joining simulator of a
+# later test that writer's last commands (loop_harness)
+def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
+    """The double integrator reports the applied i_q* itself, so 0 A is checked exactly."""
+    controller = processes.start("controller", ptos_node_argv("controller", *SLACK))
+    processes.start("simulator", ptos_node_argv(
+        "simulator", "plant:=double_integrator", "load_torque:=0.1", "motor_state_rate:=500.0"))
+    probe.wait_holding()
+    probe.publish_setpoint(1.0)
+    # settled at 1 rad, holding against 0.1 N m with i_q = 0.1 / 0.712 = 0.14 A (the hold
+    # before the move takes the same current: the position tells the two apart)
+    holding = 0.1 / 0.712
+
+    def settled() -> bool:
+        return (len(probe.motor) > 0 and abs(probe.motor[-1][1].angle - 1.0) < 0.01
+                and abs(probe.motor[-1][1].iq - holding) < 0.03)
+
+    probe.spin_until(settled, 10.0, "the holding current at 1 rad")
+    killed = time.time()  # the realtime simulator stamps motor_state on the system clock
+    os.killpg(controller.popen.pid, signal.SIGKILL)
+
+    def after() -> list[float]:
+        """i_q of the motor states stamped after the kill, by the simulator's own stamps (a
+        probe that falls behind receives earlier ones after the kill too)."""
+        return [m.iq for _, m in probe.motor
+                if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > killed]
+
+    def zeros_at_end() -> int:
+        currents = after()
+        return len(currents) - next((i for i in range(len(currents), 0, -1) if currents[i - 1] != 0.0), 0)
+
+    # the simulator's command watchdog (command_timeout 20 ms) takes the last command away;
+    # when it runs, and which of the controller's last commands it still applies after the
+    # kill, depend on when this loaded machine runs it (its own stalls trip and clear the
+    # watchdog before the kill, and the controller answers them). So the judgement is the
+    # sequence: commands the controller sent (nothing new), then 0 A from then on. A command
+    # the probe received, or a holding one: the last message of a SIGKILLed writer can reach
+    # the simulator and never the probe (seen on a quiet machine)
+    probe.spin_until(lambda: zeros_at_end() > 20, 30.0, "0 A after the kill")
+    currents = after()
+    first_zero = currents.index(0.0)
+    received = {m.iq for _, m in probe.commands}
+    assert all(iq in received or abs(iq - holding) < 0.03 for iq in currents[:first_zero]), (
+        currents[:first_zero])
+    assert set(currents[first_zero:]) == {0.0}, currents[first_zero:]
+
+
 def test_encoder_faults_latch_until_reset_timeout_and_restart(loop) -> None:
     """Every fault latches (0 A, bits kept) until ~/reset_fault, which is refused while the
     cause persists; after a reset the axis holds where it is. After an encoder loss the
@@ -294,51 +342,6 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(loop) -> None:
     probe.spin_until(lambda: sum(m.mode == 3 for _, m in probe.states[n:]) > 20, 10.0,
                      "holding where it is after the reset")
     assert abs(probe.states[-1][1].setpoint) < 0.01  # the new simulator's 0 rad, not 1 rad
-
-
-def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
-    """The double integrator reports the applied i_q* itself, so 0 A is checked exactly."""
-    controller = processes.start("controller", ptos_node_argv("controller", *SLACK))
-    processes.start("simulator", ptos_node_argv(
-        "simulator", "plant:=double_integrator", "load_torque:=0.1", "motor_state_rate:=500.0"))
-    probe.wait_holding()
-    probe.publish_setpoint(1.0)
-    # settled at 1 rad, holding against 0.1 N m with i_q = 0.1 / 0.712 = 0.14 A (the hold
-    # before the move takes the same current: the position tells the two apart)
-    holding = 0.1 / 0.712
-
-    def settled() -> bool:
-        return (len(probe.motor) > 0 and abs(probe.motor[-1][1].angle - 1.0) < 0.01
-                and abs(probe.motor[-1][1].iq - holding) < 0.03)
-
-    probe.spin_until(settled, 10.0, "the holding current at 1 rad")
-    killed = time.time()  # the realtime simulator stamps motor_state on the system clock
-    os.killpg(controller.popen.pid, signal.SIGKILL)
-
-    def after() -> list[float]:
-        """i_q of the motor states stamped after the kill, by the simulator's own stamps (a
-        probe that falls behind receives earlier ones after the kill too)."""
-        return [m.iq for _, m in probe.motor
-                if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > killed]
-
-    def zeros_at_end() -> int:
-        currents = after()
-        return len(currents) - next((i for i in range(len(currents), 0, -1) if currents[i - 1] != 0.0), 0)
-
-    # the simulator's command watchdog (command_timeout 20 ms) takes the last command away;
-    # when it runs, and which of the controller's last commands it still applies after the
-    # kill, depend on when this loaded machine runs it (its own stalls trip and clear the
-    # watchdog before the kill, and the controller answers them). So the judgement is the
-    # sequence: commands the controller sent (nothing new), then 0 A from then on. A command
-    # the probe received, or a holding one: the last message of a SIGKILLed writer can reach
-    # the simulator and never the probe (seen on a quiet machine)
-    probe.spin_until(lambda: zeros_at_end() > 20, 30.0, "0 A after the kill")
-    currents = after()
-    first_zero = currents.index(0.0)
-    received = {m.iq for _, m in probe.commands}
-    assert all(iq in received or abs(iq - holding) < 0.03 for iq in currents[:first_zero]), (
-        currents[:first_zero])
-    assert set(currents[first_zero:]) == {0.0}, currents[first_zero:]
 
 
 def test_rotor_is_held_until_the_first_command(loop, capfd) -> None:
