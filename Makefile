@@ -29,7 +29,7 @@ VENV_FLAGS :=
 ROS_REQUIREMENTS := -r requirements-ros.txt
 endif
 
-.PHONY: setup demo lint test test-stress bench clean
+.PHONY: setup demo lint test test-fast test-stress bench clean
 
 setup: $(STAMP_BUILD)
 
@@ -65,8 +65,15 @@ lint: setup
 	$(VENV)/bin/ruff check --quiet .
 	$(VENV)/bin/mypy
 
+# the whole suite on two workers, a module per worker at a time (a module shares one in-process
+# ROS context: test/loop_harness.py; each worker its own ROS domain), the 25 slowest tests listed
+TEST_FLAGS := -n 2 --dist loadfile --durations=25
 test: lint
-	$(VPY) -m ptos_servo.workspace $(VPY) -m pytest $(PYTEST_ARGS)
+	$(VPY) -m ptos_servo.workspace $(VPY) -m pytest $(TEST_FLAGS) $(PYTEST_ARGS)
+
+# the edit-test loop: the pure tests only (no ROS node, no child process; under a minute)
+test-fast: setup
+	$(VPY) -m ptos_servo.workspace $(VPY) -m pytest -n 2 -m "not ros" --durations=10 $(PYTEST_ARGS)
 
 # the same with both cores busy: tools/stress.sh starts one CPU-bound process per core and
 # stops them when the tests end (also on failure or Ctrl-C)

@@ -48,3 +48,15 @@ def ros_context():
         yield context
     finally:
         context.try_shutdown()
+
+
+#: fixtures that start ROS 2 nodes or child processes: a test taking one is marked ``ros``
+ROS_FIXTURES = frozenset({"processes", "loop", "module_loop", "ros_context", "probe", "ros_env"})
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Every test that takes a fixture of :data:`ROS_FIXTURES` carries the ``ros`` marker
+    (``make test-fast`` runs ``-m "not ros"``), whether or not its module says so."""
+    for item in items:
+        if ROS_FIXTURES & set(getattr(item, "fixturenames", ())) and item.get_closest_marker("ros") is None:
+            item.add_marker(pytest.mark.ros)

@@ -124,6 +124,7 @@ WRITER_KILLED = textwrap.dedent("""
 """)
 
 
+@pytest.mark.ros
 def test_writer_killed_by_sigkill_is_readable_and_reindexable(tmp_path: Path) -> None:
     from rosbags.rosbag2 import Reader
 

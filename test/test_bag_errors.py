@@ -165,6 +165,7 @@ def ptos_as_nobody(*args: str) -> subprocess.CompletedProcess[str]:
                           timeout=60)
 
 
+@pytest.mark.ros
 def test_no_read_permission_for_an_unprivileged_user(unreadable_bag: Path) -> None:
     """As root: the commands drop to user nobody, for whom mode 000 means no access."""
     if os.geteuid() != 0:

@@ -34,6 +34,7 @@ def test_ptos_is_registered() -> None:
     assert "ptos" in registered_executables()
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize("executable", registered_executables())
 def test_executable_resolves_like_ros2_run_and_shows_help(executable: str) -> None:
     path = ros2_run_path("ptos_servo", executable)
@@ -43,6 +44,7 @@ def test_executable_resolves_like_ros2_run_and_shows_help(executable: str) -> No
     assert "usage:" in result.stdout
 
 
+@pytest.mark.ros
 def test_venv_ptos_works_without_sourcing(tmp_path: Path) -> None:
     """`.venv/bin/ptos` from a shell that sourced nothing still finds ptos_msgs."""
     ptos = REPO_ROOT / ".venv" / "bin" / "ptos"
@@ -91,6 +93,7 @@ def test_run_is_isolated() -> None:
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
 
 
+@pytest.mark.ros
 def test_process_group_kills_children_even_when_the_test_fails(tmp_path: Path) -> None:
     # a child that ignores SIGINT and SIGTERM and has a grandchild of its own
     script = ("import signal, subprocess, time; signal.signal(signal.SIGINT, signal.SIG_IGN);"
@@ -119,6 +122,7 @@ def _group_alive(pgid: int) -> bool:
     return False
 
 
+@pytest.mark.ros
 def test_setup_is_idempotent() -> None:
     """A second `make setup` with nothing changed has nothing to do."""
     if not (REPO_ROOT / ".venv").exists():
@@ -127,6 +131,7 @@ def test_setup_is_idempotent() -> None:
     assert result.returncode == 0, "make setup would rebuild: " + result.stdout
 
 
+@pytest.mark.ros
 def test_ptos_child_ends_when_its_supervisor_is_killed(tmp_path: Path) -> None:
     """A supervisor killed with SIGKILL cannot clean up: the parent-death signal does."""
     supervisor = (
