@@ -9,8 +9,8 @@ import pytest
 
 from ptos_servo.core.controller import PtosController
 from ptos_servo.core.metrics import settling_time
-from ptos_servo.core.observer import (ExtendedStateObserver, butterworth_poles,
-                                      delayed_observer_matrices, delayed_zoh_model)
+from ptos_servo.core.observer import ExtendedStateObserver, delayed_observer_matrices
+from ptos_servo.core.sampled import butterworth_poles, delayed_zoh_model
 from ptos_servo.core.params import PtosParams
 from ptos_servo.errors import ParameterError
 from ptos_sim.double_integrator import DoubleIntegrator
@@ -55,8 +55,9 @@ def test_delay_keeps_the_observer_poles():
 
 
 def test_input_delay_range():
+    assert PtosParams(input_delay=0.004).input_delay == 0.004  # 2 T, the longest
     with pytest.raises(ParameterError, match="input_delay"):
-        PtosParams(input_delay=0.002)
+        PtosParams(input_delay=0.0041)
     with pytest.raises(ParameterError, match="input_delay"):
         PtosParams(input_delay=-1e-4)
     with pytest.raises(ParameterError, match="zoh"):

@@ -3,7 +3,7 @@
 
 The lockstep loop takes the same samples as the offline core loop (u_k from y_k held over
 [t_k, t_k + T)), so from the first set-point on it must reproduce
-:func:`ptos_servo.core.simulate.simulate` on the same plant, set-point for set-point:
+:func:`ptos_servo.closedloop.simulate.simulate` on the same plant, set-point for set-point:
 settling times of the pi, 2 pi and 4 pi moves within +-2 ms (issue 5), and, stronger, the
 same encoder readings and commands to 1e-9 (so every run is the offline one: that two
 recorded runs are identical on every topic is ``test_cli_run``'s).
@@ -16,6 +16,8 @@ import math
 import numpy as np
 import pytest
 from ros_probe import PMSM_CONFIG, PTOS_CONFIG
+
+from ptos_servo.core.modes import Mode
 
 pytestmark = pytest.mark.ros
 
@@ -49,7 +51,7 @@ def lockstep_run(loop) -> dict[str, np.ndarray]:
 def offline(run: dict[str, np.ndarray]):
     """The offline loop with the run's set-point changes at the same instants."""
     from ptos_servo.core.params import PtosParams
-    from ptos_servo.core.simulate import simulate
+    from ptos_servo.closedloop.simulate import simulate
     from ptos_sim.params import PmsmConfig
     from ptos_sim.stepping import SimulatorSettings, make_plant
 
@@ -82,7 +84,7 @@ def test_lockstep_reproduces_offline(loop) -> None:
 
     dt = np.diff(run["t"])
     assert np.allclose(dt, 0.002, atol=1e-9), "a controller_state sample was lost or repeated"
-    assert set(run["mode"]) <= {1, 2, 3}, "no fault or idle sample once moving"
+    assert set(run["mode"]) <= {Mode.PTOS, Mode.SPEED_REGULATION, Mode.HOLD}, "no fault or idle sample once moving"
     # on simulated time the command acts at its sample (the plant waits for it)
     assert (run["latency"] == 0.0).all()
 
@@ -121,5 +123,5 @@ def test_loaded_axis_before_the_first_setpoint(loop, hold_on_start) -> None:
         assert np.max(np.abs(run["y"] - start)) < 0.2
         assert np.max(np.abs(run["y"][late] - start)) <= 2 * count
     else:
-        assert set(run["mode"]) == {0} and np.all(run["u"] == 0.0)  # MODE_IDLE, 0 A
+        assert set(run["mode"]) == {Mode.IDLE} and np.all(run["u"] == 0.0)  # 0 A
         assert run["y"][-1] < -1.0  # 0.24 N m on 6.4e-4 kg m^2: ~ -24 rad in 0.3 s

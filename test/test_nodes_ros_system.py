@@ -9,9 +9,11 @@ import time
 import pytest
 from ros_probe import SLACK
 
+from ptos_servo.core.modes import Mode
+
 pytestmark = pytest.mark.ros
 
-FAULT, HOLD = 4, 3
+FAULT, HOLD = Mode.FAULT, Mode.HOLD
 DI = ("plant:=double_integrator", "motor_state_rate:=500.0")
 OK, WARN, ERROR = 0, 1, 2
 
@@ -242,7 +244,7 @@ def test_the_parameter_files_apply_under_a_namespace(loop, tmp_path) -> None:
 
 
 def test_qos_overrides_from_a_parameter_file_reach_every_loop_topic(ros_context, tmp_path) -> None:
-    """The README's file form (nested ``qos_overrides`` under ``/**/controller``), in the
+    """doc/ros-interface.md's file form (nested ``qos_overrides`` under ``/**/controller``), in the
     namespace /axis1: encoder, setpoint (the inbox's reader) and iq_command take it."""
     from rclpy.qos import HistoryPolicy, ReliabilityPolicy
 

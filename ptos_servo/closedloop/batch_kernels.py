@@ -1,4 +1,4 @@
-"""Compiled kernels of the closed-loop batch simulator (:mod:`ptos_servo.core.batch_loop`).
+"""Compiled kernels of the closed-loop batch simulator (:mod:`ptos_servo.closedloop.batch_loop`).
 
 numba-compiled loops over samples and scenarios; every scenario is the *same* law as the
 scalar code it mirrors, written out on floats:
@@ -24,7 +24,7 @@ rec[channel, scenario, sample] when ``rec`` has channels; the step-response metr
 accumulated online in met[scenario, M_*] either way (the tuner needs only those).
 
 Column indices of the parameter tables are the ``C_*``, ``O_*``, ``P_*`` constants; the
-Python side (:mod:`ptos_servo.core.batch_loop`) fills them from the scalar classes.
+Python side (:mod:`ptos_servo.closedloop.batch_loop`) fills them from the scalar classes.
 Units: SI (rad, rad/s, A, V, N·m, s).
 """
 
@@ -35,6 +35,8 @@ import math
 import numba
 import numpy as np
 
+from ptos_servo.core.metrics import BAND
+from ptos_servo.core.modes import Mode
 from ptos_sim.motor import MotorCoefficients, motor_step
 
 # controller table columns (C_K_P: k_p (1 + kappa_i b), C_BT: b (T + tau)/(1 + kappa_i b), the speed
@@ -64,14 +66,13 @@ N_PMSM = 26
 R_Y, R_YMEAS, R_V, R_U, R_VHAT, R_DHAT, R_MODE = range(7)
 N_REC = 7
 
-MODE_PTOS, MODE_SR, MODE_HOLD = 1.0, 2.0, 3.0
+# the modes as the float channel R_MODE records them (plain constants for numba)
+MODE_PTOS, MODE_SR, MODE_HOLD = float(Mode.PTOS), float(Mode.SPEED_REGULATION), float(Mode.HOLD)
 
 # online metrics per scenario: last sample outside the band, |error| there and at the next
 # sample, a pending flag, the largest excursion past the target, peak |v|, tail max |error|
 M_LAST_OUT, M_ERR_OUT, M_ERR_IN, M_PENDING, M_BEYOND, M_PEAK, M_TAIL_ERR = range(7)
 N_MET = 7
-#: the settling band of :mod:`ptos_servo.core.metrics` (2 %)
-BAND = 0.02
 
 _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
 
