@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 
+import cli_helpers
 import pytest
 
 from ptos_servo.analysis.axes import axis_topics, bag_axes, normalise_axis, select_axes
@@ -115,8 +116,7 @@ def test_recorded_two_axis_lockstep_run_analysed_per_axis(tmp_path) -> None:
     for k in (1, 2):
         log = (tmp_path / "logs" / f"axis{k}.simulator.log").read_text()
         assert "lockstep: controller found" in log, log
-    analysed = subprocess.run([*PTOS, "analyze", str(bag), "--json"], capture_output=True,
-                              text=True, timeout=120)
+    analysed = cli_helpers.ptos("analyze", str(bag), "--json")  # in process
     assert analysed.returncode == 0, analysed.stderr
     moves = json.loads(analysed.stdout)["moves"]
     assert [(m["axis"], m["target"]) for m in moves] == list(TARGETS.items())
@@ -125,16 +125,13 @@ def test_recorded_two_axis_lockstep_run_analysed_per_axis(tmp_path) -> None:
         assert move["start"] == pytest.approx(HOLD, abs=1e-6)  # its own simulated time
         assert move["settling_time"] == pytest.approx(offline.settling_time, abs=0.0021)
         assert move["overshoot"] == pytest.approx(offline.overshoot_percent, abs=0.2)
-    one = subprocess.run([*PTOS, "analyze", str(bag), "--json", "--axis", "axis2"],
-                         capture_output=True, text=True, timeout=120)
+    one = cli_helpers.ptos("analyze", str(bag), "--json", "--axis", "axis2")
     assert one.returncode == 0, one.stderr
     assert json.loads(one.stdout)["moves"] == moves[1:]
-    table = subprocess.run([*PTOS, "analyze", str(bag)], capture_output=True, text=True,
-                           timeout=120)
+    table = cli_helpers.ptos("analyze", str(bag))
     assert table.stdout.splitlines()[0].startswith("bag axis")
     assert sum(f"{bag} /axis{k}" in table.stdout for k in (1, 2)) == 2
-    missing = subprocess.run([*PTOS, "analyze", str(bag), "--axis", "/axis3"],
-                             capture_output=True, text=True, timeout=120)
+    missing = cli_helpers.ptos("analyze", str(bag), "--axis", "/axis3")
     assert missing.returncode == 2 and "no axis /axis3" in missing.stderr
 
 

@@ -94,8 +94,8 @@ def test_recorder_killed_by_sigkill_then_reindexed(tmp_path: Path, processes: Pr
         assert list(angles) == list(range(len(angles)))  # a gap-free prefix
         counts[topic] = len(angles)
     assert sum(counts.values()) > 2000  # at least one complete 768 KiB chunk
-    fixed = processes.ptos("bag", "reindex", str(out))
-    assert fixed.wait(60) == 0
+    fixed = cli_helpers.ptos("bag", "reindex", str(out))  # in process
+    assert fixed.returncode == 0, fixed.stderr
     with Reader(out) as bag:
         assert {c.topic: c.msgcount for c in bag.connections} == counts
 

@@ -12,13 +12,13 @@ from __future__ import annotations
 import json
 import math
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import cli_helpers
 import pytest
 
 from ptos_servo.bag.decode import read_topic_arrays
@@ -62,8 +62,7 @@ def kill_and_repair(recorder, out: Path) -> tuple[BagReader, int]:
     recorder.popen.send_signal(signal.SIGKILL)
     assert recorder.popen.wait(30) == -signal.SIGKILL
     assert not (out / "metadata.yaml").exists()  # no clean close happened
-    fixed = subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", "bag", "reindex",
-                            str(out)], capture_output=True, text=True, timeout=120)
+    fixed = cli_helpers.ptos("bag", "reindex", str(out))  # in process
     assert fixed.returncode == 0, fixed.stdout + fixed.stderr
     reader = BagReader(out)
     assert reader.warnings == []
@@ -173,8 +172,7 @@ def test_killed_recorder_of_a_realtime_loop_then_analyze(tmp_path: Path,
     lost = losses(reader, newest, killed_at, "realtime PMSM loop")
     assert all(v <= MAX_LOSS for v in lost.values()), lost
     assert reader.topics["/setpoint"].message_count >= 1
-    result = subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", "analyze", "--json",
-                             str(out)], capture_output=True, text=True, timeout=120)
+    result = cli_helpers.ptos("analyze", "--json", str(out))  # in process
     assert result.returncode == 0, result.stderr
     moves = json.loads(result.stdout)["moves"]
     # the move, read from the repaired bag (how well the loop ran on this machine is the

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import cli_helpers
 import pytest
 
 from ptos_servo.analysis.moves import Move
@@ -90,8 +91,7 @@ def test_fig9_campaign_end_to_end(tmp_path: Path) -> None:
         assert out_move["settling_time"] == pytest.approx(published, rel=0.10)
         assert out_move["overshoot"] <= 2.0 and back_move["target"] == pytest.approx(0.0)
         # the bag analysed again from the command line gives the same metrics
-        again = subprocess.run([*PTOS, "analyze", "--json", str(folder / run["bag"])],
-                               capture_output=True, text=True, timeout=120)
+        again = cli_helpers.ptos("analyze", "--json", str(folder / run["bag"]))  # in process
         assert again.returncode == 0, again.stderr
         moves = [{k: v for k, v in m.items() if k != "bag"} for m in json.loads(again.stdout)["moves"]]
         assert moves == run["moves"]

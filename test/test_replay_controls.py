@@ -8,6 +8,7 @@ import threading
 import time
 from pathlib import Path
 
+import cli_helpers
 import pytest
 
 from ptos_servo.bag.playclock import PlayClock
@@ -133,14 +134,13 @@ def test_remap_publishes_a_bag_topic_under_another_name(tmp_path: Path, processe
 
 
 @pytest.mark.ros
-def test_a_remap_rcl_refuses_is_one_line(tmp_path: Path, processes: Processes) -> None:  # noqa: F811
+def test_a_remap_rcl_refuses_is_one_line(tmp_path: Path) -> None:
     _float_bag(tmp_path / "bag", "/setpoint", [1.0], 0.02)
-    replay = processes.ptos("replay", str(tmp_path / "bag"), "--remap", "/setpoint")
-    out, err = replay.communicate(timeout=60)
-    assert replay.returncode == 2 and "'/setpoint' is not FROM:=TO" in err, out + err
-    replay = processes.ptos("replay", str(tmp_path / "bag"), "--remap", "/setpoint:=bad name")
-    out, err = replay.communicate(timeout=60)
-    assert replay.returncode == 2, out + err
+    replay = cli_helpers.ptos("replay", str(tmp_path / "bag"), "--remap", "/setpoint")  # in process
+    assert replay.returncode == 2 and "'/setpoint' is not FROM:=TO" in replay.stderr, replay
+    replay = cli_helpers.ptos("replay", str(tmp_path / "bag"), "--remap", "/setpoint:=bad name")
+    assert replay.returncode == 2, replay
+    err = replay.stderr
     assert err.startswith("ptos: error: --remap") and len(err.strip().splitlines()) == 1, err
 
 
@@ -208,7 +208,6 @@ def test_default_wait_for_a_late_subscriber(tmp_path: Path, processes: Processes
     listener.spin_until(lambda: len(listener.values) == 3, 30.0, "3 messages")
     out, err = replay.communicate(timeout=60)
     assert replay.returncode == 0 and "no subscriber matched" not in out, out + err
-    alone = processes.ptos("replay", str(tmp_path / "bag"), "--topics", "/setpoint",
-                           "--remap", "/setpoint:=/nobody", "--wait-matched", "0.5")
-    out, err = alone.communicate(timeout=60)
-    assert alone.returncode == 0 and "no subscriber matched after 0.5 s: /nobody" in out, out + err
+    alone = cli_helpers.ptos("replay", str(tmp_path / "bag"), "--topics", "/setpoint",  # in process
+                             "--remap", "/setpoint:=/nobody", "--wait-matched", "0.5")
+    assert alone.returncode == 0 and "no subscriber matched after 0.5 s: /nobody" in alone.stdout, alone
