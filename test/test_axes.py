@@ -206,6 +206,7 @@ SLACK_YAML = """\
 """
 
 
+@pytest.mark.realtime
 @pytest.mark.ros
 def test_realtime_axes_each_take_their_own_setpoints(tmp_path) -> None:
     """Realtime, two axes: each axis's driver waits for its own controller (in its namespace)

@@ -130,6 +130,7 @@ def test_killed_recorder_of_a_load_publisher(tmp_path: Path, processes: ProcessG
         assert lost[name] <= MAX_LOSS, (name, lost)
 
 
+@pytest.mark.realtime
 def test_killed_recorder_of_a_realtime_loop_then_analyze(tmp_path: Path,
                                                          processes: ProcessGroup,
                                                          ros_context) -> None:

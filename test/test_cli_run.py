@@ -68,6 +68,7 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("inherited", ["default", "ignored"])
 def test_ctrl_c_stops_every_process(tmp_path, inherited) -> None:
     """SIGINT ends `ptos run` and every node it started, also when the launcher inherited

@@ -152,6 +152,7 @@ def test_lockstep_clamps_1e9_A_and_ignores_nan(loop, capfd, plant) -> None:
     assert len(refusal_lines) == 1, refusal_lines
 
 
+@pytest.mark.realtime
 def test_realtime_clamps_and_ignores_nan(loop, capfd) -> None:
     """The realtime node path, double integrator (its motor_state iq is the applied i_q*)."""
     probe = DriveProbe(loop.context)

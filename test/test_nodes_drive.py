@@ -40,6 +40,7 @@ def test_no_encoder_from_the_start_is_a_visible_fault_without_commands(loop) -> 
     assert not response.success and "no encoder sample since start" in response.message
 
 
+@pytest.mark.realtime
 def test_a_second_publisher_on_encoder_latches_until_it_is_gone(loop) -> None:
     """The encoder reader's matched count over DDS (the pure rule: test_drive_loop's
     second source): a second writer faults the loop, 0 A, reset refused until it is gone."""

@@ -122,6 +122,7 @@ def test_managed_lockstep_no_torque_until_active_hold_and_deactivate_is_a_quick_
     assert probe.commands[-1][1].iq == 0.0
 
 
+@pytest.mark.realtime
 def test_realtime_loaded_axis_is_braked_until_activate_then_held_where_it_is(loop) -> None:
     """Realtime, T_L = 0.1 N m: no command before the servo is on, so the simulator's holding
     brake keeps the rotor at 0 while unconfigured and inactive (a 0 A command would release
@@ -194,6 +195,7 @@ def test_configure_with_an_invalid_parameter_fails_and_stays_unconfigured(loop, 
     assert probe.change_state("configure") and probe.lifecycle_state() == "inactive"
 
 
+@pytest.mark.realtime
 def test_autostart_default_is_active_and_the_lifecycle_services_exist(loop) -> None:
     probe = loop.probe
     loop.controller(*SLACK)

@@ -21,7 +21,7 @@ from ros_probe import (PMSM_CONFIG, PTOS_CONFIG, SLACK, loop_timing, probe,  # n
 from ptos_servo.core.modes import Mode
 from ptos_servo.workspace import default_configs, install_base
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.realtime]
 
 PLANT = "pmsm"
 FAULT = Mode.FAULT

@@ -120,6 +120,7 @@ def test_diagnostics_of_a_running_loop_carry_d_hat_and_the_true_disturbance(loop
     assert 2.7 - 1.5 - 1e-3 <= margin <= 2.7 + d_true + 0.05
 
 
+@pytest.mark.realtime
 def test_the_simulator_reports_the_command_timeout_when_the_controller_goes(loop) -> None:
     probe = loop.probe
     """Realtime loop; the controller stops: the simulator's i_q* drops to 0 A after

@@ -129,6 +129,7 @@ def _run(processes, name: str, *words: str) -> None:
     assert status == 0, child.log_path.read_text()
 
 
+@pytest.mark.realtime
 @pytest.mark.ros
 @pytest.mark.timeout(120)
 def test_replayed_setpoints_reproduce_the_recorded_run(tmp_path: Path, processes) -> None:
