@@ -6,6 +6,9 @@ publishes ``ptos_msgs/MotorState`` on ``/load_0`` ... ``/load_<K-1>`` every ``1/
 once, half-way, ``burst`` extra messages on every topic back to back. It waits until every
 topic has ``--subscribers`` subscribers before starting, and prints the per-topic counts
 as JSON (``{"published": {...}}``) at the end.
+
+It ships in the package, not with the tests, because ``make bench`` starts it too
+(``bench/bench_bag.py``: the recorder's throughput); no command of the product uses it.
 """
 
 from __future__ import annotations

@@ -3,6 +3,10 @@
 :class:`LoopProbe` records what the controller and the simulator publish and publishes
 set-points, in a caller's rclpy context. Every wait is bounded:
 :meth:`LoopProbe.spin_until` raises TimeoutError at its deadline.
+
+It ships in the package, not with the tests, because ``make bench`` uses it too
+(``bench/bench_loop.py`` measures the loop's timing through it); no node of the product
+imports it.
 """
 
 from __future__ import annotations
