@@ -1,20 +1,14 @@
-"""`ptos tune` and `ptos robustness` through the command line (small budgets)."""
+"""`ptos tune` and `ptos robustness` through the command line, in process (small budgets)."""
 
-import subprocess
-import sys
-
-import pytest
+import cli_helpers
 
 from ptos_servo.core.params import PtosParams
 
-PTOS = [sys.executable, "-m", "ptos_servo.cli.main"]
+
+def _run(*args):
+    return cli_helpers.ptos(*args)
 
 
-def _run(*args, timeout=600):
-    return subprocess.run([*PTOS, *args], capture_output=True, text=True, timeout=timeout)
-
-
-@pytest.mark.ros
 def test_tune_writes_a_loadable_parameter_file_and_a_report(tmp_path):
     out = tmp_path / "tuned.yaml"
     proc = _run("tune", "--plant", "double-integrator", "--out", str(out), "--max-time", "20",
@@ -28,7 +22,6 @@ def test_tune_writes_a_loadable_parameter_file_and_a_report(tmp_path):
     assert "nominal ratio at 2π" in proc.stdout
 
 
-@pytest.mark.ros
 def test_robustness_same_seed_same_output_and_bad_arguments_exit_2(tmp_path):
     a = _run("robustness", "--n", "12", "--plant", "double-integrator", "--seed", "3", "--out", str(tmp_path / "a"))
     b = _run("robustness", "--n", "12", "--plant", "double-integrator", "--seed", "3", "--out", str(tmp_path / "b"))
