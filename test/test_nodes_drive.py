@@ -1,6 +1,7 @@
-"""The drive node's wiring over DDS, in process (controller, simulator and probe nodes on
-one rclpy context, :mod:`loop_harness`): the watchdog's state without an encoder, the
-encoder publishers' matched count, the quick stop of SIGINT, a set-point flood.
+"""The drive node's wiring over DDS: the watchdog's state without an encoder, the encoder
+publishers' matched count, the quick stop of SIGINT (nodes in process: controller,
+simulator and probe on one rclpy context, :mod:`loop_harness`); a set-point flood (the
+controller, simulator and flooder as processes: the controller's own delay is judged).
 
 The drive's rules themselves (faults, reset, stall, quick stop) are the pure
 ``test_drive_loop``'s. Truth from ``motor_state`` (the double integrator reports the
@@ -14,7 +15,8 @@ import sys
 import time
 
 import pytest
-from ros_probe import LOCKSTEP_ANSWER_TIMEOUT, LOCKSTEP_IDLE_TIMEOUT, SLACK, set_lockstep_timeout
+from ros_probe import (LOCKSTEP_ANSWER_TIMEOUT, LOCKSTEP_IDLE_TIMEOUT, SLACK, probe,  # noqa: F401 (fixture)
+                       ptos_node_argv, set_lockstep_timeout)
 
 from ptos_servo.core.modes import Mode
 
@@ -132,7 +134,7 @@ print(f"sent {n} in {time.monotonic() - start:.2f} s", flush=True)
 """
 
 
-def test_a_setpoint_flood_does_not_disturb_the_loop(loop, processes, tmp_path, capfd) -> None:
+def test_a_setpoint_flood_does_not_disturb_the_loop(processes, probe, tmp_path) -> None:
     """10,000 set-points at up to 10,000/s (as fast as the sender makes them here), lockstep
     (a stall of this loaded machine cannot raise an encoder timeout; the simulator waits for
     every answer): every encoder sample from the flood on is answered within lockstep_timeout
@@ -143,12 +145,12 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(loop, processes, tmp_path, c
     probe were off by up to seconds, either way, when it fell behind) -- stays under 3 T
     (median over the samples the simulator published while the flooder sent; p99 and max
     printed, with the same figures of a quiet second before), the log holds a line a
-    second, not one per set-point. The flooder is a process of its own."""
+    second, not one per set-point."""
     import numpy as np
 
-    probe = loop.probe
-    controller = loop.controller("use_sim_time:=true")
-    loop.simulator(*DI, "mode:=lockstep", "lockstep_start_delay:=0.2", "lockstep_timeout:=2.0")
+    controller = processes.start("controller", ptos_node_argv("controller", "use_sim_time:=true"))
+    simulator = processes.start("simulator", ptos_node_argv(
+        "simulator", *DI, "mode:=lockstep", "lockstep_start_delay:=0.2", "lockstep_timeout:=2.0"))
     probe.wait_holding()
 
     def key(m):
@@ -211,11 +213,11 @@ def test_a_setpoint_flood_does_not_disturb_the_loop(loop, processes, tmp_path, c
     assert all(m.mode != FAULT for _, m in probe.states[-200:])
     # every sample answered from the flood on (a sample published before the controller's
     # reader matched the simulator's writer, at the start of the run, is not this test's)
-    controller.interrupt()
-    log = capfd.readouterr().err
-    late = [line for line in log.splitlines() if "[simulator]" in line
-            and "no command answered" in line and float(line.split("[")[2].split("]")[0]) >= flood_start]
+    late = [line for line in simulator.log_path.read_text().splitlines()
+            if "no command answered" in line and float(line.split("[")[2].split("]")[0]) >= flood_start]
     assert not late, late
+    processes.stop(controller)
+    log = controller.log_path.read_text()
     targets = log.count("] [controller]: target ")
     stamp = probe.states[-1][1].header.stamp
     simulated = stamp.sec + stamp.nanosec * 1e-9  # log_interval runs on the node clock

@@ -360,7 +360,7 @@ def test_rotor_is_held_until_the_first_command(loop, capfd) -> None:
     assert "FAULT" not in capfd.readouterr().err
 
 
-def test_a_late_transient_local_reader_gets_the_loop_history(loop) -> None:
+def test_a_late_transient_local_reader_gets_the_loop_history(processes, probe) -> None:
     """The loop's writers keep their last LOOP_DEPTH samples for a reader they match late
     (a recorder on a busy machine, nodes.qos.LOOP_QOS): a transient-local reader created
     once the simulator has published for a while receives samples stamped before it
@@ -370,8 +370,7 @@ def test_a_late_transient_local_reader_gets_the_loop_history(loop) -> None:
 
     from ptos_servo.nodes.qos import LOOP_DEPTH
 
-    probe = loop.probe
-    loop.simulator("plant:=double_integrator")
+    processes.start("simulator", ptos_node_argv("simulator", "plant:=double_integrator"))
     probe.spin_until(lambda: len(probe.encoders) > 150, 30.0, "0.3 s of encoder samples")
     created = time.time_ns()
     late: list[int] = []

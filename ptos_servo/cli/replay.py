@@ -127,7 +127,11 @@ def run(args: argparse.Namespace) -> int:
         rclpy = init_ros()
         from ptos_servo.nodes.replayer import ReplayerNode
 
-        node = make_replayer(ReplayerNode, reader, args)
+        try:
+            node = make_replayer(ReplayerNode, reader, args)
+        except BaseException:
+            rclpy.try_shutdown()  # run as a function (cli.main.main) the process goes on
+            raise
         stop_spinning = spin_in_background(node)
         try:
             unmatched = node.wait_for_matched(args.wait_matched, stop) if args.wait_matched > 0 else []
