@@ -236,7 +236,7 @@ def test_lost_heartbeats_and_a_stalled_sync_latch_in_the_master(rig) -> None:
     r.bus[1].node.nmt.stop_heartbeat()
     later = time.time() + 1.0
     r.master.watch(later)
-    assert r.master.faults.of(1).startswith("drive 1 (a): heartbeat lost (none for ")
+    assert r.master.faults.of(1) == "drive 1 (a): heartbeat lost (none within 0.2 s)"
     assert r.master.faults.bus.startswith("SYNC stalled: none for ")
 
 
@@ -282,3 +282,77 @@ def test_master_and_drive_over_socketcan(rig) -> None:
     r.master.command({"s": 1.0}, first.stamp_ns)
     r.step(3)
     assert r.bus[5].plant.speed > 0.0
+
+
+@pytest.mark.timeout(60)
+def test_the_fault_campaign_over_canopen_passes(tmp_path) -> None:
+    """``ptos demo --only canopen``: every case latches, takes the torque off within the
+    bound, and the cases that must brake end at rest (real time, one bus per case)."""
+    import json
+
+    from ptos_servo.demo.canopen_faults import CASES, run_campaign
+
+    results = run_campaign(tmp_path, progress=lambda line: None)
+    failed = [f"{r.case.name}: {r.why}" for r in results if not r.passed]
+    assert not failed
+    assert [r.case.name for r in results] == [c.name for c in CASES]
+    by_name = {r.case.name: r for r in results}
+    assert "drive 1 (rotor): EMCY 0x2310 (continuous over-current)" in by_name["emcy"].reason
+    assert by_name["master_killed"].end_speed < by_name["master_killed"].peak_speed / 100
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert len(summary) == len(CASES) and all(row["passed"] for row in summary)
+    assert "| emcy |" in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.timeout(30)
+def test_bus_off_and_a_refused_frame_stop_every_drive(rig, monkeypatch) -> None:
+    """The interface's bus state (python-can's BusState; the virtual bus reports none of its
+    own, so it is stood in for here) and a frame the bus refuses latch a bus fault: every
+    enabled drive is told to quick-stop, no sample is handed on."""
+    import time
+
+    import can
+
+    r = rig((1,), ("a",)).start()
+    _enabled(r)
+    bus_type = type(r.master.network.bus)
+    monkeypatch.setattr(bus_type, "state", property(lambda self: can.BusState.ERROR), raising=False)
+    r.master.last_sync = time.time()  # SYNC is not what stalls here
+    r.master.watch(time.time())
+    assert r.master.faults.bus == "bus-off (CAN controller)"
+    assert r.master.drives[1].wanted == p.QUICK_STOP_ACTIVE
+    r.step(2)
+    assert r.bus[1].device.state in (p.QUICK_STOP_ACTIVE, p.SWITCH_ON_DISABLED)
+    count = len(r.cycles)
+    r.step(2)
+    assert len(r.cycles) == count  # nothing handed on during a bus fault
+
+    r2 = rig((2,), ("b",)).start()
+    _enabled(r2)
+
+    def refuse(msg, timeout=None):
+        raise can.CanOperationError("Transmit buffer full")
+
+    stamp = r2.step().stamp_ns
+    monkeypatch.setattr(r2.master.network.bus, "send", refuse)
+    r2.master.command({"b": 0.1}, stamp)
+    assert r2.master.faults.bus == "bus: a frame could not be sent (Transmit buffer full)"
+
+
+def test_ptos_run_plant_canopen_starts_the_master_in_place_of_the_simulator(tmp_path) -> None:
+    from ptos_servo.cli import run
+    from ptos_servo.cli.main import build_parser
+    from ptos_servo.errors import UserError
+
+    args = build_parser().parse_args(["run", "--plant", "canopen", "--setpoints", "1.0",
+                                      "--record", str(tmp_path / "bag")])
+    plan = dict(run.commands(args))
+    assert "simulator" not in plan and plan["canopen"][0] == "canopen"
+    assert any(w.startswith("can_channel:=ptos-run-") for w in plan["canopen"])
+    assert any(w.endswith("canopen.yaml") for w in plan["controller"])  # input_delay T
+    recorded = plan["recorder"]
+    assert "drive_states" in recorded and "motor_state" not in recorded
+    assert "drive_states=1" in plan["setpoint"]  # waits for the recorder on it
+    lockstep = build_parser().parse_args(["run", "--plant", "canopen", "--mode", "lockstep"])
+    with pytest.raises(UserError, match="realtime only"):
+        run.commands(lockstep)
