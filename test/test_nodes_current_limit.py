@@ -124,7 +124,7 @@ def test_lockstep_clamps_1e9_A_and_ignores_nan(loop, capfd, plant) -> None:
 
     probe = DriveProbe(loop.context, script)
     try:
-        sim = loop.simulator(f"plant:={plant}", "mode:=lockstep", "lockstep_start_delay:=0.2",
+        sim = loop.simulator(f"plant:={plant}", "mode:=lockstep",
                              "motor_state_rate:=500.0", f"command_timeout:={LOCKSTEP_COMMAND_TIMEOUT}")
         probe.spin_until(lambda: probe.counts() == (110, 30), 120.0,
                          lambda: f"110 clamped and 30 refused commands (at {probe.counts()})")

@@ -31,7 +31,7 @@ def lockstep_run(loop) -> dict[str, np.ndarray]:
     """One run: the three moves; controller_state from the first set-point on."""
     probe = loop.probe
     loop.controller("use_sim_time:=true")
-    loop.simulator("mode:=lockstep", f"plant:={PLANT}", "lockstep_start_delay:=0.2")
+    loop.simulator("mode:=lockstep", f"plant:={PLANT}")
     probe.spin_until(lambda: len(probe.states) > 0, 30.0, "the loop to start")
     first = None
     for target in TARGETS:
@@ -110,7 +110,7 @@ def test_loaded_axis_before_the_first_setpoint(loop, hold_on_start) -> None:
     turns the axis away (IDLE)."""
     probe = loop.probe
     loop.controller("use_sim_time:=true", f"hold_on_start:={str(hold_on_start).lower()}")
-    loop.simulator("mode:=lockstep", "plant:=pmsm", "load_torque:=0.24", "lockstep_start_delay:=0.2")
+    loop.simulator("mode:=lockstep", "plant:=pmsm", "load_torque:=0.24")
     probe.spin_until(lambda: len(probe.states) > 0 and probe.state_arrays(
         len(probe.states) - 1)["t"][0] >= 0.3, 30.0, "0.3 s of simulated time")
     run = probe.state_arrays()

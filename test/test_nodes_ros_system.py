@@ -96,7 +96,7 @@ def test_diagnostics_of_a_running_loop_carry_d_hat_and_the_true_disturbance(loop
     both are OK."""
     diagnostics = Diagnostics(probe)
     loop.controller("use_sim_time:=true")
-    loop.simulator(*DI, "load_torque:=0.24", "mode:=lockstep", "lockstep_start_delay:=0.2")
+    loop.simulator(*DI, "load_torque:=0.24", "mode:=lockstep")
     probe.wait_holding()
     d_true = -0.24 / 0.712
     drive = diagnostics.wait(
