@@ -1,8 +1,11 @@
 """Real-time closed loop and the safety behaviour of the nodes, over DDS.
 
-End to end as ``ros2 run`` starts them: the installed ``controller`` and ``simulator``
-executables as processes (the realtime move, Ctrl-C's last 0 A) and a SIGKILLed controller
-process; the rest with the nodes in process (:mod:`loop_harness`).
+As processes: the installed ``controller`` and ``simulator`` executables as ``ros2 run``
+starts them (the realtime move, Ctrl-C's last 0 A), a SIGKILLed controller, and the
+latched faults of a realtime loop whose encoder is lost and restarted (a realtime loop in
+one process shares its interpreter's lock with the probe: a stall of a loaded machine then
+trips the encoder timeout the test changes at run time). In process (:mod:`loop_harness`):
+the held rotor without a controller.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from typing import Callable
 
 import numpy as np
 import pytest
+from ros_helpers import wait_for_line
 from ros_probe import (PMSM_CONFIG, PTOS_CONFIG, SLACK, loop_timing, probe,  # noqa: F401 (fixture)
                        ptos_node_argv)
 
@@ -137,9 +141,9 @@ def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, prob
     assert probe.commands[-1][1].iq == 0.0
 
 
-# before the first in-process test: the module's rclpy context, once created, would know the
-# SIGKILLed controller until its DDS lease expires, and hand a late-joining simulator of a
-# later test that writer's last commands (loop_harness)
+# the tests that SIGKILL a node come before the first in-process one: the module's rclpy
+# context, once created, would know a SIGKILLed writer until its DDS lease expires, and hand
+# a late-joining reader of a later test that writer's last samples (loop_harness)
 def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
     """The double integrator reports the applied i_q* itself, so 0 A is checked exactly."""
     controller = processes.start("controller", ptos_node_argv("controller", *SLACK))
@@ -185,21 +189,19 @@ def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
     assert set(currents[first_zero:]) == {0.0}, currents[first_zero:]
 
 
-def test_encoder_faults_latch_until_reset_timeout_and_restart(loop) -> None:
-    """Every fault latches (0 A, bits kept) until ~/reset_fault, which is refused while the
-    cause persists; after a reset the axis holds where it is. After an encoder loss the
-    returning samples do not resume the old move. Nodes in process (the rules: the pure
-    test_drive_loop; here their wiring to the services, the watchdog timer and the
-    encoder's matched count)."""
+def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) -> None:
+    """Issue 11.1: every fault latches (0 A, bits kept) until ~/reset_fault, which is
+    refused while the cause persists; after a reset the axis holds where it is. After an
+    encoder loss the returning samples do not resume the old move."""
     from ptos_servo.supervision import (FAULT_ENCODER_JUMP, FAULT_ENCODER_NONFINITE,
                                         FAULT_ENCODER_TIMEOUT)
 
     # a slow test-side encoder first: a long timeout, set to the default 20 ms later; the
     # probe's samples do not move while current flows (a frozen encoder, which the following
     # error and stall monitors catch: test_nodes_drive), so those are off here
-    probe = loop.probe
-    controller = loop.controller("position_max:=50.0", "encoder_timeout:=2.0", "stall_time:=60.0",
-                                 "following_error_window:=.inf")
+    controller = processes.start("controller", ptos_node_argv(
+        "controller", "position_max:=50.0", "encoder_timeout:=2.0", "stall_time:=60.0",
+        "following_error_window:=.inf"))
     # the probe is the encoder first: good, NaN and jumping samples
     clock = probe.node.get_clock()
 
@@ -267,14 +269,13 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(loop) -> None:
 
     # the simulator takes over (the probe stops being an encoder); still latched until reset
     probe.drop_encoder_pub()
-    # no publisher on encoder now: no sample can come. The reset judges the controller's view
-    # (its encoder reader's matched publishers): wait for it first
-    encoder_reader = controller.node._encoder_sub
-    probe.spin_until(lambda: encoder_reader.get_publisher_count() == 0, 30.0,
-                     "the controller's reader to lose the probe's encoder publisher")
+    # no publisher on encoder now: no sample can come. The reset judges the controller's view,
+    # which learns of the drop from DDS some time later: wait for its own word first
+    wait_for_line(controller, lambda line: line.endswith("encoder publishers: 0"), 30.0,
+                  "that the probe's encoder publisher left")
     response = probe.reset_fault()
     assert not response.success and "timeout" in response.message, response.message
-    sim = loop.simulator(f"plant:={PLANT}")
+    sim = processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
     # until the controller answers the simulator's samples (the probe seeing them, or its
     # own samples, tell nothing about the controller's subscription matching the simulator)
     answers = answered(probe, after=key(state))
@@ -310,8 +311,9 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(loop) -> None:
     probe.spin_until(lambda: probe.states[-1][1].setpoint == 1.0, 10.0, "the set-point 1 rad")
     assert all(m.mode != FAULT for _, m in probe.states[n:]), probe.recent_states()
 
-    # the simulator ends without a word: FAULT and 0 A within 20 ms of the timeout
-    sim.close()
+    # kill the simulator: FAULT and 0 A within 20 ms of the timeout
+    os.killpg(sim.popen.pid, signal.SIGKILL)
+    sim.popen.wait(timeout=5.0)
     killed = len(probe.states)
     probe.spin_until(lambda: any(m.mode == FAULT for _, m in probe.states[killed:]), TIMEOUT + 2.0,
                      "the controller's FAULT")
@@ -330,10 +332,14 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(loop) -> None:
     assert from_fault == pytest.approx([0.0] * len(from_fault))
     assert not probe.reset_fault().success  # no encoder: the cause persists
 
-    probe.spin_until(lambda: encoder_reader.get_publisher_count() == 0, 30.0,
-                     "the simulator's writer gone")
+    # the SIGKILLed simulator could not say goodbye: its writer on encoder stays in the DDS
+    # graph, and matched to the controller (a second source), until its participant's lease
+    # expires (Fast DDS: 20 s); a restart before that is refused a reset for two sources
+    probe.spin_until(lambda: probe.node.count_publishers("encoder") == 0, 40.0,
+                     "the killed simulator's writer to leave the graph")
+
     # restart: the samples return, the axis stays faulted (no resuming the old move)
-    loop.simulator(f"plant:={PLANT}")
+    processes.start("simulator2", ptos_node_argv("simulator", f"plant:={PLANT}"))
     answers = answered(probe, after=key(last_sample[1]))
     probe.spin_until(lambda: len(answers()) > 100, 30.0, "the controller's answers to the new simulator")
     assert all(m.mode == FAULT and m.fault_bits & FAULT_ENCODER_TIMEOUT and m.u_applied == 0.0
