@@ -15,6 +15,7 @@ import time
 from typing import Callable
 
 import pytest
+from ros_probe import LOCKSTEP_ANSWER_TIMEOUT
 from test_sim_command import LIMIT, PMSM_OVERSHOOT
 
 from ptos_sim.command import BURST_QUIET
@@ -124,7 +125,9 @@ def test_lockstep_clamps_1e9_A_and_ignores_nan(loop, capfd, plant) -> None:
 
     probe = DriveProbe(loop.context, script)
     try:
-        sim = loop.simulator(f"plant:={plant}", "mode:=lockstep",
+        # every answer waited for (LOCKSTEP_ANSWER_TIMEOUT): one late on a loaded machine
+        # would be a 0 A step and the scripted counts one short
+        sim = loop.simulator(f"plant:={plant}", "mode:=lockstep", f"lockstep_timeout:={LOCKSTEP_ANSWER_TIMEOUT}",
                              "motor_state_rate:=500.0", f"command_timeout:={LOCKSTEP_COMMAND_TIMEOUT}")
         probe.spin_until(lambda: probe.counts() == (110, 30), 120.0,
                          lambda: f"110 clamped and 30 refused commands (at {probe.counts()})")
