@@ -3,6 +3,10 @@
 :class:`LoopProbe` records what the controller and the simulator publish and publishes
 set-points, in a caller's rclpy context. Every wait is bounded:
 :meth:`LoopProbe.spin_until` raises TimeoutError at its deadline.
+
+It ships in the package, not with the tests, because ``make bench`` uses it too
+(``bench/bench_loop.py`` measures the loop's timing through it); no node of the product
+imports it.
 """
 
 from __future__ import annotations
@@ -233,9 +237,11 @@ class LoopProbe:
     def reset_until_accepted(self, timeout: float = SERVICE_WAIT, node_name: str = "controller"):
         """Call reset_fault until it is accepted (the cause may persist for a moment, e.g.
         the samples of a loaded realtime loop), bounded by ``timeout`` [s]; return the last
-        response."""
+        response. "Nothing to reset" ends it too: the fault seen was cleared already (a
+        state published before an accepted reset may reach the probe after it)."""
         deadline = time.monotonic() + timeout
-        while not (response := self.reset_fault(node_name)).success and time.monotonic() < deadline:
+        while (not (response := self.reset_fault(node_name)).success
+               and "nothing to reset" not in response.message and time.monotonic() < deadline):
             self.spin_for(0.05)
         return response
 
