@@ -18,15 +18,24 @@ from mcap.records import Schema
 
 from ptos_servo.bag.errors import BagError, UnknownTypeError
 from ptos_servo.bag.reader import BagReader, RawMessage
-from ptos_servo.bag.schema import split_type_name
+from ptos_servo.bag.schema import parse_type_name, split_action_part
 
 
 def message_class(type_name: str) -> type | None:
-    """The installed Python class of ``pkg/msg/Type``, or None when it is not importable."""
-    package, name = split_type_name(type_name)
+    """The installed Python class of ``pkg/msg/Type``, or None when it is not importable.
+
+    An action's message ``pkg/action/Name_Part`` is rosidl's ``Name.Goal``, ``Name.Result``,
+    ``Name.Feedback`` or ``Name.Impl.FeedbackMessage`` of ``pkg.action``.
+    """
+    package, namespace, name = parse_type_name(type_name)
     try:
-        return getattr(importlib.import_module(f"{package}.msg"), name)
-    except (ImportError, AttributeError):
+        module = importlib.import_module(f"{package}.{namespace}")
+        if namespace == "msg":
+            return getattr(module, name)
+        action, part = split_action_part(name)
+        interface = getattr(module, action)
+        return getattr(interface.Impl if part == "FeedbackMessage" else interface, part)
+    except (ImportError, AttributeError, UnknownTypeError):
         return None
 
 

@@ -1,7 +1,9 @@
 """Recorder node: raw subscriptions to topics, written to a :class:`BagWriter` by a thread.
 
 Topics are the given names, or every topic in the graph (polled every ``poll_period`` s, so
-topics that appear later are recorded too). Each subscription takes serialized messages
+topics that appear later are recorded too). A topic that cannot be recorded (its type not
+installed, or a definition the bag cannot hold: see :mod:`ptos_servo.bag.schema`) is skipped
+with one warning naming it and the reason; the others are recorded. Each subscription takes serialized messages
 (``raw=True``) with a QoS matching the publishers' offers; the offers are recorded as
 ``offered_qos_profiles`` and the graph's type hash as ``topic_type_hash``. The executor's
 callback only queues ``(topic, bytes, receive time, source time)``; a writer thread empties the
@@ -25,6 +27,8 @@ from typing import Any, Callable, Iterable, Mapping
 from rclpy.node import Node
 
 from ptos_servo.bag.decode import message_class
+from ptos_servo.bag.errors import UnknownTypeError
+from ptos_servo.bag.schema import full_definition
 from ptos_servo.bag.metadata import BagMetadata
 from ptos_servo.bag.writer import BagWriter
 from ptos_servo.nodes.draining import take_pending
@@ -70,20 +74,30 @@ class RecorderNode(Node):
             publishers = self.get_publishers_info_by_topic(name)
             if not publishers or not types:
                 continue  # QoS is matched to publishers: wait until one exists
-            type_name = types[0]
-            cls = message_class(type_name)
-            if cls is None:
-                self.get_logger().warning(f"not recording {name}: type {type_name} not installed")
+            try:
+                self._subscribe(name, types[0], publishers)
+            except Exception as exc:  # noqa: BLE001 - one topic never ends the recording
+                self.get_logger().warning(f"not recording {name} [{types[0]}]: {exc}")
                 self._skipped.add(name)
-                continue
-            offers = [from_rclpy(p.qos_profile) for p in publishers]
-            type_hash = publishers[0].topic_type_hash
+
+    def _subscribe(self, name: str, type_name: str, publishers: list[Any]) -> None:
+        """Add ``name`` to the bag and subscribe to it; an exception leaves neither done."""
+        full_definition(type_name)  # UnknownTypeError naming why the bag cannot hold it
+        cls = message_class(type_name)
+        if cls is None:
+            raise UnknownTypeError(f"type {type_name} not installed")
+        offers = [from_rclpy(p.qos_profile) for p in publishers]
+        subscription = self.create_subscription(
+            cls, name, self._callback_for(name), request_for_offers(offers, self._depth), raw=True)
+        type_hash = publishers[0].topic_type_hash
+        try:
             self._writer.add_topic(name, type_name, offers,
                                    str(type_hash) if type_hash.version > 0 else None)
-            self._topic_subscriptions[name] = self.create_subscription(
-                cls, name, self._callback_for(name), request_for_offers(offers, self._depth),
-                raw=True)
-            self.get_logger().info(f"recording {name} [{type_name}]")
+        except BaseException:
+            self.destroy_subscription(subscription)
+            raise
+        self._topic_subscriptions[name] = subscription
+        self.get_logger().info(f"recording {name} [{type_name}]")
 
     def _queuer(self, topic: str) -> Callable[[bytes, dict[str, int]], None]:
         """``queue_message(data, info)`` of ``topic``: to the writer thread, with its times."""
