@@ -1,15 +1,12 @@
-"""`ptos tune` and `ptos robustness` through the command line (small budgets)."""
+"""`ptos tune` and `ptos robustness` through the command line, in process (small budgets)."""
 
-import subprocess
-import sys
+import cli_helpers
 
 from ptos_servo.core.params import PtosParams
 
-PTOS = [sys.executable, "-m", "ptos_servo.cli.main"]
 
-
-def _run(*args, timeout=600):
-    return subprocess.run([*PTOS, *args], capture_output=True, text=True, timeout=timeout)
+def _run(*args):
+    return cli_helpers.ptos(*args)
 
 
 def test_tune_writes_a_loadable_parameter_file_and_a_report(tmp_path):

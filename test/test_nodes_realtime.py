@@ -1,4 +1,12 @@
-"""Real-time closed loop and the safety behaviour of the nodes, over DDS (separate processes)."""
+"""Real-time closed loop and the safety behaviour of the nodes, over DDS.
+
+As processes: the installed ``controller`` and ``simulator`` executables as ``ros2 run``
+starts them (the realtime move, Ctrl-C's last 0 A), a SIGKILLed controller, and the
+latched faults of a realtime loop whose encoder is lost and restarted (a realtime loop in
+one process shares its interpreter's lock with the probe: a stall of a loaded machine then
+trips the encoder timeout the test changes at run time). In process (:mod:`loop_harness`):
+the held rotor without a controller.
+"""
 
 from __future__ import annotations
 
@@ -15,8 +23,9 @@ from ros_probe import (PMSM_CONFIG, PTOS_CONFIG, SLACK, loop_timing, probe,  # n
                        ptos_node_argv)
 
 from ptos_servo.core.modes import Mode
+from ptos_servo.workspace import default_configs, install_base
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.realtime]
 
 PLANT = "pmsm"
 FAULT = Mode.FAULT
@@ -47,6 +56,15 @@ def answered(probe, after: tuple[int, int]) -> Callable[[], list]:
         return [states[k] for k in states.keys() & samples]
 
     return answers
+
+
+def executable_argv(name: str, *params: str) -> list[str]:
+    """The installed executable ``name`` (``controller``, ``simulator``) as ``ros2 run
+    ptos_servo NAME --ros-args --params-file ... -p ...`` starts it."""
+    executable = install_base() / "ptos_servo" / "lib" / "ptos_servo" / name
+    assert executable.is_file(), f"{executable} missing: run make setup"
+    return [str(executable), "--ros-args", *(w for f in default_configs() for w in ("--params-file", str(f))),
+            *(w for p in params for w in ("-p", p))]
 
 
 def offline_settling(target: float) -> float:
@@ -82,8 +100,8 @@ def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, prob
     lockstep's to reproduce (test_nodes_lockstep)."""
     from ptos_servo.core.metrics import BAND, move_metrics
 
-    controller = processes.start("controller", ptos_node_argv("controller", *SLACK))
-    processes.start("simulator", ptos_node_argv("simulator", f"plant:={PLANT}"))
+    controller = processes.start("controller", executable_argv("controller", *SLACK))
+    processes.start("simulator", executable_argv("simulator", f"plant:={PLANT}"))
     probe.wait_holding()  # on the simulator's samples (before them: NO_ENCODER)
     target = 2 * math.pi
     probe.publish_setpoint(target)
@@ -121,6 +139,54 @@ def test_realtime_loop_settles_like_offline_and_ctrl_c_sends_0_A(processes, prob
     probe.spin_for(0.2)
     assert len(probe.commands) > n
     assert probe.commands[-1][1].iq == 0.0
+
+
+# the tests that SIGKILL a node come before the first in-process one: the module's rclpy
+# context, once created, would know a SIGKILLed writer until its DDS lease expires, and hand
+# a late-joining reader of a later test that writer's last samples (loop_harness)
+def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
+    """The double integrator reports the applied i_q* itself, so 0 A is checked exactly."""
+    controller = processes.start("controller", ptos_node_argv("controller", *SLACK))
+    processes.start("simulator", ptos_node_argv(
+        "simulator", "plant:=double_integrator", "load_torque:=0.1", "motor_state_rate:=500.0"))
+    probe.wait_holding()
+    probe.publish_setpoint(1.0)
+    # settled at 1 rad, holding against 0.1 N m with i_q = 0.1 / 0.712 = 0.14 A (the hold
+    # before the move takes the same current: the position tells the two apart)
+    holding = 0.1 / 0.712
+
+    def settled() -> bool:
+        return (len(probe.motor) > 0 and abs(probe.motor[-1][1].angle - 1.0) < 0.01
+                and abs(probe.motor[-1][1].iq - holding) < 0.03)
+
+    probe.spin_until(settled, 10.0, "the holding current at 1 rad")
+    killed = time.time()  # the realtime simulator stamps motor_state on the system clock
+    os.killpg(controller.popen.pid, signal.SIGKILL)
+
+    def after() -> list[float]:
+        """i_q of the motor states stamped after the kill, by the simulator's own stamps (a
+        probe that falls behind receives earlier ones after the kill too)."""
+        return [m.iq for _, m in probe.motor
+                if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > killed]
+
+    def zeros_at_end() -> int:
+        currents = after()
+        return len(currents) - next((i for i in range(len(currents), 0, -1) if currents[i - 1] != 0.0), 0)
+
+    # the simulator's command watchdog (command_timeout 20 ms) takes the last command away;
+    # when it runs, and which of the controller's last commands it still applies after the
+    # kill, depend on when this loaded machine runs it (its own stalls trip and clear the
+    # watchdog before the kill, and the controller answers them). So the judgement is the
+    # sequence: commands the controller sent (nothing new), then 0 A from then on. A command
+    # the probe received, or a holding one: the last message of a SIGKILLed writer can reach
+    # the simulator and never the probe (seen on a quiet machine)
+    probe.spin_until(lambda: zeros_at_end() > 20, 30.0, "0 A after the kill")
+    currents = after()
+    first_zero = currents.index(0.0)
+    received = {m.iq for _, m in probe.commands}
+    assert all(iq in received or abs(iq - holding) < 0.03 for iq in currents[:first_zero]), (
+        currents[:first_zero])
+    assert set(currents[first_zero:]) == {0.0}, currents[first_zero:]
 
 
 def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) -> None:
@@ -285,64 +351,19 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     assert abs(probe.states[-1][1].setpoint) < 0.01  # the new simulator's 0 rad, not 1 rad
 
 
-def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
-    """The double integrator reports the applied i_q* itself, so 0 A is checked exactly."""
-    controller = processes.start("controller", ptos_node_argv("controller", *SLACK))
-    processes.start("simulator", ptos_node_argv(
-        "simulator", "plant:=double_integrator", "load_torque:=0.1", "motor_state_rate:=500.0"))
-    probe.wait_holding()
-    probe.publish_setpoint(1.0)
-    # settled at 1 rad, holding against 0.1 N m with i_q = 0.1 / 0.712 = 0.14 A (the hold
-    # before the move takes the same current: the position tells the two apart)
-    holding = 0.1 / 0.712
-
-    def settled() -> bool:
-        return (len(probe.motor) > 0 and abs(probe.motor[-1][1].angle - 1.0) < 0.01
-                and abs(probe.motor[-1][1].iq - holding) < 0.03)
-
-    probe.spin_until(settled, 10.0, "the holding current at 1 rad")
-    killed = time.time()  # the realtime simulator stamps motor_state on the system clock
-    os.killpg(controller.popen.pid, signal.SIGKILL)
-
-    def after() -> list[float]:
-        """i_q of the motor states stamped after the kill, by the simulator's own stamps (a
-        probe that falls behind receives earlier ones after the kill too)."""
-        return [m.iq for _, m in probe.motor
-                if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > killed]
-
-    def zeros_at_end() -> int:
-        currents = after()
-        return len(currents) - next((i for i in range(len(currents), 0, -1) if currents[i - 1] != 0.0), 0)
-
-    # the simulator's command watchdog (command_timeout 20 ms) takes the last command away;
-    # when it runs, and which of the controller's last commands it still applies after the
-    # kill, depend on when this loaded machine runs it (its own stalls trip and clear the
-    # watchdog before the kill, and the controller answers them). So the judgement is the
-    # sequence: commands the controller sent (nothing new), then 0 A from then on. A command
-    # the probe received, or a holding one: the last message of a SIGKILLed writer can reach
-    # the simulator and never the probe (seen on a quiet machine)
-    probe.spin_until(lambda: zeros_at_end() > 20, 30.0, "0 A after the kill")
-    currents = after()
-    first_zero = currents.index(0.0)
-    received = {m.iq for _, m in probe.commands}
-    assert all(iq in received or abs(iq - holding) < 0.03 for iq in currents[:first_zero]), (
-        currents[:first_zero])
-    assert set(currents[first_zero:]) == {0.0}, currents[first_zero:]
-
-
-def test_rotor_is_held_until_the_first_command(processes, probe) -> None:
+def test_rotor_is_held_until_the_first_command(loop, capfd) -> None:
     """Realtime, T_L = 0.24 N m and no controller: the holding brake keeps the rotor at 0;
     the encoder still publishes every period and no command-timeout fault is raised."""
-    simulator = processes.start("simulator", ptos_node_argv(
-        "simulator", "plant:=pmsm", "load_torque:=0.24", "motor_state_rate:=500.0"))
+    probe = loop.probe
+    simulator = loop.simulator("plant:=pmsm", "load_torque:=0.24", "motor_state_rate:=500.0")
     # each of the probe's readers matches on its own (motor_state's was seen later than the
     # encoder's, with no motor_state yet at 150 samples): wait for both topics
     probe.spin_until(lambda: len(probe.encoders) > 150 and len(probe.motor) > 50, 30.0,
                      "0.3 s of encoder samples and 0.1 s of motor_state")
     assert {m.position[0] for _, m in probe.encoders} == {0.0}
     assert {m.speed for _, m in probe.motor} == {0.0}
-    processes.stop(simulator)
-    assert "FAULT" not in simulator.log_path.read_text()
+    simulator.interrupt()
+    assert "FAULT" not in capfd.readouterr().err
 
 
 def test_a_late_transient_local_reader_gets_the_loop_history(processes, probe) -> None:
