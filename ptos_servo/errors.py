@@ -42,6 +42,11 @@ class BagWriteError(BagError):
     """The bag cannot be written (output exists, topic not registered, writer closed)."""
 
 
+class BagWarning(UserWarning):
+    """Data of a bag was lost (truncated file, corrupt chunk); the rest is returned. The
+    ``ptos`` command prints it as one line, ``ptos: warning: ...``."""
+
+
 class RunError(PtosError):
     """A run of ``ptos demo`` failed (a node exited, the run timed out, or no bag was written)."""
 

@@ -199,8 +199,14 @@ def identify(y: np.ndarray, u: np.ndarray, T: float, *, half_width: int = 5,
     def fit(delay: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         rows, D, k = _regressors(y, u, T, half_width, delay, v_min)
         if rows.shape[0] < 4 * rows.shape[1]:
-            raise BagError(f"only {rows.shape[0]} usable windows (moving faster than "
-                           f"{v_min} rad/s): too few to identify b")
+            raise BagError(f"the run is too short to fit: only {rows.shape[0]} usable windows "
+                           f"(moving faster than {v_min} rad/s) of {y.size} samples "
+                           f"({y.size * T:.3g} s), too few to identify b")
+        if np.linalg.matrix_rank(rows) < rows.shape[1]:
+            raise BagError(
+                f"the run is too short to fit: its {rows.shape[0]} usable windows of "
+                f"{y.size} samples ({y.size * T:.3g} s) do not tell b, friction and load apart "
+                "(a run needs moves both ways, with speed and command varying)")
         coef, *_ = np.linalg.lstsq(rows, D, rcond=None)
         return coef, rows, D, k, D - rows @ coef
 
@@ -234,7 +240,8 @@ def samples_from_bag(path: str | Path, encoder: str = "encoder", command: str = 
     ts, y = data[enc].stamp, data[enc].fields[encoder_field]
     cs, cu = data[cmd].stamp, data[cmd].fields[command_field]
     if ts.size < 3 or cs.size == 0:
-        raise BagError(f"{path}: too few encoder samples or commands to identify")
+        raise BagError(f"{path}: the run is too short to fit: {ts.size} encoder samples and "
+                       f"{cs.size} commands")
     _, first = np.unique(ts, return_index=True)
     ts, y = ts[first], y[first]
     T = float(np.median(np.diff(ts))) * 1e-9

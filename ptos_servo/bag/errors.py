@@ -7,8 +7,9 @@ from ptos_servo.errors import (
     BagError,
     BagFormatError,
     BagNotFoundError,
+    BagWarning,
     BagWriteError,
     UnknownTypeError,
 )
 
-__all__ = ["BagError", "BagFormatError", "BagNotFoundError", "BagWriteError", "UnknownTypeError"]
+__all__ = ["BagError", "BagFormatError", "BagNotFoundError", "BagWarning", "BagWriteError", "UnknownTypeError"]

@@ -25,17 +25,13 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from ptos_servo.bag.access import exists, list_directory, open_for_reading
-from ptos_servo.bag.errors import BagFormatError, BagNotFoundError
+from ptos_servo.bag.errors import BagFormatError, BagNotFoundError, BagWarning
 from ptos_servo.bag.metadata import (
     METADATA_FILENAME, BagMetadata, FileInfo, TopicInfo, qos_from_yaml, read_metadata)
 
 #: What a damaged file can raise while being parsed.
 PARSE_ERRORS = (McapError, EOFError, ValueError, KeyError, IndexError, OSError, MemoryError,
                 UnicodeDecodeError, struct.error)
-
-
-class BagWarning(UserWarning):
-    """Data of a bag was lost (truncated file, corrupt chunk); the rest is returned."""
 
 
 @dataclass(frozen=True)

@@ -11,10 +11,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from typing import Sequence
+import warnings
+from typing import Any, Sequence
 
 from ptos_servo import __version__
-from ptos_servo.errors import PtosError
+from ptos_servo.errors import BagWarning, PtosError
 from ptos_servo.processes import die_with_parent
 from ptos_servo.workspace import ensure_environment
 
@@ -53,12 +54,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return int(handler(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line_warning(warnings.showwarning)
+            return int(handler(args) or 0)
     except PtosError as exc:  # UserError included
         print(f"ptos: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
+
+
+def _one_line_warning(show: Any) -> Any:
+    """``warnings.showwarning`` that prints a lost part of a bag (BagWarning) as one line,
+    ``ptos: warning: ...``, and leaves every other warning to ``show``."""
+    def showwarning(message: Warning | str, category: type[Warning], filename: str,
+                    lineno: int, file: Any = None, line: str | None = None) -> None:
+        if issubclass(category, BagWarning):
+            print(f"ptos: warning: {message}", file=sys.stderr if file is None else file)
+        else:
+            show(message, category, filename, lineno, file, line)
+
+    return showwarning
 
 
 def program(command: Sequence[str] = ()) -> int:
