@@ -189,10 +189,12 @@ def test_killed_controller_leaves_the_motor_at_0_A(processes, probe) -> None:
     assert set(currents[first_zero:]) == {0.0}, currents[first_zero:]
 
 
-def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) -> None:
-    """Issue 11.1: every fault latches (0 A, bits kept) until ~/reset_fault, which is
-    refused while the cause persists; after a reset the axis holds where it is. After an
-    encoder loss the returning samples do not resume the old move."""
+def test_encoder_faults_latch_until_reset_and_a_killed_simulator_is_a_timeout(processes, probe) -> None:
+    """Every fault latches (0 A, bits kept) until ~/reset_fault, which is
+    refused while the cause persists; after a reset the axis holds where it is; a SIGKILLed
+    simulator is an encoder timeout within 20 ms of it, 0 A. (That the returning samples of
+    a restarted encoder do not resume the old move is test_drive_loop's rule; the wiring of
+    a new encoder publisher answered, latched, reset and held is the middle of this test.)"""
     from ptos_servo.supervision import (FAULT_ENCODER_JUMP, FAULT_ENCODER_NONFINITE,
                                         FAULT_ENCODER_TIMEOUT)
 
@@ -331,24 +333,6 @@ def test_encoder_faults_latch_until_reset_timeout_and_restart(processes, probe) 
     from_fault = [m.iq for _, m in probe.commands if key(m) >= key(fault)]
     assert from_fault == pytest.approx([0.0] * len(from_fault))
     assert not probe.reset_fault().success  # no encoder: the cause persists
-
-    # the SIGKILLed simulator could not say goodbye: its writer on encoder stays in the DDS
-    # graph, and matched to the controller (a second source), until its participant's lease
-    # expires (Fast DDS: 20 s); a restart before that is refused a reset for two sources
-    probe.spin_until(lambda: probe.node.count_publishers("encoder") == 0, 40.0,
-                     "the killed simulator's writer to leave the graph")
-
-    # restart: the samples return, the axis stays faulted (no resuming the old move)
-    processes.start("simulator2", ptos_node_argv("simulator", f"plant:={PLANT}"))
-    answers = answered(probe, after=key(last_sample[1]))
-    probe.spin_until(lambda: len(answers()) > 100, 30.0, "the controller's answers to the new simulator")
-    assert all(m.mode == FAULT and m.fault_bits & FAULT_ENCODER_TIMEOUT and m.u_applied == 0.0
-               for _, m in probe.states[faulted:])
-    assert probe.reset_until_accepted().success
-    n = len(probe.states)
-    probe.spin_until(lambda: sum(m.mode == 3 for _, m in probe.states[n:]) > 20, 10.0,
-                     "holding where it is after the reset")
-    assert abs(probe.states[-1][1].setpoint) < 0.01  # the new simulator's 0 rad, not 1 rad
 
 
 def test_rotor_is_held_until_the_first_command(loop, capfd) -> None:
