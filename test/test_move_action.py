@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 
 import pytest
 from ros_probe import MANAGED_LOCKSTEP, PTOS_CONFIG, Probe, expect_answers
@@ -109,6 +110,11 @@ class Mover:
         handle.result_future = handle.get_result_async()
         return handle
 
+    def close(self) -> None:
+        """Destroy the client (``destroy_node`` leaves an action client alive, and with it
+        the probe node's DDS endpoints, for the life of the process)."""
+        self.client.destroy()
+
     def fed(self, handle) -> list:
         return self.feedback[bytes(handle.goal_id.uuid)]
 
@@ -133,6 +139,7 @@ def test_preemption_and_cancel_of_the_action(loop) -> None:
     loop.controller("use_sim_time:=true")
     loop.simulator(*LOCKSTEP_DI)
     probe = Probe(loop.context, topics=("controller_state",))  # the one it follows
+    mover = None
     try:
         mover = Mover(probe)
         probe.spin_until(lambda: len(probe.states) > 0, WAIT, "the loop running")
@@ -183,6 +190,8 @@ def test_preemption_and_cancel_of_the_action(loop) -> None:
         again = mover.result(mover.send(halt - 3.0))
         assert again.status == GoalStatus.STATUS_SUCCEEDED
     finally:
+        if mover is not None:
+            mover.close()
         probe.close()
 
 
@@ -249,24 +258,52 @@ def test_goals_need_an_active_controller_and_end_when_it_deactivates(loop) -> No
     loop.simulator("plant:=double_integrator", "motor_state_rate:=500.0", *MANAGED_LOCKSTEP)
     probe = loop.probe
     mover = Mover(probe)
-    probe.spin_until(lambda: len(probe.states) > 20 and len(probe.motor) > 20, WAIT,
-                     "controller_state and motor_state while unconfigured")
-    for transition in (None, "configure"):
-        if transition is not None:
-            assert probe.change_state(transition)
-        refused = mover.result(mover.send(1.0))
-        assert refused.status == GoalStatus.STATUS_ABORTED
-        assert refused.result.error_code == ERROR_NOT_ENABLED
-        assert "not active" in refused.result.error_message
-    assert probe.commands == [] and {m.iq_ref for _, m in probe.motor} == {0.0}
+    try:
+        probe.spin_until(lambda: len(probe.states) > 20 and len(probe.motor) > 20, WAIT,
+                         "controller_state and motor_state while unconfigured")
+        for transition in (None, "configure"):
+            if transition is not None:
+                assert probe.change_state(transition)
+            refused = mover.result(mover.send(1.0))
+            assert refused.status == GoalStatus.STATUS_ABORTED
+            assert refused.result.error_code == ERROR_NOT_ENABLED
+            assert "not active" in refused.result.error_message
+        assert probe.commands == [] and {m.iq_ref for _, m in probe.motor} == {0.0}
 
-    assert probe.change_state("activate")
-    expect_answers(probe)
-    probe.wait_holding(len(probe.states))
-    slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)
-    probe.spin_until(lambda: len(mover.fed(slow)) >= 3, WAIT, "feedback")
-    assert probe.change_state("deactivate")
-    ended = mover.result(slow)
-    assert ended.status == GoalStatus.STATUS_ABORTED
-    assert ended.result.error_code == ERROR_PREEMPTED
-    assert "deactivated" in ended.result.error_message
+        assert probe.change_state("activate")
+        expect_answers(probe)
+        probe.wait_holding(len(probe.states))
+        slow = mover.send(FAR, v_max=20.0, timeout=FAR_TIMEOUT)
+        probe.spin_until(lambda: len(mover.fed(slow)) >= 3, WAIT, "feedback")
+        assert probe.change_state("deactivate")
+        ended = mover.result(slow)
+        assert ended.status == GoalStatus.STATUS_ABORTED
+        assert ended.result.error_code == ERROR_PREEMPTED
+        assert "deactivated" in ended.result.error_message
+    finally:
+        mover.close()
+
+
+def test_a_destroyed_controller_leaves_no_action_endpoints(loop, ros_context) -> None:
+    """``destroy_node`` takes the action server with it (rclpy's own leaves waitables alive,
+    and a process that goes on, as one running nodes in process, would keep advertising
+    ~/move_to): a participant that saw the action's topics sees them go (bounded wait)."""
+    import rclpy
+
+    watcher = rclpy.create_node("action_watcher", context=ros_context)  # another participant
+    try:
+        def action_topics() -> list[str]:
+            return [t for t, _ in watcher.get_topic_names_and_types() if "/move_to/" in t]
+
+        def wait(condition, what: str) -> None:
+            deadline = time.monotonic() + WAIT
+            while not condition():
+                assert time.monotonic() < deadline, f"{what} within {WAIT} s: {action_topics()}"
+                time.sleep(0.05)  # the graph cache fills from DDS discovery: polled
+
+        controller = loop.controller()
+        wait(lambda: len(action_topics()) >= 2, "the action's feedback and status topics")
+        controller.close()
+        wait(lambda: not action_topics(), "the action's topics gone")
+    finally:
+        watcher.destroy_node()

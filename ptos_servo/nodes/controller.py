@@ -426,5 +426,6 @@ class ControllerNode(DriveLifecycle, LifecycleNode):
             f" (not yet acknowledged by every subscriber after {timeout} s)")))
 
     def destroy_node(self) -> None:
+        self._move.destroy()  # first: rclpy's destroy_node leaves an action server alive
         self._inbox.destroy_node()
         super().destroy_node()

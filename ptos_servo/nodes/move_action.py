@@ -87,6 +87,11 @@ class MoveActionServer:
             goal_callback=lambda _request: GoalResponse.ACCEPT,
             cancel_callback=lambda _handle: CancelResponse.ACCEPT)
 
+    def destroy(self) -> None:
+        """Destroy the action server (``Node.destroy_node`` leaves waitables such as an
+        action server alive, and with them the node's handle and its DDS endpoints)."""
+        self._server.destroy()
+
     # --- action callbacks ------------------------------------------------------------------
     async def _execute(self, handle: ServerGoalHandle) -> MoveTo.Result:
         goal = _Goal(handle)
