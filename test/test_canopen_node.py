@@ -104,6 +104,12 @@ def test_the_master_node_publishes_samples_takes_commands_and_reports_faults(ros
         peer.destroy_node()
 
 
+def _logs(folder: Path) -> str:
+    """Every node's log of a run (``--log-dir``), for a failure's message."""
+    return "".join(f"\n--- {log.name}\n{log.read_text(errors='replace')}"
+                   for log in sorted(folder.glob("*.log")))
+
+
 @pytest.mark.timeout(120)
 def test_ptos_run_plant_canopen_records_the_drive_states_and_analyzes(tmp_path: Path) -> None:
     bag = tmp_path / "canopen"
@@ -111,7 +117,7 @@ def test_ptos_run_plant_canopen_records_the_drive_states_and_analyzes(tmp_path: 
                           "--setpoints", "--sequence 0 1.0 --hold 0.6", "--record", str(bag),
                           "--log-dir", str(tmp_path / "logs")],
                          capture_output=True, text=True, timeout=100)
-    assert run.returncode == 0, run.stdout + run.stderr
+    assert run.returncode == 0, run.stdout + run.stderr + _logs(tmp_path / "logs")
     from ptos_servo.analysis import bag_fields
 
     reader = bag_fields.open_bag(bag)
@@ -119,6 +125,13 @@ def test_ptos_run_plant_canopen_records_the_drive_states_and_analyzes(tmp_path: 
     states = bag_fields.read_fields(reader, {"/drive_states": ["statusword[0]"]})["/drive_states"]
     assert states.stamp.size > 0
     assert (states.fields["statusword[0]"].astype(int) & 0x6F == 0x27).any()  # OPERATION ENABLED
+    # the master's end waits for the recorder: the bag holds the samples up to the end of the
+    # run -- the controller's last answered sample, and those the master published after the
+    # controller's last words (it stops after the controller)
+    loop = bag_fields.read_fields(reader, {"/encoder": ["position[0]"], "/controller_state": ["position"]})
+    encoder, controller = loop["/encoder"].stamp, loop["/controller_state"].stamp
+    assert controller[-2] in set(encoder.tolist())
+    assert encoder[-1] > controller[-1]
     analyze = subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", "analyze", str(bag)],
                              capture_output=True, text=True, timeout=60)
     assert analyze.returncode == 0, analyze.stdout + analyze.stderr

@@ -154,6 +154,10 @@ def test_a_recorded_realtime_run_ends_when_the_writers_are_acknowledged(tmp_path
     for node in ("controller", "simulator"):
         assert f"last_words_timeout:={LAST_WORDS_TIMEOUT!r}" in plan[node]
     assert plan["setpoint"][-2:] == ["--ack-timeout", repr(LAST_WORDS_TIMEOUT)]
+    canopen = _plan("--plant", "canopen", "--record", str(tmp_path / "c"),
+                    "--setpoints", "--sequence 0 1 --hold 0.5")
+    for node in ("controller", "canopen"):  # the CANopen master stands where the simulator does
+        assert f"last_words_timeout:={LAST_WORDS_TIMEOUT!r}" in canopen[node]
     unrecorded = _plan("--setpoints", "--sequence 0 1 --hold 0.5")
     assert not any("last_words_timeout" in w for w in unrecorded["controller"])
     assert unrecorded["setpoint"][-2:] == ["--ack-timeout", "0.0"]

@@ -26,8 +26,9 @@ REPLAY_TOPICS = ("setpoint", "load_torque")
 LOOP_TOPICS = ("encoder", "iq_command", "controller_state", "motor_state")
 LOOP_READERS = {"setpoint": 1, "encoder": 1, "iq_command": 1, "controller_state": 0,
                 "motor_state": 0, "load_torque": 1, "drive_states": 0}
-#: How long the controller's and the simulator's last words wait for every subscriber's
-#: acknowledgement in a recorded run whose end is not known beforehand (realtime) [s]: a
+#: How long the last words of the controller and of the simulator (or the CANopen master)
+#: wait for every subscriber's acknowledgement in a recorded run whose end is not known
+#: beforehand (realtime) [s]: a
 #: reader acknowledges at the writer's heartbeat (Fast DDS: every 3 s) and asks there for
 #: what it lost; after a stall a recorder catching up may take a second heartbeat (5.8 s
 #: seen here once after a 2000-sample burst).
@@ -87,7 +88,7 @@ def loop_commands(args: argparse.Namespace, files: list[str], setpoints: str | N
         out.append(("setpoint", ["setpoint", *words, *extra, "--ack-timeout", repr(ack)]))
     if recording and not (lockstep and setpoints):
         # no known end: the writers' last words wait for the recorder's acknowledgement
-        for node in (controller, *(() if canopen else (simulator,))):
+        for node in (controller, simulator):  # the simulator or the CANopen master
             node += ["-p", f"last_words_timeout:={LAST_WORDS_TIMEOUT!r}"]
     if lockstep:
         simulator += ["-p", f"lockstep_subscribers:={1 + recording}",

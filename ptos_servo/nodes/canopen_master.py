@@ -23,8 +23,9 @@ each refused with a reason when it cannot act. With ``emulate``, ``~/emulated_fa
 
 Parameters: :class:`~ptos_servo.canopen.settings.MasterSettings`, ``node_ids`` and
 ``joint_names`` (lists), ``eds_file`` (the drives' object dictionary; empty: the shipped
-CiA 402 EDS), the emulated drives' PMSM under ``emulated.`` (:class:`~ptos_sim.params.PmsmConfig`)
-and ``autostart``.
+CiA 402 EDS), the emulated drives' PMSM under ``emulated.`` (:class:`~ptos_sim.params.PmsmConfig`),
+``autostart`` and ``last_words_timeout`` (:class:`~ptos_servo.drive.lifecycle.LifecycleParams`:
+how long the end waits for every subscriber's acknowledgement of encoder and drive_states).
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ from ptos_servo.drive.lifecycle import LifecycleParams
 from ptos_servo.errors import ParameterError
 from ptos_servo.nodes.diagnostics import DiagnosticsPublisher, overridable
 from ptos_servo.nodes.parameters import DataclassParameters, reject_undeclared
-from ptos_servo.nodes.qos import LOOP_QOS
+from ptos_servo.nodes.qos import LOOP_QOS, wait_all_acked
 from ptos_sim.canopen import EDS_PATH
 from ptos_sim.params import PmsmConfig
 
@@ -60,6 +61,23 @@ _SUCCESS, _FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.
 
 #: period of the master's own checks (heartbeats, SYNC, bus state) [s]
 WATCH_PERIOD = 0.01
+
+
+def realtime_process(priority: int) -> None:
+    """Every thread of this process to SCHED_FIFO ``priority`` (threads started later inherit
+    it). All of them, not the calling thread alone: the middleware's threads (Fast DDS's,
+    started with the node, before configure) left at normal priority are what the real-time
+    bus threads wait on when they publish and hand over the interpreter lock; on a loaded
+    machine such a thread waits behind every other process, and the master with its bus
+    threads stalls (a priority inversion: samples, SYNC and heartbeats stop for tenths of a
+    second, the controller's encoder timeout and both heartbeat consumers trip). Raises
+    OSError when refused (no CAP_SYS_NICE)."""
+    param = os.sched_param(priority)
+    for task in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setscheduler(int(task), os.SCHED_FIFO, param)
+        except ProcessLookupError:  # a thread that ended meanwhile
+            pass
 
 
 def _stamp(ns: int) -> Time:
@@ -75,7 +93,8 @@ class CanopenMasterNode(LifecycleNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("canopen_master", **kwargs)
-        autostart = DataclassParameters(self, LifecycleParams).value.autostart
+        self._lifecycle = DataclassParameters(self, LifecycleParams).value
+        autostart = self._lifecycle.autostart
         self._settings = DataclassParameters(self, MasterSettings, deferred=not autostart)
         self._emulated = DataclassParameters(self, PmsmConfig, prefix="emulated.")
         self.declare_parameter("node_ids", [1], ParameterDescriptor(
@@ -121,7 +140,7 @@ class CanopenMasterNode(LifecycleNode):
             return _FAILURE
         if settings.realtime_priority:  # before the bus threads start: they inherit it
             try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(settings.realtime_priority))
+                realtime_process(settings.realtime_priority)
                 log.info(f"SCHED_FIFO priority {settings.realtime_priority}")
             except (OSError, AttributeError) as err:
                 log.warning(f"realtime_priority {settings.realtime_priority} refused ({err}): "
@@ -190,9 +209,15 @@ class CanopenMasterNode(LifecycleNode):
                 master.stop()
 
     def shutdown(self) -> None:
-        """Drives off and the bus closed (SIGINT/SIGTERM)."""
+        """Drives off and the bus closed (SIGINT/SIGTERM); then what the master published
+        (``encoder``, ``drive_states``) reaches every subscriber (a recorder) first, bounded
+        by ``last_words_timeout`` [s]."""
         if self._master is not None:
             self.trigger_shutdown()
+        timeout = self._lifecycle.last_words_timeout
+        if not wait_all_acked((self._encoder_pub, self._states_pub), timeout):
+            self.get_logger().warning(f"encoder / drive_states not yet acknowledged by every "
+                                      f"subscriber after {timeout} s")
 
     # --- the cycle: samples out, commands in -----------------------------------------------
     def _publish(self, cycle: Cycle) -> None:
