@@ -6,8 +6,10 @@ or an answer, bounded. Then ``ptos run --plant canopen`` end to end, recorded, a
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -136,3 +138,29 @@ def test_ptos_run_plant_canopen_records_the_drive_states_and_analyzes(tmp_path: 
                              capture_output=True, text=True, timeout=60)
     assert analyze.returncode == 0, analyze.stdout + analyze.stderr
     assert "1.0000" in analyze.stdout  # the move to 1 rad, read from the CANopen run's bag
+
+
+def test_the_realtime_priority_reaches_every_thread_of_the_master_process() -> None:
+    """The threads started before configure (the middleware's) get the priority too: none
+    left at normal priority for the real-time bus threads to wait on."""
+    from ptos_servo.nodes.canopen_master import realtime_process
+
+    stop = threading.Event()
+    earlier = threading.Thread(target=stop.wait, daemon=True)
+    earlier.start()
+    try:
+        try:
+            realtime_process(1)
+        except PermissionError:
+            pytest.skip("SCHED_FIFO refused here (no CAP_SYS_NICE)")
+        tasks = [int(t) for t in os.listdir("/proc/self/task")]
+        assert earlier.native_id in tasks
+        assert {os.sched_getscheduler(t) for t in tasks} == {os.SCHED_FIFO}
+    finally:
+        for task in os.listdir("/proc/self/task"):
+            try:
+                os.sched_setscheduler(int(task), os.SCHED_OTHER, os.sched_param(0))
+            except ProcessLookupError:
+                pass
+        stop.set()
+        earlier.join(timeout=BOUND)

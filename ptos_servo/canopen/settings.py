@@ -93,9 +93,9 @@ class MasterSettings:
     status_every: int = spec_field(50, "publish drive_states every this many SYNCs (and on "
                                    "every change)", "", low=1, high=100000, read_only=True)
     realtime_priority: int = spec_field(
-        0, "SCHED_FIFO priority of the master's threads (SYNC, bus reader, node): 0 none, "
-        "1 ... 99 (needs CAP_SYS_NICE; refused: a warning, normal priority)", "", low=0,
-        high=99, read_only=True)
+        0, "SCHED_FIFO priority of every thread of the master process (SYNC, bus reader, "
+        "node, middleware): 0 none, 1 ... 99 (needs CAP_SYS_NICE; refused: a warning, normal "
+        "priority)", "", low=0, high=99, read_only=True)
     emulate: bool = spec_field(
         False, "run emulated CiA 402 drives (the project's PMSM) in this process on the "
         "same bus (virtual interface)", read_only=True)

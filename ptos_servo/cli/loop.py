@@ -28,10 +28,9 @@ LOOP_READERS = {"setpoint": 1, "encoder": 1, "iq_command": 1, "controller_state"
                 "motor_state": 0, "load_torque": 1, "drive_states": 0}
 #: How long the last words of the controller and of the simulator (or the CANopen master)
 #: wait for every subscriber's acknowledgement in a recorded run whose end is not known
-#: beforehand (realtime) [s]: a
-#: reader acknowledges at the writer's heartbeat (Fast DDS: every 3 s) and asks there for
-#: what it lost; after a stall a recorder catching up may take a second heartbeat (5.8 s
-#: seen here once after a 2000-sample burst).
+#: beforehand (realtime) [s]: a reader acknowledges at the writer's heartbeat (Fast DDS:
+#: every 3 s) and asks there for what it lost; after a stall a recorder catching up may
+#: take a second heartbeat (5.8 s seen here once after a 2000-sample burst).
 LAST_WORDS_TIMEOUT = 8.0
 #: The plant of ``--plant canopen``: the CANopen master node with an emulated CiA 402 drive
 #: around the PMSM, in its process on python-can's virtual bus (config/canopen.yaml); it
