@@ -158,6 +158,9 @@ def test_a_recorded_realtime_run_ends_when_the_writers_are_acknowledged(tmp_path
                     "--setpoints", "--sequence 0 1 --hold 0.5")
     for node in ("controller", "canopen"):  # the CANopen master stands where the simulator does
         assert f"last_words_timeout:={LAST_WORDS_TIMEOUT!r}" in canopen[node]
+    # the master first, brought up by ptos run: its drives enabled before the controller holds
+    assert list(canopen) == ["recorder", "canopen", "controller", "setpoint"]
+    assert "autostart:=false" in canopen["canopen"]
     unrecorded = _plan("--setpoints", "--sequence 0 1 --hold 0.5")
     assert not any("last_words_timeout" in w for w in unrecorded["controller"])
     assert unrecorded["setpoint"][-2:] == ["--ack-timeout", "0.0"]

@@ -66,8 +66,9 @@ def loop_commands(args: argparse.Namespace, files: list[str], setpoints: str | N
         raise UserError("--plant canopen: realtime only (the bus's SYNC is the clock)")
     simulator = ["simulator", *files, "--ros-args", "-p", f"mode:={args.mode}",
                  "-p", f"plant:={args.plant}"]
-    if canopen:  # a virtual bus of this run's own
-        simulator = ["canopen", *files, "--ros-args", "-p", f"can_channel:=ptos-run-{os.getpid()}"]
+    if canopen:  # a virtual bus of this run's own; brought up by ptos run before the controller
+        simulator = ["canopen", *files, "--ros-args", "-p", f"can_channel:=ptos-run-{os.getpid()}",
+                     "-p", "autostart:=false"]
     if setpoints:
         words = shlex.split(setpoints)
         # the controller confirms each target in use; a recorder's acknowledgement is waited
@@ -92,7 +93,10 @@ def loop_commands(args: argparse.Namespace, files: list[str], setpoints: str | N
     if lockstep:
         simulator += ["-p", f"lockstep_subscribers:={1 + recording}",
                       "-p", f"lockstep_recorders:={int(recording)}"]
-    out.append((CANOPEN if canopen else "simulator", simulator))
+    if canopen:  # first: its drives OPERATION ENABLED, samples steady, before the controller
+        out.insert(0, (CANOPEN, simulator))
+    else:
+        out.append(("simulator", simulator))
     if replay:
         out.append(("replay", replay_command(args.replay_setpoints, args.replay_topics,
                                              recording, args.plant)))

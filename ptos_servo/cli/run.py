@@ -9,7 +9,10 @@
 Each node runs in its own session (:class:`~ptos_servo.processes.ProcessGroup`); Ctrl-C or
 SIGTERM stops every process started (SIGINT, then SIGTERM, then SIGKILL), as does the end
 of the set-point schedule, ``--duration``, or any node exiting on its own.
-Start order: recorder, controller, set-point driver, simulator -- in lockstep the
+Start order: recorder, controller, set-point driver, simulator (``--plant canopen``: the
+CANopen master first, brought up by ``ptos run`` -- configure, activate, reported -- so its
+drives are OPERATION ENABLED and its samples steady before the controller starts holding
+them: the master's start-up is no gap the controller's encoder timeout sees) -- in lockstep the
 simulator starts the clock only once the controller is there, so the first set-point is
 in place before the first sample. In realtime the set-point driver starts its schedule once
 the controller answers encoder samples, and holds each target from when the controller
@@ -199,17 +202,22 @@ def controller_node(name: str) -> str:
     return f"/{axis}/controller" if axis else "/controller"
 
 
-def bring_up(controller, node: str = "/controller") -> bool:
-    """``--managed``: configure and activate the controller ``node`` just started (each
-    transition reported on the console); False when one failed or the controller exited."""
+def bring_up(child, node: str = "/controller") -> bool:
+    """Configure and activate the lifecycle node ``node`` of the process ``child`` just
+    started (each transition reported on the console): the controller with ``--managed``,
+    the CANopen master always; False when one failed or the process exited."""
     from ptos_servo.nodes.lifecycle_client import drive
 
     ok = drive(node, BRING_UP, lambda line: print(f"ptos run: {line}", flush=True),
                TRANSITION_TIMEOUT)
-    if not ok or not controller.running:
-        print("ptos run: the controller did not come up; stopping", flush=True)
+    if not ok or not child.running:
+        print(f"ptos run: {node} did not come up; stopping", flush=True)
         return False
     return True
+
+
+#: The CANopen master's node (``--plant canopen``).
+CANOPEN_NODE = "/canopen_master"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -239,6 +247,8 @@ def run(args: argparse.Namespace) -> int:
                         os.close(fd)  # the recorder's copy is the one that reports
                     if (role(name) == "controller" and args.managed
                             and not bring_up(children[name], controller_node(name))):
+                        return 1
+                    if role(name) == CANOPEN and not bring_up(children[name], CANOPEN_NODE):
                         return 1
                 status = wait_for_end(group, children, args.duration, notify)
             finally:
