@@ -38,6 +38,7 @@ FAULT_MULTIPLE_SOURCES = 16
 FAULT_FOLLOWING_ERROR = 32
 FAULT_STALL = 64
 FAULT_NO_ENCODER = 128
+FAULT_SAMPLE_RATE = 256
 
 FAULT_NAMES = {
     FAULT_ENCODER_TIMEOUT: "encoder timeout",
@@ -48,6 +49,7 @@ FAULT_NAMES = {
     FAULT_FOLLOWING_ERROR: "following error outside its window",
     FAULT_STALL: "stall: current saturated while the encoder does not move",
     FAULT_NO_ENCODER: "no encoder sample since start",
+    FAULT_SAMPLE_RATE: "encoder sample rate off 1/T",
 }
 
 #: Trigger modes: ``sample`` steps once per encoder sample (as a drive's encoder interrupt),
@@ -93,6 +95,13 @@ class SupervisionParams:
     stall_motion: float = spec_field(
         0.01, "motion that proves the axis is not stalled", "rad",
         low=0.0, high=100.0, low_open=True)
+    sample_rate_tolerance: float = spec_field(
+        0.5, "the median of the last sample_rate_window encoder intervals off T by more than "
+        "this fraction of T: FAULT (the rate named); .inf disables", "1", low=0.0,
+        high=math.inf, low_open=True, allow_inf=True)
+    sample_rate_window: int = spec_field(
+        100, "encoder intervals whose median is the measured sample period", "samples",
+        low=3, high=100_000)
     quick_stop_time: float = spec_field(
         1.0, "longest quick stop (brake to rest under control), then 0 A", "s",
         low=0.0, high=60.0, low_open=True)

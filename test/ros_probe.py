@@ -18,8 +18,10 @@ PTOS_CONFIG, PMSM_CONFIG = default_configs()
 #: controller parameters of realtime tests not about the encoder timeout or the following
 #: error: a realtime loop of Python processes on this loaded 2-core machine stalls past the
 #: default 20 ms now and then (100-500 ms seen at a load of 20), and the timeout or the
-#: following error such a stall causes latches (issue 11)
-SLACK = ("encoder_timeout:=0.5", "following_error_window:=.inf")
+#: following error such a stall causes latches (issue 11); the sample-rate check is off too
+#: (a loop starved for long enough runs its encoder slower than 1/T: test_drive_sample_rate
+#: holds the check)
+SLACK = ("encoder_timeout:=0.5", "following_error_window:=.inf", "sample_rate_tolerance:=.inf")
 
 #: A realtime run counts as on time when at most LATE_SHARE of its sample intervals exceed
 #: ON_TIME_INTERVAL T, none exceeds LONGEST [s] and at most LATE_SHARE of its commands left

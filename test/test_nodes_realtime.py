@@ -200,10 +200,11 @@ def test_encoder_faults_latch_until_reset_and_a_killed_simulator_is_a_timeout(pr
 
     # a slow test-side encoder first: a long timeout, set to the default 20 ms later; the
     # probe's samples do not move while current flows (a frozen encoder, which the following
-    # error and stall monitors catch: test_nodes_drive), so those are off here
+    # error and stall monitors catch: test_nodes_drive), so those are off here, and so is the
+    # sample-rate check (the probe samples far slower than 1/T)
     controller = processes.start("controller", ptos_node_argv(
         "controller", "position_max:=50.0", "encoder_timeout:=2.0", "stall_time:=60.0",
-        "following_error_window:=.inf"))
+        "following_error_window:=.inf", "sample_rate_tolerance:=.inf"))
     # the probe is the encoder first: good, NaN and jumping samples
     clock = probe.node.get_clock()
 

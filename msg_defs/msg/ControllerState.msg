@@ -20,6 +20,7 @@ uint32 FAULT_MULTIPLE_SOURCES=16    # more than one publisher on the encoder top
 uint32 FAULT_FOLLOWING_ERROR=32     # |y - y_model| of the nominal model beyond following_error_window
 uint32 FAULT_STALL=64               # |u| at u_max while the encoder did not move for stall_time
 uint32 FAULT_NO_ENCODER=128         # no encoder sample since start (clears at the first valid one)
+uint32 FAULT_SAMPLE_RATE=256        # the median encoder interval off T by more than sample_rate_tolerance
 
 std_msgs/Header header          # stamp = the encoder sample this cycle used
 

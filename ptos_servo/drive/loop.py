@@ -33,14 +33,14 @@ from ptos_servo.core.controller import ControlOutput, PtosController
 from ptos_servo.core.observer import SampleTiming, input_motion
 from ptos_servo.core.params import PtosParams
 from ptos_servo.drive.command_log import CommandLog
-from ptos_servo.drive.monitors import FollowingErrorMonitor, StallMonitor
+from ptos_servo.drive.monitors import FollowingErrorMonitor, SampleRateMonitor, StallMonitor
 from ptos_servo.drive.ratelimit import Logger, NullLogger, RateLimitedLog
 from ptos_servo.drive.state import (MODE_DISABLED, MODE_FAULT, MODE_IDLE, MODE_QUICK_STOP,
                                     DriveState, LoopOutput, stopping_point)
 from ptos_servo.supervision import (FAULT_ENCODER_NONFINITE, FAULT_ENCODER_STAMP,
                                     FAULT_ENCODER_TIMEOUT, FAULT_FOLLOWING_ERROR,
                                     FAULT_MULTIPLE_SOURCES, FAULT_NO_ENCODER, FAULT_NONE,
-                                    FAULT_STALL, EncoderSupervisor, FaultEdges,
+                                    FAULT_SAMPLE_RATE, FAULT_STALL, EncoderSupervisor, FaultEdges,
                                     SupervisionParams, clamp_to_limits, describe_faults,
                                     setpoint_rejection)
 
@@ -69,6 +69,8 @@ class ControlLoop:
         self._checker = EncoderSupervisor(supervision, params.T)
         self._following = FollowingErrorMonitor(params.b, supervision.following_model_bandwidth)
         self._stall = StallMonitor(params.u_max, supervision.stall_time, supervision.stall_motion)
+        self._rate = SampleRateMonitor(params.T, supervision.sample_rate_tolerance,
+                                       supervision.sample_rate_window)
         self._params, self._sup = params, supervision
         self._window = supervision.following_error_window
         self._log = RateLimitedLog(logger or NullLogger(), supervision.log_interval)
@@ -139,6 +141,10 @@ class ControlLoop:
         self._window = s.following_error_window
         self._following.configure(p.b, s.following_model_bandwidth)
         self._stall.configure(p.u_max, s.stall_time, s.stall_motion)
+        rate = self._rate
+        if (rate.period, rate.tolerance, rate.window) != (p.T, s.sample_rate_tolerance,
+                                                          s.sample_rate_window):
+            rate.configure(p.T, s.sample_rate_tolerance, s.sample_rate_window)
 
     def set_sources(self, count: int) -> None:
         """The number of publishers on the encoder topic (more than one is a fault; none
@@ -183,6 +189,16 @@ class ControlLoop:
         # the interval the model is propagated over (T for a first or out-of-order sample)
         dt = stamp - previous[1] if previous is not None and not bits else 0.0
         valid = 0.0 < dt <= self._sup.encoder_timeout
+        if valid and previous is not None and not previous[2]:
+            rate = self._rate.off_rate(dt)
+            if rate is not None:
+                bits |= FAULT_SAMPLE_RATE
+                if not self._faults & FAULT_SAMPLE_RATE:
+                    self._log.logger.error(
+                        f"encoder sample rate {rate:.4g} Hz (the median of the last "
+                        f"{self._rate.window} intervals, {1e3 / rate:.4g} ms): T = "
+                        f"{self._params.T * 1e3:.4g} ms wants {1.0 / self._params.T:.4g} Hz "
+                        f"+-{100 * self._sup.sample_rate_tolerance:g} %")
         self._dt = dt if valid else self._params.T
         self._interval_start = previous[1] if valid and previous is not None else stamp - self._dt
         self._sample = (y, stamp, bits)
@@ -300,6 +316,7 @@ class ControlLoop:
             return None
         self._raise(FAULT_ENCODER_TIMEOUT, now)
         self._checker.forget()
+        self._rate.reset()
         return self._zero(None, now)
 
     # --- faults, reset, quick stop -------------------------------------------------------
@@ -340,6 +357,7 @@ class ControlLoop:
         self._faults = FAULT_NONE
         self._edges.report(FAULT_NONE, self._log.logger)
         self._checker.forget()  # the next sample is the new reference
+        self._rate.reset()
         self._state = DriveState.ENABLED
         self._rearm = True
         self._stop_deadline = math.inf

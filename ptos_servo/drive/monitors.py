@@ -1,4 +1,4 @@
-"""Following-error and stall monitors of the drive (pure; SI units).
+"""Following-error, stall and sample-rate monitors of the drive (pure; SI units).
 
 Following error. A nominal model of the axis runs beside the observer: the double
 integrator (1) with the controller's b, driven by what the controller believes acts on the
@@ -17,9 +17,19 @@ appearing, a second source, a coupling that slips -- is not. A FAULT when
 Stall. While |u| = u_max the axis must move: when the encoder stays within
 ``stall_motion`` of where it was at the start of (or the last motion during) saturation
 for ``stall_time``, the axis is stalled (blocked, or the encoder frozen).
+
+Sample rate. The law, the observer and the nominal model are designed for samples every T:
+an encoder sampled at another rate (a drive configured for 5 kHz, a SYNC at 250 Hz) is a
+plant the design does not hold for. The median of the last ``sample_rate_window`` intervals
+between the samples' stamps is the measured period T_m; once the window is full,
+|T_m - T| > sample_rate_tolerance T is the fault, the measured rate 1/T_m named. A median:
+jitter, a late sample and the early one after it, a few dropped samples leave it at T; a
+persistent rate moves it within half a window.
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 
 class FollowingErrorMonitor:
@@ -112,3 +122,83 @@ class StallMonitor:
             self._anchor = (y, now)
             return False
         return now - anchor[1] >= self._time
+
+
+class SampleRateMonitor:
+    """The encoder's sample period against T (period T [s], tolerance [fraction of T],
+    window [intervals]); see the module docstring.
+
+    The median of the window is off the band [T (1 - tolerance), T (1 + tolerance)] exactly
+    when more than half of its intervals are off on one side: the monitor counts them (O(1)
+    a sample) and sorts the window only to name the rate once it is off.
+    """
+
+    def __init__(self, period: float, tolerance: float, window: int) -> None:
+        self._intervals: deque[float] = deque()
+        self._window = 0
+        self._low = self._high = 0  # intervals of the window below / above the band
+        self.configure(period, tolerance, window)
+
+    def configure(self, period: float, tolerance: float, window: int) -> None:
+        """New limits; the observation starts afresh."""
+        self._period = float(period)
+        self._tolerance = float(tolerance)
+        self._band = (period * (1.0 - tolerance), period * (1.0 + tolerance))
+        self._window = int(window)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the intervals (a new reference: after a fault, a timeout, a restart)."""
+        self._intervals.clear()
+        self._low = self._high = 0
+
+    def _side(self, dt: float) -> int:
+        low, high = self._band
+        return -1 if dt < low else (1 if dt > high else 0)
+
+    def median(self) -> float:
+        """The median interval of the window [s] (NaN when empty)."""
+        ordered = sorted(self._intervals)
+        n = len(ordered)
+        if n == 0:
+            return float("nan")
+        half = n // 2
+        return ordered[half] if n % 2 else 0.5 * (ordered[half - 1] + ordered[half])
+
+    def off_rate(self, dt: float) -> float | None:
+        """Take the interval dt [s] since the previous valid sample; the measured rate
+        1/median [Hz] when the full window's median is off T by more than the tolerance,
+        else None."""
+        intervals = self._intervals
+        intervals.append(dt)
+        side = self._side(dt)
+        if side < 0:
+            self._low += 1
+        elif side > 0:
+            self._high += 1
+        if len(intervals) > self._window:
+            gone = self._side(intervals.popleft())
+            if gone < 0:
+                self._low -= 1
+            elif gone > 0:
+                self._high -= 1
+        elif len(intervals) < self._window:
+            return None
+        if 2 * self._low <= self._window and 2 * self._high <= self._window:
+            return None
+        return 1.0 / self.median()
+
+    @property
+    def period(self) -> float:
+        """The nominal period T [s]."""
+        return self._period
+
+    @property
+    def tolerance(self) -> float:
+        """The tolerance [fraction of T]."""
+        return self._tolerance
+
+    @property
+    def window(self) -> int:
+        """The intervals of the window."""
+        return self._window
