@@ -77,7 +77,7 @@ class LockstepStrategy(Strategy):
         answers the awaited sample (anything else is a late or repeated answer: ignored)."""
         if not self._gate.answers(stamp_ns):
             return StepOutput()
-        out = StepOutput(faults=0)
+        out = StepOutput(faults=self.latched)
         t = stamp_ns * 1e-9
         taken = self._take(iq, wall, out)
         if taken is not None:
@@ -111,7 +111,7 @@ class LockstepStrategy(Strategy):
             pass
         elif self.running:
             if self._gate.expired(wall):
-                out.faults = FAULT_LOCKSTEP_TIMEOUT
+                out.faults = FAULT_LOCKSTEP_TIMEOUT | self.latched
                 self._step(0.0, wall, out)
         elif ready():
             self.running = True

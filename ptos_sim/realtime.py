@@ -69,5 +69,6 @@ class RealtimeStrategy(Strategy):
         now = now_ns * 1e-9
         self._advance_to(now)
         stale = self.released and self._hold.stale(now)
-        self.iq_ref = self._hold.current(now)
-        return StepOutput(faults=FAULT_COMMAND_TIMEOUT if stale else 0, sample=self._sample(now_ns))
+        self.iq_ref = 0.0 if self.latched else self._hold.current(now)
+        return StepOutput(faults=(FAULT_COMMAND_TIMEOUT if stale else 0) | self.latched,
+                          sample=self._sample(now_ns))

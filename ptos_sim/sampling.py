@@ -16,7 +16,7 @@ from typing import Any, Mapping
 
 from ptos_sim.command import CurrentLimit
 from ptos_sim.plant import Plant
-from ptos_sim.stepping import SimulatorSettings
+from ptos_sim.stepping import FAULT_MULTIPLE_MASTERS, SimulatorSettings
 
 @dataclass(frozen=True)
 class Note:
@@ -86,6 +86,18 @@ class Strategy:
         self.iq_ref = 0.0
         self.limit = CurrentLimit(settings.current_limit)
         self._every = settings.motor_state_every
+        self.latched = 0  # FAULT_MULTIPLE_MASTERS once a second commander appeared
+
+    def command_sources(self, count: int) -> StepOutput:
+        """The publishers on iq_command are now ``count``: more than one (two controllers on
+        one axis) latches FAULT_MULTIPLE_MASTERS, and from then on every command is taken
+        as 0 A (the axis is never driven by two masters); a count back to one keeps it."""
+        if count > 1 and not self.latched:
+            self.latched = FAULT_MULTIPLE_MASTERS
+            self.iq_ref = 0.0
+            return StepOutput(faults=self.latched, notes=[Note(
+                "warning", f"{count} publishers on iq_command: commanding 0 A until restarted")])
+        return StepOutput()
 
     def update(self, settings: SimulatorSettings) -> None:
         """Take the run-time changeable settings (timeouts); subclasses extend."""
@@ -95,6 +107,8 @@ class Strategy:
         (clamped), or None for a refused one; its warning, if any, goes to ``out``."""
         intake = self.limit.take(iq, now)
         out.note("warning", intake.note)
+        if self.latched:
+            return 0.0  # two masters: neither drives the axis
         return intake.iq
 
     def _sample(self, stamp_ns: int) -> Sample:
@@ -103,6 +117,6 @@ class Strategy:
         if self.samples % self._every == 0:
             state = dict(self.plant.state())
             state.update(iq_ref=self.iq_ref, commands_clamped=self.limit.clamped,
-                         commands_rejected=self.limit.rejected)
+                         commands_rejected=self.limit.rejected, fault_bits=self.latched)
         self.samples += 1
         return Sample(stamp_ns, self.plant.encoder_position(), state)

@@ -36,9 +36,12 @@ MODES: tuple[str, ...] = ("realtime", "lockstep")
 #: Simulator fault bits (reported in logs).
 FAULT_COMMAND_TIMEOUT = 1
 FAULT_LOCKSTEP_TIMEOUT = 2
+FAULT_MULTIPLE_MASTERS = 4
 FAULT_NAMES = {
     FAULT_COMMAND_TIMEOUT: "no i_q command within command_timeout: i_q* = 0",
     FAULT_LOCKSTEP_TIMEOUT: "lockstep: no command answered the last encoder sample; stepping with 0 A",
+    FAULT_MULTIPLE_MASTERS: "more than one publisher on iq_command: i_q* = 0 (latched until the "
+                            "simulator restarts)",
 }
 
 

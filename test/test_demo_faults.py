@@ -48,7 +48,7 @@ def _measured(modes, bits, iq, fault_time):
     t = np.arange(len(modes)) * 0.002
     states = {"t": t, "mode": np.array(modes, float), "fault_bits": np.array(bits, float)}
     motor = {"t": t, "iq": np.array(iq, float), "speed": np.zeros(len(t)), "angle": np.zeros(len(t)),
-             "commands_clamped": np.zeros(len(t))}
+             "commands_clamped": np.zeros(len(t)), "fault_bits": np.zeros(len(t))}
     return Measured(0.0, fault_time, None, int(np.bitwise_or.reduce(np.array(bits))), 0.0, 0.0, states, motor)
 
 

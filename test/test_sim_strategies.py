@@ -11,7 +11,8 @@ from ptos_sim.lockstep import SETPOINT_TIMEOUT_FACTOR, LockstepStrategy
 from ptos_sim.params import PmsmConfig
 from ptos_sim.realtime import RealtimeStrategy
 from ptos_sim.sampling import StepOutput
-from ptos_sim.stepping import (FAULT_COMMAND_TIMEOUT, FAULT_LOCKSTEP_TIMEOUT, SimulatorSettings,
+from ptos_sim.stepping import (FAULT_COMMAND_TIMEOUT, FAULT_LOCKSTEP_TIMEOUT, FAULT_MULTIPLE_MASTERS,
+                               SimulatorSettings,
                                make_plant)
 
 B = 1120.0  # b of the paper's plant [rad/(s^2 A)]
@@ -222,3 +223,45 @@ def test_lockstep_is_deterministic_on_the_pmsm() -> None:
         runs.append(samples)
     assert runs[0] == runs[1]
     assert max(abs(s.motor_state["iq"]) for s in runs[0]) <= 2.7 * 1.10
+
+
+# --- one master per axis ----------------------------------------------------------------------
+
+def test_a_second_commander_latches_0_A_in_real_time() -> None:
+    """Two publishers on iq_command: FAULT_MULTIPLE_MASTERS latched, every command taken as
+    0 A from then on (the rotor coasts: v stays what it was on the double integrator), the
+    bit on every tick's faults and on motor_state; one publisher again keeps it."""
+    sim = realtime(motor_state_rate=500.0)
+    sim.tick(0)
+    assert sim.command_sources(1) == StepOutput()
+    sim.command(1.0, 0)
+    out = sim.tick(10 * MS)
+    assert out.faults == 0 and out.sample.motor_state["fault_bits"] == 0
+    v = sim.plant.speed
+    assert v == pytest.approx(B * 1.0 * 0.010, rel=1e-12)
+    raised = sim.command_sources(2)
+    assert raised.faults == FAULT_MULTIPLE_MASTERS and "2 publishers on iq_command" in texts(raised)[0]
+    assert sim.iq_ref == 0.0
+    for k in range(6, 50):
+        sim.command((-1.0) ** k, k * 2 * MS + MS)  # the two masters' commands: taken as 0 A
+        out = sim.tick((k + 1) * 2 * MS)
+        assert out.faults == FAULT_MULTIPLE_MASTERS and sim.iq_ref == 0.0
+        assert out.sample.motor_state["fault_bits"] == FAULT_MULTIPLE_MASTERS
+    assert sim.plant.speed == pytest.approx(v, rel=1e-12)  # no current acted
+    assert sim.command_sources(1) == StepOutput()  # latched: one master again changes nothing
+    sim.command(1.0, 101 * MS)
+    assert sim.tick(102 * MS).faults == FAULT_MULTIPLE_MASTERS and sim.iq_ref == 0.0
+
+
+def test_a_second_commander_latches_0_A_in_lockstep() -> None:
+    sim = lockstep()
+    started(sim)
+    sim.command(1.0, 0, wall=0.21)
+    v = sim.plant.speed
+    assert sim.command_sources(2).faults == FAULT_MULTIPLE_MASTERS
+    out = sim.command(1.0, 2 * MS, wall=0.22)  # answered, stepped, with 0 A
+    assert (out.faults, sim.iq_ref, out.sample.stamp_ns) == (FAULT_MULTIPLE_MASTERS, 0.0, 4 * MS)
+    assert sim.plant.speed == v
+    sim.command(math.nan, 4 * MS, wall=0.23)  # a refused command: still 0 A, not the last one
+    assert sim.iq_ref == 0.0 and sim.plant.speed == v
+    assert sim.watch(0.80, lambda: True).faults == FAULT_LOCKSTEP_TIMEOUT | FAULT_MULTIPLE_MASTERS

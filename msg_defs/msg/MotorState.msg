@@ -13,3 +13,7 @@ float64 disturbance         # true lumped disturbance d = -(k_b omega_r + T_L) /
 float64 iq_ref              # i_q* the drive applies, after its current_limit [A] (lockstep: over the period ending at the stamp)
 uint32 commands_clamped     # i_q commands clamped to +-current_limit since start
 uint32 commands_rejected    # non-finite i_q commands refused since start
+
+# the simulator's latched faults (ptos_sim.stepping's bit of the same name)
+uint32 FAULT_MULTIPLE_MASTERS=4     # more than one publisher on iq_command: 0 A until the simulator restarts
+uint32 fault_bits

@@ -30,6 +30,7 @@ from ptos_servo.supervision import (FAULT_ENCODER_JUMP, FAULT_ENCODER_STAMP, FAU
                                     FAULT_FOLLOWING_ERROR, FAULT_MULTIPLE_SOURCES, FAULT_NO_ENCODER,
                                     FAULT_STALL)
 from ptos_servo.validation import spec_field, validate_fields
+from ptos_sim.stepping import FAULT_MULTIPLE_MASTERS
 
 __all__ = ["MODE_FAULT", "MODE_HOLD", "FAULT_MULTIPLE_SOURCES", "FaultCase", "FaultInjectorParams",
            "Measured", "cases", "measure", "table", "verdict"]
@@ -156,10 +157,15 @@ def _check_no_encoder(m: Measured) -> tuple[bool, str]:
     return True, "FAULT from the first state, never a command"
 
 
-def _check_clamped(m: Measured, limit: float) -> tuple[bool, str]:
-    clamped = int(m.motor["commands_clamped"][-1]) if m.motor["t"].size else 0
-    ok = m.peak_current <= limit + 1e-9 and clamped >= 1
-    return ok, f"{clamped} command(s) clamped, peak {m.peak_current:.2f} A <= {limit:g} A"
+def _check_single_master(m: Measured) -> tuple[bool, str]:
+    """The injector's publisher is a second commander: FAULT_MULTIPLE_MASTERS on every
+    motor_state from the injection on, and 0 A (its 1e9 A never acts)."""
+    _, motor = _after(m)
+    bits = m.motor["fault_bits"][motor].astype(int)
+    latched = bool(bits.size) and bool(np.all(bits & FAULT_MULTIPLE_MASTERS))
+    peak = float(np.max(np.abs(m.motor["iq"][motor]))) if np.any(motor) else math.inf
+    ok = latched and peak <= ZERO_CURRENT
+    return ok, f"FAULT_MULTIPLE_MASTERS {'latched' if latched else 'missing'}, peak {peak:.2g} A after the injection"
 
 
 def _check_nan(m: Measured, target: float) -> tuple[bool, str]:
@@ -222,9 +228,9 @@ def cases() -> tuple[FaultCase, ...]:
         FaultCase("stamp_backwards", "FAULT stamp not increasing, 0 A", "lockstep",
                   {"action": "stamp_back", "target": 20.0, "inject_at": 0.1, "duration": 0.3},
                   lambda m: _faulted_to_end(m, FAULT_ENCODER_STAMP)),
-        FaultCase("iq_1e9", "clamped to current_limit (2.7 A) by the simulator", "realtime",
-                  {"action": "iq_command", "inject_at": 0.3, "duration": 0.3},
-                  lambda m: _check_clamped(m, 2.7), controller=slack),
+        FaultCase("iq_1e9", "a second publisher on iq_command (1e9 A): the simulator latches 0 A",
+                  "realtime", {"action": "iq_command", "inject_at": 0.3, "duration": 0.3},
+                  _check_single_master, controller=slack),
         FaultCase("nan_setpoint", "rejected, the axis holds", "lockstep",
                   {"action": "nan_setpoint", "target": 2.0, "inject_at": 0.3, "duration": 0.3},
                   lambda m: _check_nan(m, 2.0)),
@@ -251,7 +257,7 @@ def measure(bag: Path, until: float = math.inf) -> Measured:
     t_inject = float(marker.fields["stamp.sec"][0]) + 1e-9 * float(marker.fields["stamp.nanosec"][0])
     data = read_fields(open_bag(bag), {
         "/controller_state": ["mode", "fault_bits", "setpoint", "position", "u_applied"],
-        "/motor_state": ["angle", "speed", "iq", "commands_clamped"]})
+        "/motor_state": ["angle", "speed", "iq", "commands_clamped", "fault_bits"]})
     states, motor = ({"t": data[topic].stamp * 1e-9 - t_inject, **data[topic].fields}
                      for topic in ("/controller_state", "/motor_state"))
     states, motor = ({k: v[series["t"] <= until] for k, v in series.items()} for series in (states, motor))

@@ -23,7 +23,11 @@ converts messages and times and publishes what the strategy returns
   time); set-point barriers (``setpoint_period``) and the end (``stop_time``).
 
 In both modes the drive refuses non-finite i_q* (the last valid reference stays) and clamps
-the rest to ±``current_limit`` (:mod:`ptos_sim.command`), one log line per burst.
+the rest to ±``current_limit`` (:mod:`ptos_sim.command`), one log line per burst. The
+iq_command subscription's matched event counts the publishers on it: a second one (two
+controllers on one axis) latches FAULT_MULTIPLE_MASTERS -- every command taken as 0 A until
+the simulator restarts, reported on ``motor_state.fault_bits``, in the log and on
+``/diagnostics`` (ERROR).
 
 Parameters: :class:`~ptos_sim.stepping.SimulatorSettings` and
 :class:`~ptos_sim.params.PmsmConfig` (dotted: ``motor.k_t``, ``encoder.counts_per_rev``,
@@ -39,6 +43,7 @@ from typing import Any
 
 from builtin_interfaces.msg import Time
 from ptos_msgs.msg import CurrentCommand, MotorState
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -165,8 +170,7 @@ class SimulatorNode(Node):
             self._apply_pending()
             self._carry_out(strategy.tick(self._clock_ns()))
 
-        self.create_subscription(CurrentCommand, "iq_command", on_command, 10,
-                                 qos_overriding_options=overridable())
+        self._command_subscription(on_command)
         self.create_timer(s.period, on_tick)
         return strategy
 
@@ -200,10 +204,20 @@ class SimulatorNode(Node):
 
         setpoints = (self.create_subscription(Float64, "setpoint", on_setpoint, 10)
                      if s.setpoint_period else None)
-        commands = self.create_subscription(CurrentCommand, "iq_command", on_command, 10,
-                                            qos_overriding_options=overridable())
+        commands = self._command_subscription(on_command)
         self.create_timer(0.01, on_watch)
         return strategy
+
+    def _command_subscription(self, on_command: Any) -> Any:
+        """The iq_command subscription; its matched event counts the commanders (publishers):
+        more than one is the strategy's latched FAULT_MULTIPLE_MASTERS (0 A from then on)."""
+        def on_matched(info: Any) -> None:
+            self.get_logger().info(f"iq_command publishers: {info.current_count}")
+            self._carry_out(self._strategy.command_sources(info.current_count))
+
+        return self.create_subscription(
+            CurrentCommand, "iq_command", on_command, 10, qos_overriding_options=overridable(),
+            event_callbacks=SubscriptionEventCallbacks(matched=on_matched))
 
     # --- diagnostics ----------------------------------------------------------------------
     def _init_diagnostics(self, s: SimulatorSettings) -> None:
