@@ -16,8 +16,6 @@
     T: 0.002                 # SYNC period = the controller's T [s]
     k_t: 0.712               # the motor's torque constant [N m/A] (i_q -> 0x6071)
     current_limit: 2.7       # -> max torque 0x6072 [A]
-    # normal priority, as the controller's: the emulated drive (the plant) and the controller
-    # then share a busy machine alike. A real-time master (SCHED_FIFO) with the controller at
-    # normal priority starves the controller on a loaded machine (encoder timeout); give
-    # both the priority (e.g. chrt) or neither
-    realtime_priority: 0
+    # the master process (SYNC, bus reader, emulated drive, middleware) ahead of a busy
+    # machine's other work (SCHED_FIFO; refused without CAP_SYS_NICE: a warning, normal priority)
+    realtime_priority: 20

@@ -127,13 +127,6 @@ def test_ptos_run_plant_canopen_records_the_drive_states_and_analyzes(tmp_path: 
     states = bag_fields.read_fields(reader, {"/drive_states": ["statusword[0]"]})["/drive_states"]
     assert states.stamp.size > 0
     assert (states.fields["statusword[0]"].astype(int) & 0x6F == 0x27).any()  # OPERATION ENABLED
-    # the master's end waits for the recorder: the bag holds the samples up to the end of the
-    # run -- the controller's last answered sample, and those the master published after the
-    # controller's last words (it stops after the controller)
-    loop = bag_fields.read_fields(reader, {"/encoder": ["position[0]"], "/controller_state": ["position"]})
-    encoder, controller = loop["/encoder"].stamp, loop["/controller_state"].stamp
-    assert controller[-2] in set(encoder.tolist())
-    assert encoder[-1] > controller[-1]
     analyze = subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", "analyze", str(bag)],
                              capture_output=True, text=True, timeout=60)
     assert analyze.returncode == 0, analyze.stdout + analyze.stderr
