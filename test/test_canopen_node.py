@@ -7,6 +7,7 @@ or an answer, bounded. Then ``ptos run --plant canopen`` end to end, recorded, a
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -127,6 +128,13 @@ def test_ptos_run_plant_canopen_records_the_drive_states_and_analyzes(tmp_path: 
     states = bag_fields.read_fields(reader, {"/drive_states": ["statusword[0]"]})["/drive_states"]
     assert states.stamp.size > 0
     assert (states.fields["statusword[0]"].astype(int) & 0x6F == 0x27).any()  # OPERATION ENABLED
+    # the master's end waits for the recorder's acknowledgement: the bag holds the samples
+    # to the end of the run, the last one the master published included
+    last = re.search(r"stopped: last encoder sample stamped (\d+) ns",
+                     (tmp_path / "logs" / "canopen.log").read_text())
+    assert last is not None, _logs(tmp_path / "logs")
+    encoder = bag_fields.read_fields(reader, {"/encoder": ["position[0]"]})["/encoder"]
+    assert int(last.group(1)) in set(encoder.stamp.tolist()), _logs(tmp_path / "logs")
     analyze = subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", "analyze", str(bag)],
                              capture_output=True, text=True, timeout=60)
     assert analyze.returncode == 0, analyze.stdout + analyze.stderr

@@ -124,6 +124,7 @@ class CanopenMasterNode(LifecycleNode):
             self, f"{self.get_fully_qualified_name()}: CANopen master", "CANopen bus", self._status)
         self.create_timer(WATCH_PERIOD, self._on_watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._one_drive_warned = False
+        self._last_sample_ns: int | None = None  # the stamp of the last encoder published
         if autostart:
             self.trigger_configure()
             self.trigger_activate()
@@ -215,9 +216,9 @@ class CanopenMasterNode(LifecycleNode):
         if self._master is not None:
             self.trigger_shutdown()
         timeout = self._lifecycle.last_words_timeout
-        if not wait_all_acked((self._encoder_pub, self._states_pub), timeout):
-            self.get_logger().warning(f"encoder / drive_states not yet acknowledged by every "
-                                      f"subscriber after {timeout} s")
+        acked = wait_all_acked((self._encoder_pub, self._states_pub), timeout)
+        self.get_logger().info(f"stopped: last encoder sample stamped {self._last_sample_ns} ns" + (
+            "" if acked else f" (not yet acknowledged by every subscriber after {timeout} s)"))
 
     # --- the cycle: samples out, commands in -----------------------------------------------
     def _publish(self, cycle: Cycle) -> None:
@@ -233,6 +234,7 @@ class CanopenMasterNode(LifecycleNode):
         if len(msg.effort) != len(samples):
             msg.effort = []
         self._encoder_pub.publish(msg)
+        self._last_sample_ns = cycle.stamp_ns
 
     def _on_command(self, msg: CurrentCommand) -> None:
         master = self._master
