@@ -53,8 +53,10 @@ LAYERS: dict[str, set[str]] = {
     "ptos_servo.tuning": _BASE | {"ptos_servo.core", "ptos_servo.closedloop", "ptos_servo.paramfile"},
     "ptos_servo.paramdoc": _BASE | {"ptos_servo.core", "ptos_servo.drive", "ptos_servo.supervision",
                                     "ptos_sim"},
-    # the demo's campaigns (pure; they start `ptos` processes, they import no node)
+    # the demo's campaigns (pure; they start `ptos` processes, they import no node; the
+    # simulator's fault bits judge its cases)
     "ptos_servo.demo": _BASE | {"ptos_servo.analysis", "ptos_servo.canopen", "ptos_sim.canopen",
+                                "ptos_sim",
                                 "ptos_servo.core", "ptos_servo.drive",
                                 "ptos_servo.paramfile", "ptos_servo.processes",
                                 "ptos_servo.supervision", "ptos_servo.tuning",
