@@ -6,8 +6,11 @@ or an answer, bounded. Then ``ptos run --plant canopen`` end to end, recorded, a
 
 from __future__ import annotations
 
+import os
+import re
 import subprocess
 import sys
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -104,6 +107,12 @@ def test_the_master_node_publishes_samples_takes_commands_and_reports_faults(ros
         peer.destroy_node()
 
 
+def _logs(folder: Path) -> str:
+    """Every node's log of a run (``--log-dir``), for a failure's message."""
+    return "".join(f"\n--- {log.name}\n{log.read_text(errors='replace')}"
+                   for log in sorted(folder.glob("*.log")))
+
+
 @pytest.mark.timeout(120)
 def test_ptos_run_plant_canopen_records_the_drive_states_and_analyzes(tmp_path: Path) -> None:
     bag = tmp_path / "canopen"
@@ -111,7 +120,7 @@ def test_ptos_run_plant_canopen_records_the_drive_states_and_analyzes(tmp_path: 
                           "--setpoints", "--sequence 0 1.0 --hold 0.6", "--record", str(bag),
                           "--log-dir", str(tmp_path / "logs")],
                          capture_output=True, text=True, timeout=100)
-    assert run.returncode == 0, run.stdout + run.stderr
+    assert run.returncode == 0, run.stdout + run.stderr + _logs(tmp_path / "logs")
     from ptos_servo.analysis import bag_fields
 
     reader = bag_fields.open_bag(bag)
@@ -119,7 +128,40 @@ def test_ptos_run_plant_canopen_records_the_drive_states_and_analyzes(tmp_path: 
     states = bag_fields.read_fields(reader, {"/drive_states": ["statusword[0]"]})["/drive_states"]
     assert states.stamp.size > 0
     assert (states.fields["statusword[0]"].astype(int) & 0x6F == 0x27).any()  # OPERATION ENABLED
+    # the master's end waits for the recorder's acknowledgement: the bag holds the samples
+    # to the end of the run, the last one the master published included
+    last = re.search(r"stopped: last encoder sample stamped (\d+) ns",
+                     (tmp_path / "logs" / "canopen.log").read_text())
+    assert last is not None, _logs(tmp_path / "logs")
+    encoder = bag_fields.read_fields(reader, {"/encoder": ["position[0]"]})["/encoder"]
+    assert int(last.group(1)) in set(encoder.stamp.tolist()), _logs(tmp_path / "logs")
     analyze = subprocess.run([sys.executable, "-m", "ptos_servo.cli.main", "analyze", str(bag)],
                              capture_output=True, text=True, timeout=60)
     assert analyze.returncode == 0, analyze.stdout + analyze.stderr
     assert "1.0000" in analyze.stdout  # the move to 1 rad, read from the CANopen run's bag
+
+
+def test_the_realtime_priority_reaches_every_thread_of_the_master_process() -> None:
+    """The threads started before configure (the middleware's) get the priority too: none
+    left at normal priority for the real-time bus threads to wait on."""
+    from ptos_servo.nodes.canopen_master import realtime_process
+
+    stop = threading.Event()
+    earlier = threading.Thread(target=stop.wait, daemon=True)
+    earlier.start()
+    try:
+        try:
+            realtime_process(1)
+        except PermissionError:
+            pytest.skip("SCHED_FIFO refused here (no CAP_SYS_NICE)")
+        tasks = [int(t) for t in os.listdir("/proc/self/task")]
+        assert earlier.native_id in tasks
+        assert {os.sched_getscheduler(t) for t in tasks} == {os.SCHED_FIFO}
+    finally:
+        for task in os.listdir("/proc/self/task"):
+            try:
+                os.sched_setscheduler(int(task), os.SCHED_OTHER, os.sched_param(0))
+            except ProcessLookupError:
+                pass
+        stop.set()
+        earlier.join(timeout=BOUND)

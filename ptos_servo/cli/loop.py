@@ -26,11 +26,11 @@ REPLAY_TOPICS = ("setpoint", "load_torque")
 LOOP_TOPICS = ("encoder", "iq_command", "controller_state", "motor_state")
 LOOP_READERS = {"setpoint": 1, "encoder": 1, "iq_command": 1, "controller_state": 0,
                 "motor_state": 0, "load_torque": 1, "drive_states": 0}
-#: How long the controller's and the simulator's last words wait for every subscriber's
-#: acknowledgement in a recorded run whose end is not known beforehand (realtime) [s]: a
-#: reader acknowledges at the writer's heartbeat (Fast DDS: every 3 s) and asks there for
-#: what it lost; after a stall a recorder catching up may take a second heartbeat (5.8 s
-#: seen here once after a 2000-sample burst).
+#: How long the last words of the controller and of the simulator (or the CANopen master)
+#: wait for every subscriber's acknowledgement in a recorded run whose end is not known
+#: beforehand (realtime) [s]: a reader acknowledges at the writer's heartbeat (Fast DDS:
+#: every 3 s) and asks there for what it lost; after a stall a recorder catching up may
+#: take a second heartbeat (5.8 s seen here once after a 2000-sample burst).
 LAST_WORDS_TIMEOUT = 8.0
 #: The plant of ``--plant canopen``: the CANopen master node with an emulated CiA 402 drive
 #: around the PMSM, in its process on python-can's virtual bus (config/canopen.yaml); it
@@ -66,8 +66,9 @@ def loop_commands(args: argparse.Namespace, files: list[str], setpoints: str | N
         raise UserError("--plant canopen: realtime only (the bus's SYNC is the clock)")
     simulator = ["simulator", *files, "--ros-args", "-p", f"mode:={args.mode}",
                  "-p", f"plant:={args.plant}"]
-    if canopen:  # a virtual bus of this run's own
-        simulator = ["canopen", *files, "--ros-args", "-p", f"can_channel:=ptos-run-{os.getpid()}"]
+    if canopen:  # a virtual bus of this run's own; brought up by ptos run before the controller
+        simulator = ["canopen", *files, "--ros-args", "-p", f"can_channel:=ptos-run-{os.getpid()}",
+                     "-p", "autostart:=false"]
     if setpoints:
         words = shlex.split(setpoints)
         # the controller confirms each target in use; a recorder's acknowledgement is waited
@@ -87,12 +88,15 @@ def loop_commands(args: argparse.Namespace, files: list[str], setpoints: str | N
         out.append(("setpoint", ["setpoint", *words, *extra, "--ack-timeout", repr(ack)]))
     if recording and not (lockstep and setpoints):
         # no known end: the writers' last words wait for the recorder's acknowledgement
-        for node in (controller, *(() if canopen else (simulator,))):
+        for node in (controller, simulator):  # the simulator or the CANopen master
             node += ["-p", f"last_words_timeout:={LAST_WORDS_TIMEOUT!r}"]
     if lockstep:
         simulator += ["-p", f"lockstep_subscribers:={1 + recording}",
                       "-p", f"lockstep_recorders:={int(recording)}"]
-    out.append((CANOPEN if canopen else "simulator", simulator))
+    if canopen:  # first: its drives OPERATION ENABLED, samples steady, before the controller
+        out.insert(0, (CANOPEN, simulator))
+    else:
+        out.append(("simulator", simulator))
     if replay:
         out.append(("replay", replay_command(args.replay_setpoints, args.replay_topics,
                                              recording, args.plant)))
