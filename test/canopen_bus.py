@@ -25,8 +25,10 @@ class Rig:
     def __init__(self, node_ids=(1,), joints=(), shared: bool = True, interface: str = "virtual",
                  channel: str | None = None, **settings) -> None:
         channel = channel or f"test-{uuid.uuid4().hex}"
+        # lockstep: the master's wall-time bounds (a state change, a command's age at a SYNC)
+        # far beyond a loaded machine's stall, so that only the SYNCs sent here decide
         base = MasterSettings(can_interface=interface, can_channel=channel, emulate=True,
-                              sdo_timeout=0.1, step_timeout=1.0)
+                              sdo_timeout=0.1, step_timeout=BOUND, command_timeout=2 * BOUND)
         self.settings = replace(base, **settings)
         self.bus = EmulatedBus(interface, channel, list(node_ids), watch_interval=0,
                                wall_time=False)

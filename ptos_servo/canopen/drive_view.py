@@ -33,7 +33,7 @@ class Drive:
         self.recovering = False
         self.emcy_code = 0
         self.mode = 0
-        self.tpdos = 0
+        self.tpdos = 0             # TPDOs handled (state updated, cycle handed on)
         self.lock = threading.Lock()
 
     @property

@@ -46,7 +46,7 @@ from ptos_servo.canopen.drive_view import Drive
 from ptos_servo.canopen.sync_clock import SyncClock
 from ptos_servo.canopen.watch import BusWatch
 from ptos_servo.canopen.startup import StartupError, maps, start_up
-from ptos_servo.canopen.units import TorqueSetpoints
+from ptos_servo.canopen.units import DriveUnits, TorqueSetpoints
 
 
 #: longest wait of the bus reader for a frame [s] (bounds how long closing the bus takes)
@@ -248,12 +248,15 @@ class CanopenMaster:
         return lambda pdo: self._on_tpdo(drive, number, pdo)
 
     def _on_tpdo(self, drive: Drive, number: int, pdo: PdoMap) -> None:
-        setup = drive.setup
-        if setup is None:
+        if drive.setup is None:
             return
-        units = setup.units
         values = {var.index: int(var.raw) for var in pdo}
-        drive.tpdos += 1
+        try:
+            self._take_tpdo(drive, number, drive.setup.units, values)
+        finally:
+            drive.tpdos += 1  # counted once handled: its state, its cycle handed on
+
+    def _take_tpdo(self, drive: Drive, number: int, units: DriveUnits, values: dict[int, int]) -> None:
         if number == 1:
             sample = JointSample(units.position(values[p.POSITION_ACTUAL]), values[p.STATUSWORD],
                                  effort=units.effort(values[p.TORQUE_ACTUAL]))
