@@ -16,6 +16,7 @@ import time
 import pytest
 
 from ptos_servo.processes import ptos_argv
+from ptos_sim.canopen.drive import AT_REST
 from ros_helpers import wait_for_line
 from slcan_relay import SlcanRelay
 
@@ -95,7 +96,7 @@ def test_sigkilled_master_leaves_the_drive_braking_itself_to_rest(processes) -> 
         assert float(lost["t"]) - killed < CONSUMER_TIME + 1.0  # s: the consumer's reaction
         assert any(s["state"] == "QUICK STOP ACTIVE" for s in after)  # braked, not cut off
         rest = next(s for s in after if s["state"] == "SWITCH ON DISABLED")
-        assert abs(float(rest["speed"])) < 0.05  # rad/s: at rest (the drive's REST_SPEED)
+        assert abs(float(rest["speed"])) < AT_REST  # rad/s: at rest, as the drive ends its quick stop
         # and it stays there with no SYNC coming: braked on its own clock, not by a master
         deadline = time.monotonic() + BOUND
         while not any(float(s["t"]) > float(rest["t"]) + 0.4 for s in _status(drive)):
@@ -103,6 +104,6 @@ def test_sigkilled_master_leaves_the_drive_braking_itself_to_rest(processes) -> 
             time.sleep(0.05)
         later = [s for s in _status(drive) if float(s["t"]) > float(rest["t"]) + 0.2]
         assert {s["syncs"] for s in later} == {later[0]["syncs"]}
-        assert all(s["state"] == "SWITCH ON DISABLED" and abs(float(s["speed"])) < 0.05 for s in later)
+        assert all(s["state"] == "SWITCH ON DISABLED" and abs(float(s["speed"])) < AT_REST for s in later)
         print(f"speed at kill {speed_at_kill:.1f} rad/s; heartbeat lost after "
               f"{float(lost['t']) - killed:.3f} s; at rest after {float(rest['t']) - killed:.3f} s")

@@ -171,7 +171,9 @@ class CanopenMaster:
             return f"refused: fault latched: {refusal}"
         for drive in self.drives.values():
             drive.wanted = p.OPERATION_ENABLED
-        return self._wait(lambda d: d.state == p.OPERATION_ENABLED, "OPERATION ENABLED", timeout)
+        why = self._wait(lambda d: d.state == p.OPERATION_ENABLED, "OPERATION ENABLED", timeout)
+        latched = self.faults.describe()
+        return f"{why}; fault latched meanwhile: {latched}" if why is not None and latched else why
 
     def quick_stop(self, timeout: float | None = None) -> str | None:
         """Quick stop every enabled drive (it brakes to rest), then SWITCH ON DISABLED; None

@@ -8,7 +8,9 @@ in real time (the master's SYNC every T, the drive's own clock, the master's wat
 injected. Measured from the injection: the time until the master latched the fault (its
 reason must name the drive and the code), until the drive's power stage commanded no more
 torque (0 A or at rest after its quick stop), the peak |i_q| and |omega| of the motor, and
-whether the rotor ended at rest where the case wants it braked. The master killed is the
+whether the rotor ended at rest where the case wants it braked. A run in which the master
+latched a fault before the injection (a loaded host's stall beyond the heartbeat or SYNC
+bound) measured nothing: the case runs again, at most :data:`ATTEMPTS` times. The master killed is the
 master's SYNC and heartbeat stopping in this process (the drive's own heartbeat consumer
 must quick-stop it); ``ptos canopen-drive`` with a master process SIGKILLed is the same over
 a bus between processes.
@@ -20,7 +22,7 @@ import json
 import threading
 import time
 import uuid
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -29,7 +31,7 @@ from ptos_servo.canopen.master import CanopenMaster
 from ptos_servo.canopen.settings import MasterSettings, drive_specs
 from ptos_sim.canopen import EDS_PATH
 from ptos_sim.canopen.bus import EmulatedBus
-from ptos_sim.canopen.drive import REST_SPEED
+from ptos_sim.canopen.drive import AT_REST, REST_SPEED
 
 #: the master's own checks [s] (the node's timer)
 WATCH = 0.01
@@ -40,9 +42,11 @@ DRIVE_TIME = 0.1
 AFTER = 1.0
 #: a fault must latch, and the torque go, within this of the injection [s]
 REACTION_BOUND = 0.5
-#: braked to rest: the rotor's speed at the end below this [rad/s] (the drive ends its quick
-#: stop below REST_SPEED; the current loop's last decay leaves a few hundredths)
-AT_REST = 2 * REST_SPEED
+#: runs of a case at most: a run whose master latched a fault before the injection (a loaded
+#: host stalled its threads beyond the heartbeat or SYNC bound: the product's own reaction,
+#: the case's measurement void) is run again on a fresh bus
+ATTEMPTS = 3
+
 
 
 @dataclass(frozen=True)
@@ -82,6 +86,8 @@ class Result:
     state: str
     passed: bool
     why: str
+    disturbed: bool = False  # a fault latched before the injection: no measurement
+    attempts: int = 1
 
 
 def _inject(case: Case, master: CanopenMaster, bus: EmulatedBus) -> None:
@@ -131,8 +137,13 @@ def run_case(case: Case, settings: MasterSettings | None = None) -> Result:
         thread.start()
         why = master.enable()
         if why is not None:
-            return Result(case, None, None, 0.0, 0.0, 0.0, "", "", False, f"not enabled: {why}")
+            return Result(case, None, None, 0.0, 0.0, 0.0, "", "", False, f"not enabled: {why}",
+                          disturbed=bool(master.faults.describe()))
         time.sleep(DRIVE_TIME)
+        if master.faults.describe():
+            return Result(case, None, None, 0.0, 0.0, 0.0, "", "", False,
+                          f"fault latched before the injection: {master.faults.describe()}",
+                          disturbed=True)
         driving[0] = False
         drive = bus.drives[0]
         t0 = time.monotonic()
@@ -200,14 +211,18 @@ def run_campaign(out: Path, progress: Callable[[str], None] = print) -> list[Res
     out.mkdir(parents=True, exist_ok=True)
     results = []
     for case in CASES:
-        result = run_case(case)
+        for attempt in range(1, ATTEMPTS + 1):
+            result = replace(run_case(case), attempts=attempt)
+            if not result.disturbed:
+                break
+        runs = f" (run {result.attempts} of {ATTEMPTS})" if result.attempts > 1 else ""
         progress(f"{case.name:<15} {'PASS' if result.passed else 'FAIL'}  fault {_ms(result.fault_time)} ms, "
-                 f"torque off {_ms(result.off_time)} ms  {result.why}")
+                 f"torque off {_ms(result.off_time)} ms  {result.why}{runs}")
         results.append(result)
     (out / "report.md").write_text("# Fault campaign over CANopen\n\n" + table(results) + "\n",
                                    encoding="utf-8")
     (out / "summary.json").write_text(json.dumps([{
         "case": r.case.name, "passed": r.passed, "fault_time": r.fault_time, "off_time": r.off_time,
         "peak_current": r.peak_current, "peak_speed": r.peak_speed, "end_speed": r.end_speed,
-        "reason": r.reason, "why": r.why} for r in results], indent=2), encoding="utf-8")
+        "reason": r.reason, "why": r.why, "attempts": r.attempts} for r in results], indent=2), encoding="utf-8")
     return results

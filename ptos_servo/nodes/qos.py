@@ -54,13 +54,18 @@ def to_rclpy(profile: QosProfile, min_depth: int = 10) -> QoSProfile:
 def request_for_offers(offers: Iterable[QosProfile], depth: int) -> QoSProfile:
     """Subscription QoS matching every publisher (rosbag2's adapt_request_to_offers).
 
-    Reliable only if all publishers are, transient-local only if all are; keep-last ``depth``.
+    Reliable only if all publishers are, transient-local only if all are. A reliable request
+    keeps all: a keep-last reader acknowledges a sample as it enters its history and drops
+    the oldest not yet taken when a burst (a writer's repair after a stall) overflows it,
+    so the writer counts as delivered what the node never got; a keep-all reader withholds
+    the acknowledgement while its history is full and the writer sends the sample again.
+    Best effort: keep-last ``depth``.
     """
     offered = list(offers)
     reliable = bool(offered) and all(p.reliability == "reliable" for p in offered)
     latched = bool(offered) and all(p.durability == "transient_local" for p in offered)
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        history=HistoryPolicy.KEEP_ALL if reliable else HistoryPolicy.KEEP_LAST, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 

@@ -34,7 +34,8 @@ from ptos_servo.bag.writer import BagWriter
 from ptos_servo.nodes.draining import take_pending
 from ptos_servo.nodes.qos import from_rclpy, request_for_offers
 
-#: Subscription history depth: absorbs bursts while the executor is busy.
+#: Subscription history depth of a best-effort topic (a reliable one keeps all:
+#: :func:`~ptos_servo.nodes.qos.request_for_offers`): absorbs bursts while the executor is busy.
 QUEUE_DEPTH = 1000
 
 

@@ -59,6 +59,9 @@ from ptos_sim.pmsm import PmsmPlant
 #: below this speed [rad/s], with the current below REST_CURRENT [A], a quick stop is over
 REST_SPEED = 0.05
 REST_CURRENT = 0.005
+#: braked to rest: the speed [rad/s] a quick stop ends below (its check is REST_SPEED before
+#: its last period; the current loop's decay in that period leaves a few hundredths more)
+AT_REST = 2 * REST_SPEED
 #: time constant of the quick stop's speed decay once below the current limit [s] (five
 #: periods: above the current loop's lag of ~2 ms, so the brake does not overshoot through 0)
 BRAKE_TIME = 0.01
